@@ -1,0 +1,67 @@
+"""filmplan: plan how a team of camera drones films a group of moving actors.
+
+The pipeline, one module per stage, data flowing one way::
+
+    scene -> viewpoints -> assign -> mapf -> simulate -> metrics -> plot
+
+>>> import filmplan
+>>> p = filmplan.plan(filmplan.random_scene(2, 2, 0.05, size=12, seed=3))  # doctest: +SKIP
+>>> p.metrics["coverage"]  # doctest: +SKIP
+
+Names are imported on first use, so ``import filmplan`` stays light (cvxpy and
+matplotlib load only when a stage that needs them runs).
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+__version__ = "0.1.0"
+
+_EXPORTS = {
+    # errors
+    "FilmplanError": "filmplan.errors",
+    "SceneError": "filmplan.errors",
+    "InfeasibleError": "filmplan.errors",
+    "BackendError": "filmplan.errors",
+    # core types and input
+    "Grid": "filmplan.grid",
+    "Scene": "filmplan.scene",
+    "Actor": "filmplan.scene",
+    "load_scene": "filmplan.scene",
+    "parse_scene": "filmplan.scene",
+    "scene_to_dict": "filmplan.scene",
+    "random_scene": "filmplan.generate",
+    # stages
+    "make_viewpoints": "filmplan.viewpoints",
+    "ring_viewpoints": "filmplan.viewpoints",
+    "assign_ilp": "filmplan.assign",
+    "assign_ring_greedy": "filmplan.assign",
+    "GridEnvironment": "filmplan.mapf",
+    "cbs": "filmplan.mapf",
+    "run_online": "filmplan.simulate",
+    "plan": "filmplan.pipeline",
+    "Plan": "filmplan.pipeline",
+    # output
+    "plan_to_dict": "filmplan.planfile",
+    "write_plan": "filmplan.planfile",
+    "read_plan": "filmplan.planfile",
+    "plot_plan": "filmplan.plot",
+    "plot_snapshots": "filmplan.plot",
+}
+
+__all__ = sorted(_EXPORTS) + ["__version__"]
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'filmplan' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return __all__

@@ -1,0 +1,149 @@
+"""The ``filmplan`` command: ``plan``, ``demo``, ``generate`` and ``mapf``.
+
+Bad input gets one line on standard error naming the file, the key and the rule, exit
+status 2, and nothing written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from dataclasses import replace
+from importlib import resources
+from pathlib import Path
+
+from filmplan.errors import FilmplanError, SceneError
+
+__all__ = ["main"]
+
+log = logging.getLogger("filmplan")
+
+
+def _summary(doc: dict) -> str:
+    m = doc["metrics"]
+    rows = [
+        ("scene", doc["scene"]),
+        ("drones / actors", f"{len(doc['drones'])} / {len(doc['actors'])}"),
+        ("coverage", f"{m['coverage']:.3f}"),
+        ("agents' total cost [m]", f"{m['agents_total_cost']:.1f}"),
+        ("actors' total cost [m]", f"{m['actors_total_cost']:.1f}"),
+        ("nodes expanded", str(m["nodes_expanded"])),
+        ("min separation [m]", "n/a" if m["min_separation"] is None else f"{m['min_separation']:.2f}"),
+        ("collisions", str(m["collisions"])),
+        ("route status", ", ".join(f"{k}: {v}" for k, v in m["route_status"].items())),
+        ("planning time [s]", f"{m['planning_time_s']:.2f} (per re-plan median "
+                              f"{m['timing']['total']['median']:.3f}, p95 {m['timing']['total']['p95']:.3f})"),
+    ]
+    width = max(len(k) for k, _ in rows)
+    return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
+
+
+def _plan_to_dir(scene, out: Path, png: bool) -> dict:
+    from filmplan.pipeline import plan
+    from filmplan.planfile import plan_to_dict, write_json_atomic
+
+    doc = plan_to_dict(plan(scene))
+    figures = []
+    if png:
+        from filmplan.plot import plot_plan, plot_snapshots
+
+        figures = [(plot_plan, out / "plan.png"), (plot_snapshots, out / "snapshots.png")]
+    out.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(doc, out / "plan.json")
+    for draw, path in figures:
+        draw(doc, path)
+    return doc
+
+
+def _cmd_plan(args: argparse.Namespace) -> int:
+    from filmplan.scene import load_scene
+
+    scene = load_scene(args.scene)
+    if args.assignment:
+        scene = replace(scene, planner=replace(scene.planner, assignment=args.assignment))
+    doc = _plan_to_dir(scene, Path(args.out), not args.no_png)
+    print(_summary(doc))
+    print(f"wrote {Path(args.out) / 'plan.json'}")
+    return 0
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from filmplan.scene import load_scene
+
+    with resources.as_file(resources.files("filmplan") / "data" / "demo.yaml") as path:
+        scene = load_scene(path)
+    doc = _plan_to_dir(scene, Path(args.out), True)
+    print(_summary(doc))
+    print(f"wrote {args.out}/plan.json, plan.png, snapshots.png")
+    return 0
+
+
+def _cmd_generate(args: argparse.Namespace) -> int:
+    import yaml
+
+    from filmplan.generate import random_scene
+    from filmplan.scene import scene_to_dict
+
+    scene = random_scene(args.drones, args.actors, args.density, size=args.size, seed=args.seed,
+                         actor_speed=args.actor_speed)
+    text = yaml.safe_dump(scene_to_dict(scene), sort_keys=False, default_flow_style=None)
+    if args.out == "-":
+        sys.stdout.write(text)
+    else:
+        Path(args.out).write_text(text)
+        print(f"wrote {args.out}")
+    return 0
+
+
+def _parser() -> argparse.ArgumentParser:
+    from filmplan.mapf.movingai import add_mapf_arguments, mapf_command
+
+    p = argparse.ArgumentParser(prog="filmplan", description=__doc__.splitlines()[0])
+    p.add_argument("-v", "--verbose", action="store_true", help="log progress to standard error")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    pp = sub.add_parser("plan", help="plan a scene file, write DIR/plan.json and pictures")
+    pp.add_argument("scene", help="scene file (filmplan.scene/1 YAML)")
+    pp.add_argument("--out", required=True, help="output folder")
+    pp.add_argument("--assignment", choices=["ilp", "ring-greedy"], help="override planner.assignment")
+    pp.add_argument("--no-png", action="store_true", help="write plan.json only")
+    pp.set_defaults(func=_cmd_plan)
+
+    pd = sub.add_parser("demo", help="plan the scene shipped with filmplan into results/demo/")
+    pd.add_argument("--out", default="results/demo", help="output folder (default results/demo)")
+    pd.set_defaults(func=_cmd_demo)
+
+    pg = sub.add_parser("generate", help="write a random scene file")
+    pg.add_argument("--drones", type=int, required=True)
+    pg.add_argument("--actors", type=int, required=True)
+    pg.add_argument("--density", type=float, default=0.1, help="obstacle density in [0, 1)")
+    pg.add_argument("--size", type=int, default=20, help="map width and height [cells]")
+    pg.add_argument("--actor-speed", type=float, default=1.0, help="[m/s]")
+    pg.add_argument("--seed", type=int, default=0)
+    pg.add_argument("--out", default="-", help="scene file to write (default: standard output)")
+    pg.set_defaults(func=_cmd_generate)
+
+    pm = sub.add_parser("mapf", help="run the path-finding core on a MovingAI instance")
+    add_mapf_arguments(pm)
+    pm.set_defaults(func=mapf_command)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``filmplan`` command; returns the exit status."""
+    args = _parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(name)s: %(message)s")
+    try:
+        return int(args.func(args) or 0)
+    except SceneError as exc:
+        print(f"filmplan: error: {exc}", file=sys.stderr)
+        return 2
+    except FilmplanError as exc:
+        print(f"filmplan: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,323 @@
+"""The planning grid: occupancy, cell <-> world conversion, distances, line of sight.
+
+This is the one place that converts between world coordinates and cells (STYLE.md).
+Cell ``(i, j)`` is column ``i`` (x) and row ``j`` (y) and covers
+``[i*s, (i+1)*s) x [j*s, (j+1)*s)`` for cell size ``s``. Every search works on the
+integer *vertex* ``v = j * width + i``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from filmplan.errors import SceneError
+
+__all__ = ["Grid", "UNREACHABLE", "BLOCKED_SYMBOLS", "FREE_SYMBOLS"]
+
+#: Distance-map value for a cell that cannot be reached.
+UNREACHABLE = 1 << 30
+#: MovingAI symbols for blocked cells; ``.`` (and ``G``, ``S``) are free.
+BLOCKED_SYMBOLS = frozenset("@TOW")
+FREE_SYMBOLS = frozenset(".GS")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Grid:
+    """A 2D occupancy grid of square cells.
+
+    Parameters
+    ----------
+    blocked : numpy.ndarray
+        Boolean array of shape ``(height, width)``; ``blocked[j, i]`` is cell ``(i, j)``.
+        Stored read-only.
+    cell_size : float
+        Side of a cell [m].
+
+    Examples
+    --------
+    >>> g = Grid.from_rows(["..@", "..."], cell_size=1.0)
+    >>> g.width, g.height, g.is_free(2, 0), g.is_free(2, 1)
+    (3, 2, False, True)
+    >>> g.vertex_of(2.5, 1.2), g.center(g.vertex(2, 1))
+    (5, (2.5, 1.5))
+    """
+
+    blocked: np.ndarray
+    cell_size: float = 1.0
+    _neighbours: tuple[tuple[int, ...], ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        blocked = np.array(self.blocked, dtype=bool, copy=True)
+        if blocked.ndim != 2 or blocked.size == 0:
+            raise ValueError("Grid.blocked must be a non-empty 2D array")
+        if not (self.cell_size > 0 and math.isfinite(self.cell_size)):
+            raise ValueError(f"Grid.cell_size must be positive, got {self.cell_size}")
+        blocked.setflags(write=False)
+        object.__setattr__(self, "blocked", blocked)
+        object.__setattr__(self, "cell_size", float(self.cell_size))
+        object.__setattr__(self, "_neighbours", self._build_neighbours())
+
+    # ----------------------------------------------------------------- construction
+    @classmethod
+    def from_rows(cls, rows: list[str] | tuple[str, ...], cell_size: float = 1.0) -> Grid:
+        """Grid from text rows, row ``j = 0`` first; symbols as in MovingAI maps."""
+        if not rows or any(len(r) != len(rows[0]) for r in rows) or not rows[0]:
+            raise ValueError("rows must be non-empty and of equal length")
+        bad = {c for r in rows for c in r} - BLOCKED_SYMBOLS - FREE_SYMBOLS
+        if bad:
+            raise ValueError(f"unknown map symbols {sorted(bad)}")
+        blocked = np.array([[c in BLOCKED_SYMBOLS for c in r] for r in rows], dtype=bool)
+        return cls(blocked=blocked, cell_size=cell_size)
+
+    @classmethod
+    def from_movingai(cls, path: str | Path, cell_size: float = 1.0) -> Grid:
+        """Read a MovingAI ``.map`` file (``type``, ``height``, ``width``, ``map``, rows).
+
+        Raises
+        ------
+        SceneError
+            If the file is missing or its header or body is malformed.
+        """
+        path = Path(path)
+        try:
+            lines = path.read_text().splitlines()
+        except OSError as exc:
+            raise SceneError(f"{path}: cannot read map file ({exc.strerror})") from None
+        header: dict[str, str] = {}
+        body_at = None
+        for n, line in enumerate(lines):
+            words = line.split()
+            if not words:
+                continue
+            if words[0] == "map":
+                body_at = n + 1
+                break
+            if len(words) != 2:
+                raise SceneError(f"{path}: line {n + 1}: header line must be 'key value'")
+            header[words[0]] = words[1]
+        if body_at is None:
+            raise SceneError(f"{path}: no 'map' line before the map body")
+        try:
+            height, width = int(header["height"]), int(header["width"])
+        except (KeyError, ValueError):
+            raise SceneError(f"{path}: header needs integer 'height' and 'width'") from None
+        rows = [ln.rstrip("\r\n") for ln in lines[body_at : body_at + height]]
+        if len(rows) != height or any(len(r) != width for r in rows):
+            raise SceneError(f"{path}: body must be {height} rows of {width} symbols")
+        try:
+            return cls.from_rows(rows, cell_size)
+        except ValueError as exc:
+            raise SceneError(f"{path}: {exc}") from None
+
+    @classmethod
+    def random(
+        cls,
+        width: int,
+        height: int,
+        obstacle_density: float,
+        rng: np.random.Generator,
+        cell_size: float = 1.0,
+    ) -> Grid:
+        """A grid with exactly ``round(density * width * height)`` blocked cells, uniformly."""
+        n = width * height
+        blocked = np.zeros(n, dtype=bool)
+        blocked[rng.choice(n, size=round(obstacle_density * n), replace=False)] = True
+        return cls(blocked=blocked.reshape(height, width), cell_size=cell_size)
+
+    def to_rows(self) -> tuple[str, ...]:
+        """Text rows (``.`` free, ``@`` blocked), row ``j = 0`` first."""
+        return tuple("".join("@" if b else "." for b in row) for row in self.blocked)
+
+    # ----------------------------------------------------------------- indexing
+    @property
+    def width(self) -> int:
+        """Number of columns."""
+        return int(self.blocked.shape[1])
+
+    @property
+    def height(self) -> int:
+        """Number of rows."""
+        return int(self.blocked.shape[0])
+
+    @property
+    def n_vertices(self) -> int:
+        """Number of cells, free or not."""
+        return int(self.blocked.size)
+
+    def vertex(self, i: int, j: int) -> int:
+        """Vertex index of cell ``(i, j)``."""
+        return j * self.width + i
+
+    def cell(self, v: int) -> tuple[int, int]:
+        """Cell ``(i, j)`` of vertex ``v``."""
+        j, i = divmod(v, self.width)
+        return i, j
+
+    def in_bounds(self, i: int, j: int) -> bool:
+        """Whether ``(i, j)`` is a cell of the map."""
+        return 0 <= i < self.width and 0 <= j < self.height
+
+    def is_free(self, i: int, j: int) -> bool:
+        """Whether ``(i, j)`` is inside the map and not blocked."""
+        return self.in_bounds(i, j) and not self.blocked[j, i]
+
+    def cell_of(self, x: float, y: float) -> tuple[int, int]:
+        """The cell containing world point ``(x, y)`` [m] (may lie outside the map)."""
+        return math.floor(x / self.cell_size), math.floor(y / self.cell_size)
+
+    def vertex_of(self, x: float, y: float) -> int | None:
+        """Vertex containing ``(x, y)`` [m], or None outside the map."""
+        i, j = self.cell_of(x, y)
+        return self.vertex(i, j) if self.in_bounds(i, j) else None
+
+    def center(self, v: int) -> tuple[float, float]:
+        """World coordinates [m] of the centre of vertex ``v``."""
+        i, j = self.cell(v)
+        return ((i + 0.5) * self.cell_size, (j + 0.5) * self.cell_size)
+
+    def centers(self) -> np.ndarray:
+        """``(n_vertices, 2)`` array of cell centres [m], indexed by vertex."""
+        jj, ii = np.divmod(np.arange(self.n_vertices), self.width)
+        return np.column_stack([(ii + 0.5) * self.cell_size, (jj + 0.5) * self.cell_size])
+
+    # ----------------------------------------------------------------- graph
+    def _build_neighbours(self) -> tuple[tuple[int, ...], ...]:
+        w, h = self.width, self.height
+        free = ~self.blocked
+        out: list[tuple[int, ...]] = []
+        for v in range(w * h):
+            j, i = divmod(v, w)
+            if not free[j, i]:
+                out.append(())
+                continue
+            nb = []
+            # Fixed order (E, W, N, S) keeps every search deterministic.
+            for di, dj in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+                a, b = i + di, j + dj
+                if 0 <= a < w and 0 <= b < h and free[b, a]:
+                    nb.append(b * w + a)
+            out.append(tuple(nb))
+        return tuple(out)
+
+    def neighbours(self, v: int) -> tuple[int, ...]:
+        """Free 4-connected neighbours of vertex ``v`` (no wait move)."""
+        return self._neighbours[v]
+
+    def free_vertices(self) -> np.ndarray:
+        """Vertex indices of all free cells, ascending."""
+        return np.flatnonzero(~self.blocked.ravel())
+
+    def distance_map(self, source: int) -> np.ndarray:
+        """Exact 4-connected shortest-path distances [steps] from ``source`` by BFS.
+
+        Returns an ``int64`` array indexed by vertex; unreachable or blocked cells hold
+        :data:`UNREACHABLE`.
+        """
+        dist = np.full(self.n_vertices, UNREACHABLE, dtype=np.int64)
+        if not self._neighbours[source] and self.blocked.ravel()[source]:
+            return dist
+        d = [UNREACHABLE] * self.n_vertices
+        d[source] = 0
+        queue = deque([source])
+        nbrs = self._neighbours
+        while queue:
+            u = queue.popleft()
+            du = d[u] + 1
+            for w in nbrs[u]:
+                if d[w] == UNREACHABLE:
+                    d[w] = du
+                    queue.append(w)
+        dist[:] = d
+        return dist
+
+    def components(self) -> np.ndarray:
+        """Label of the 4-connected free component of each vertex (-1 for blocked)."""
+        label = np.full(self.n_vertices, -1, dtype=np.int64)
+        for s in self.free_vertices():
+            if label[s] >= 0:
+                continue
+            label[self.distance_map(int(s)) < UNREACHABLE] = s
+        return label
+
+    # ----------------------------------------------------------------- geometry
+    def clear_of_obstacles(self, radius: float) -> np.ndarray:
+        """Flat bool mask: free cells whose centred disc of ``radius`` [m] meets no blocked
+        cell and stays inside the map."""
+        s = self.cell_size
+        ok = ~self.blocked.ravel().copy()
+        reach = math.ceil(radius / s)
+        blocked_cells = np.argwhere(self.blocked)  # (j, i)
+        for v in np.flatnonzero(ok):
+            j, i = divmod(int(v), self.width)
+            cx, cy = (i + 0.5) * s, (j + 0.5) * s
+            if cx - radius < 0 or cy - radius < 0 or cx + radius > self.width * s or (
+                cy + radius > self.height * s
+            ):
+                ok[v] = False
+                continue
+            if reach == 0 or blocked_cells.size == 0:
+                continue
+            near = blocked_cells[
+                (np.abs(blocked_cells[:, 0] - j) <= reach)
+                & (np.abs(blocked_cells[:, 1] - i) <= reach)
+            ]
+            for bj, bi in near:
+                # Distance from the centre to the closed square of the blocked cell.
+                dx = max(bi * s - cx, 0.0, cx - (bi + 1) * s)
+                dy = max(bj * s - cy, 0.0, cy - (bj + 1) * s)
+                if dx * dx + dy * dy < radius * radius:
+                    ok[v] = False
+                    break
+        return ok
+
+    def segment_cells(self, p: tuple[float, float], q: tuple[float, float]) -> list[tuple[int, int]]:
+        """Every cell that contains a point of the segment ``p``-``q`` [m], in order.
+
+        Exact traversal: the segment is cut at every grid line it crosses, and the cell of
+        each cut point and of each piece between cuts is taken, with the half-open cell
+        convention of scene.md (a segment through a corner touches the corner's cell).
+        """
+        s = self.cell_size
+        (px, py), (qx, qy) = p, q
+        dx, dy = qx - px, qy - py
+        ts = [0.0, 1.0]
+        for a, d in ((px, dx), (py, dy)):
+            if d != 0.0:
+                lo, hi = sorted((a / s, (a + d) / s))
+                for k in range(math.floor(lo) + 1, math.ceil(hi)):
+                    ts.append((k * s - a) / d)
+        ts.sort()
+        # Cut points and the midpoints between them; the cut points themselves are
+        # computed on the exact grid line so the half-open rule is applied exactly.
+        cells: list[tuple[int, int]] = []
+        for n, t in enumerate(ts):
+            for tt in (t, 0.5 * (t + ts[n + 1])) if n + 1 < len(ts) else (t,):
+                x, y = px + tt * dx, py + tt * dy
+                if dx != 0.0 and abs(x / s - round(x / s)) < 1e-9:
+                    x = round(x / s) * s
+                if dy != 0.0 and abs(y / s - round(y / s)) < 1e-9:
+                    y = round(y / s) * s
+                c = (math.floor(x / s), math.floor(y / s))
+                if not cells or cells[-1] != c:
+                    if c not in cells:
+                        cells.append(c)
+        return cells
+
+    def line_of_sight(self, p: tuple[float, float], q: tuple[float, float]) -> bool:
+        """True when the segment ``p``-``q`` [m] crosses no blocked cell and stays in the map.
+
+        Examples
+        --------
+        >>> g = Grid.from_rows(["...", ".@.", "..."])
+        >>> g.line_of_sight((0.5, 0.5), (2.5, 0.5)), g.line_of_sight((0.5, 0.5), (2.5, 2.5))
+        (True, False)
+        """
+        for i, j in self.segment_cells(p, q):
+            if not (0 <= i < self.width and 0 <= j < self.height) or self.blocked[j, i]:
+                return False
+        return True

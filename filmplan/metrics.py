@@ -1,0 +1,103 @@
+"""Metrics of a sampled shot, exactly as ``spec/plan.md`` and ``spec/scene.md`` define them.
+
+All functions work on the sampled arrays that ``plan.json`` holds, so what is reported is
+what anyone can recompute from the file alone.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from filmplan.grid import Grid
+from filmplan.scene import Camera
+
+__all__ = ["coverage_mask", "path_length", "min_separation", "collision_times", "percentiles"]
+
+
+def coverage_mask(grid: Grid, camera: Camera, drones: np.ndarray, actors: np.ndarray) -> np.ndarray:
+    """Which (actor, sample) pairs are covered (scene.md, "Coverage").
+
+    Parameters
+    ----------
+    grid : Grid
+    camera : Camera
+    drones : numpy.ndarray
+        ``(m, T, 5)`` samples ``[t, x, y, z, yaw]`` [s, m, m, m, rad].
+    actors : numpy.ndarray
+        ``(n, T, 3)`` samples ``[t, x, y]``.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(n, T)`` bool: some drone has the actor in horizontal range, inside its field of
+        view, with a clear 2D line of sight.
+    """
+    n, T = actors.shape[0], actors.shape[1]
+    covered = np.zeros((n, T), dtype=bool)
+    half = camera.half_fov
+    for d in drones:
+        rel = actors[:, :, 1:3] - d[None, :, 1:3]
+        dist = np.hypot(rel[..., 0], rel[..., 1])
+        bearing = np.arctan2(rel[..., 1], rel[..., 0])
+        off = np.abs((bearing - d[None, :, 4] + math.pi) % (2 * math.pi) - math.pi)
+        cand = (~covered) & (dist >= camera.min_range) & (dist <= camera.max_range) & (off <= half + 1e-12)
+        for a, k in zip(*np.nonzero(cand), strict=True):
+            if grid.line_of_sight((d[k, 1], d[k, 2]), (actors[a, k, 1], actors[a, k, 2])):
+                covered[a, k] = True
+    return covered
+
+
+def path_length(samples: np.ndarray) -> float:
+    """Summed Euclidean length [m] of the sampled horizontal paths, ``(.., T, >=3)`` arrays."""
+    xy = samples[..., 1:3]
+    return float(np.sum(np.hypot(*np.moveaxis(np.diff(xy, axis=-2), -1, 0))))
+
+
+def min_separation(drones: np.ndarray) -> float:
+    """Smallest horizontal centre distance [m] between two drones over all samples
+    (``inf`` for a single drone)."""
+    m = drones.shape[0]
+    best = math.inf
+    for a in range(m):
+        for b in range(a + 1, m):
+            best = min(best, float(np.min(np.hypot(*(drones[a, :, 1:3] - drones[b, :, 1:3]).T))))
+    return best
+
+
+def collision_times(
+    grid: Grid, drones: np.ndarray, drone_radius: float, actors: np.ndarray, actor_radii: np.ndarray
+) -> np.ndarray:
+    """Bool ``(T,)``: sample times at which a drone disc meets a blocked cell (outside the
+    map counts as blocked), another drone disc, or an actor disc."""
+    T = drones.shape[1]
+    hit = np.zeros(T, dtype=bool)
+    s, r = grid.cell_size, drone_radius
+    for a in range(drones.shape[0]):
+        xy = drones[a, :, 1:3]
+        for b in range(a + 1, drones.shape[0]):
+            hit |= np.hypot(*(xy - drones[b, :, 1:3]).T) < 2 * r
+        for k in range(actors.shape[0]):
+            hit |= np.hypot(*(xy - actors[k, :, 1:3]).T) < r + actor_radii[k]
+        for k in range(T):
+            if hit[k]:
+                continue
+            x, y = xy[k]
+            for i in range(math.floor((x - r) / s), math.floor((x + r) / s) + 1):
+                for j in range(math.floor((y - r) / s), math.floor((y + r) / s) + 1):
+                    if grid.in_bounds(i, j) and not grid.blocked[j, i]:
+                        continue
+                    dx = max(i * s - x, 0.0, x - (i + 1) * s)
+                    dy = max(j * s - y, 0.0, y - (j + 1) * s)
+                    if dx * dx + dy * dy < r * r:
+                        hit[k] = True
+    return hit
+
+
+def percentiles(values: list[float]) -> dict[str, float]:
+    """``{"median": .., "p95": .., "max": ..}`` of ``values`` [s] (zeros when empty)."""
+    if not values:
+        return {"median": 0.0, "p95": 0.0, "max": 0.0}
+    v = np.asarray(values, dtype=float)
+    return {"median": float(np.median(v)), "p95": float(np.percentile(v, 95)), "max": float(v.max())}

@@ -1,0 +1,109 @@
+"""``plan()``: the whole pipeline, scene in, checked filming plan out.
+
+scene -> viewpoints -> assign -> mapf -> simulate -> metrics; notebooks can call the
+stages one at a time instead (see ``filmplan.simulate.run_online``).
+"""
+
+from __future__ import annotations
+
+import time as _time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from filmplan.metrics import collision_times, coverage_mask, min_separation, path_length, percentiles
+from filmplan.scene import Scene, load_scene
+from filmplan.simulate import Execution, run_online, sample
+
+__all__ = ["Plan", "plan"]
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Plan:
+    """A planned shot.
+
+    Parameters
+    ----------
+    scene : Scene
+    execution : Execution
+        Discrete routes, altitudes, targets and the per-re-plan records.
+    times : numpy.ndarray
+        ``(T,)`` sample times [s] (10 Hz).
+    drones : numpy.ndarray
+        ``(m, T, 5)`` samples ``[t, x, y, z, yaw]``.
+    actors : numpy.ndarray
+        ``(n, T, 3)`` samples ``[t, x, y]``.
+    metrics : dict
+        spec/plan.md's metrics plus filmplan's (see docs/plan-extensions.md).
+    """
+
+    scene: Scene
+    execution: Execution
+    times: np.ndarray
+    drones: np.ndarray
+    actors: np.ndarray
+    metrics: dict
+
+
+def _metrics(scene: Scene, ex: Execution, drones: np.ndarray, actors: np.ndarray, wall: float) -> dict:
+    covered = coverage_mask(scene.grid, scene.camera, drones, actors)
+    radii = np.array([a.radius for a in scene.actors])
+    stages: dict[str, list[float]] = {}
+    for rp in ex.replans:
+        for stage, seconds in rp.timing.items():
+            stages.setdefault(stage, []).append(seconds)
+    statuses: dict[str, int] = {}
+    for rp in ex.replans:
+        statuses[rp.mapf["status"]] = statuses.get(rp.mapf["status"], 0) + 1
+    sep = min_separation(drones)
+    return {
+        "coverage": float(covered.mean()),
+        "agents_total_cost": path_length(drones),
+        "actors_total_cost": path_length(actors),
+        "nodes_expanded": int(sum(rp.mapf["nodes_expanded"] for rp in ex.replans)),
+        "min_separation": None if not np.isfinite(sep) else sep,
+        "collisions": int(collision_times(scene.grid, drones, scene.drones.radius, actors, radii).sum()),
+        "planning_time_s": wall,
+        "replans": len(ex.replans),
+        "initial_viewpoints": ex.replans[0].viewpoints["survived"],
+        "actors_covered_per_replan": float(np.mean([len(rp.assignment.covered) for rp in ex.replans])),
+        "nodes_generated": int(sum(rp.mapf["nodes_generated"] for rp in ex.replans)),
+        "low_level_expansions": int(sum(rp.mapf["low_level_expansions"] for rp in ex.replans)),
+        "route_status": dict(sorted(statuses.items())),
+        "timing": {stage: percentiles(v) for stage, v in stages.items()},
+    }
+
+
+def plan(scene: Scene | str | Path) -> Plan:
+    """Plan a whole shot.
+
+    Parameters
+    ----------
+    scene : Scene, str or Path
+        A checked :class:`~filmplan.scene.Scene`, or the path of a scene file.
+
+    Returns
+    -------
+    Plan
+
+    Raises
+    ------
+    SceneError
+        If a scene file breaks the format.
+
+    Examples
+    --------
+    >>> from filmplan import plan, random_scene
+    >>> p = plan(random_scene(2, 2, 0.05, size=12, seed=3))
+    >>> p.metrics["collisions"]
+    0
+    """
+    if not isinstance(scene, Scene):
+        scene = load_scene(scene)
+    start = _time.perf_counter()
+    ex = run_online(scene)
+    times, drones, actors = sample(scene, ex)
+    wall = _time.perf_counter() - start
+    return Plan(scene=scene, execution=ex, times=times, drones=drones, actors=actors,
+                metrics=_metrics(scene, ex, drones, actors, wall))

@@ -1,0 +1,216 @@
+"""The online loop: receding-horizon re-planning while the actors move.
+
+Every ``time.replan_every`` seconds: predict the actors over ``time.horizon`` (their
+waypoints are known, as the paper assumes), regenerate the viewpoints, re-assign drones
+to viewpoints (actors may be swapped between drones), search collision-free routes from
+the drones' current cells with CBS, and execute the routes until the next re-plan.
+Until the continuous trajectory stage exists, a drone flies straight between cell
+centres at constant speed within each step, and its camera yaw points at its actor.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from dataclasses import dataclass
+
+import numpy as np
+
+from filmplan.assign import Assignment, assign_ilp, assign_ring_greedy
+from filmplan.grid import UNREACHABLE
+from filmplan.mapf import GridEnvironment, cbs
+from filmplan.obstacles import actor_blocks
+from filmplan.scene import Scene
+from filmplan.viewpoints import make_viewpoints, ring_viewpoints, viewpoint_track
+
+__all__ = ["Replan", "Execution", "run_online"]
+
+#: Sample period of plan.json [s] (10 Hz, spec/plan.md).
+SAMPLE_DT = 0.1
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Replan:
+    """What one re-plan decided and what it cost.
+
+    Parameters
+    ----------
+    t : float
+        Time of the re-plan [s].
+    assignment : Assignment
+    viewpoints : dict
+        ``candidates``, ``survived`` (total) and ``per_actor`` survivor counts.
+    mapf : dict
+        Route search result: ``solver``, ``status``, ``soc``, ``lower_bound``,
+        ``nodes_expanded``, ``nodes_generated``, ``low_level_expansions``, ``runtime_s``.
+    timing : dict
+        Seconds spent per stage: ``viewpoints``, ``assignment``, ``obstacles``, ``routes``.
+    """
+
+    t: float
+    assignment: Assignment
+    viewpoints: dict
+    mapf: dict
+    timing: dict
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Execution:
+    """The executed shot on the discrete time grid.
+
+    Parameters
+    ----------
+    routes : numpy.ndarray
+        ``(m, K + 1)`` vertices per step, row 0 the start (``K = time.total_steps``).
+    altitude : numpy.ndarray
+        ``(m, K + 1)`` altitude per step [m].
+    targets : numpy.ndarray
+        ``(m, K + 1)`` index of the actor each drone films at each step (-1: none).
+    replans : tuple of Replan
+    """
+
+    routes: np.ndarray
+    altitude: np.ndarray
+    targets: np.ndarray
+    replans: tuple[Replan, ...]
+
+
+def _safe_vertex(v: int, blocked: tuple[frozenset[int], ...], dist: np.ndarray, free: np.ndarray) -> int:
+    """``v`` if no actor ever blocks it over the horizon, else the nearest cell that none does."""
+    bad = set().union(*blocked)
+    if v not in bad:
+        return v
+    order = np.lexsort((np.arange(dist.size), dist))
+    for w in order:
+        if free[w] and dist[w] < UNREACHABLE and int(w) not in bad:
+            return int(w)
+    return v
+
+
+def run_online(scene: Scene) -> Execution:
+    """Run the receding-horizon loop over the whole shot.
+
+    Parameters
+    ----------
+    scene : Scene
+        A checked scene.
+
+    Returns
+    -------
+    Execution
+        Routes, altitudes and filming targets per step, and every re-plan's record.
+    """
+    grid, tm, dr, pl = scene.grid, scene.time, scene.drones, scene.planner
+    m, K, H, R = dr.count, tm.total_steps, tm.horizon_steps, tm.replan_steps
+    passable = grid.clear_of_obstacles(dr.radius)
+    routes = np.zeros((m, K + 1), dtype=np.int64)
+    routes[:, 0] = [grid.vertex_of(*p) for p in dr.starts]
+    altitude = np.zeros((m, K + 1))
+    altitude[:, 0] = 0.5 * (dr.altitude[0] + dr.altitude[1])
+    targets = np.full((m, K + 1), -1, dtype=np.int64)
+    previous: Assignment | None = None
+    replans: list[Replan] = []
+    # Paper: viewpoint quality looks 5 samples ahead, spaced by the re-plan period.
+    n_future = max(1, round(tm.horizon / tm.replan_every))
+    for k0 in range(0, K, R):
+        t0 = k0 * tm.dt
+        clock = _time.perf_counter()
+        actor_xy = np.array([a.position(t0) for a in scene.actors])
+        future_t = t0 + tm.replan_every * np.arange(1, n_future + 1)
+        future_xy = np.stack([a.positions(future_t) for a in scene.actors])
+        cur = [int(v) for v in routes[:, k0]]
+        dist = np.stack([grid.distance_map(v) for v in cur])
+        if pl.assignment == "ilp":
+            vps = make_viewpoints(scene, t0, actor_xy, passable, future_xy=future_xy)
+        else:
+            vps = ring_viewpoints(scene, t0, actor_xy, passable)
+        t_vp = _time.perf_counter()
+        if pl.assignment == "ilp":
+            assignment = assign_ilp(vps, dist, grid.cell_size, pl, previous=previous)
+        else:
+            assignment = assign_ring_greedy(vps, dist, grid.cell_size, pl, previous=previous)
+        t_as = _time.perf_counter()
+        blocked_v, blocked_e = actor_blocks(grid, scene.actors, t0, tm.dt, H, dr.radius, passable)
+        t_ob = _time.perf_counter()
+        horizon_t = t0 + tm.dt * np.arange(H + 1)
+        goals = []
+        for d in range(m):
+            vp = assignment.viewpoint[d]
+            if vp is None:
+                goals.append((_safe_vertex(cur[d], blocked_v, dist[d], passable),))
+            else:
+                track_xy = scene.actors[vp.actor].positions(horizon_t)
+                goals.append(viewpoint_track(grid, vp, track_xy, passable, blocked_v))
+        env = GridEnvironment(grid=grid, starts=cur, goals=goals, passable=passable,
+                              blocked_vertices=blocked_v, blocked_edges=blocked_e)
+        result = cbs(env, node_limit=pl.cbs_node_limit, time_limit=pl.cbs_time_limit, fallback=True)
+        t_rt = _time.perf_counter()
+        steps = min(R, K - k0)
+        for d in range(m):
+            path = result.paths[d]
+            for k in range(1, steps + 1):
+                routes[d, k0 + k] = path[min(k, len(path) - 1)]
+            vp = assignment.viewpoint[d]
+            target_z = vp.position[2] if vp is not None else altitude[d, k0]
+            target_z = min(max(target_z, dr.altitude[0]), dr.altitude[1])
+            for k in range(k0, k0 + steps):
+                # Climb only with the speed the horizontal move leaves free (max_speed bound).
+                h = math.dist(grid.center(int(routes[d, k])), grid.center(int(routes[d, k + 1])))
+                room = math.sqrt(max((dr.max_speed * tm.dt) ** 2 - h * h, 0.0)) * 0.999
+                dz = min(max(target_z - altitude[d, k], -room), room)
+                altitude[d, k + 1] = altitude[d, k] + dz
+            actor = assignment.actor[d]
+            targets[d, k0 : k0 + steps + 1] = -1 if actor is None else actor
+        stats = result.stats
+        replans.append(Replan(
+            t=t0,
+            assignment=assignment,
+            viewpoints={"candidates": vps.candidates, "survived": len(vps.viewpoints),
+                        "per_actor": list(vps.per_actor)},
+            mapf={"solver": result.solver, "status": result.status, "soc": result.soc,
+                  "lower_bound": result.lower_bound, "nodes_expanded": stats.nodes_expanded,
+                  "nodes_generated": stats.nodes_generated,
+                  "low_level_expansions": stats.low_level_expansions, "runtime_s": stats.runtime_s},
+            timing={"viewpoints": t_vp - clock, "assignment": t_as - t_vp, "obstacles": t_ob - t_as,
+                    "routes": t_rt - t_ob, "total": t_rt - clock},
+        ))
+        previous = assignment
+    return Execution(routes=routes, altitude=altitude, targets=targets, replans=tuple(replans))
+
+
+def sample(scene: Scene, ex: Execution) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Sample the executed shot at 10 Hz on one common time grid from 0 to ``duration``.
+
+    Returns
+    -------
+    times : numpy.ndarray
+        ``(T,)`` [s].
+    drones : numpy.ndarray
+        ``(m, T, 5)`` ``[t, x, y, z, yaw]``; yaw points at the filmed actor (at the nearest
+        actor for a drone without a task).
+    actors : numpy.ndarray
+        ``(n, T, 3)`` ``[t, x, y]``.
+    """
+    grid, tm = scene.grid, scene.time
+    n_samples = round(tm.duration / SAMPLE_DT)
+    times = np.round(SAMPLE_DT * np.arange(n_samples + 1), 9)
+    if times[-1] < tm.duration - 1e-9:
+        times = np.append(times, tm.duration)
+    step_t = tm.dt * np.arange(ex.routes.shape[1])
+    actors = np.stack([np.column_stack([times, a.positions(times)]) for a in scene.actors])
+    centers = grid.centers()
+    # A sample at a re-plan instant belongs to the new plan's target.
+    step_of = np.minimum(np.floor(times / tm.dt + 1e-9).astype(int), ex.routes.shape[1] - 1)
+    drones = np.zeros((ex.routes.shape[0], times.size, 5))
+    for d in range(ex.routes.shape[0]):
+        xy = centers[ex.routes[d]]
+        x, y = np.interp(times, step_t, xy[:, 0]), np.interp(times, step_t, xy[:, 1])
+        z = np.interp(times, step_t, ex.altitude[d])
+        tgt = ex.targets[d, step_of]
+        rel = actors[:, :, 1:3] - np.stack([x, y], axis=-1)[None]
+        nearest = np.argmin(np.hypot(rel[..., 0], rel[..., 1]), axis=0)
+        who = np.where(tgt >= 0, tgt, nearest)
+        look = rel[who, np.arange(times.size)]
+        yaw = np.arctan2(look[:, 1], look[:, 0])
+        drones[d] = np.column_stack([times, x, y, z, yaw])
+    return times, drones, actors

@@ -1,0 +1,100 @@
+import numpy as np
+import pytest
+
+from filmplan.errors import SceneError
+from filmplan.grid import UNREACHABLE, Grid
+
+
+def test_indexing_and_conversion():
+    g = Grid.from_rows(["..@", "..."], cell_size=2.0)
+    assert (g.width, g.height) == (3, 2)
+    assert g.vertex(2, 1) == 5 and g.cell(5) == (2, 1)
+    assert g.cell_of(4.1, 0.2) == (2, 0)
+    assert g.center(5) == (5.0, 3.0)
+    assert not g.is_free(2, 0) and g.is_free(2, 1) and not g.is_free(3, 0)
+    assert g.to_rows() == ("..@", "...")
+    assert g.blocked.flags.writeable is False
+
+
+def test_neighbours_skip_blocked_and_border():
+    g = Grid.from_rows(["...", ".@.", "..."])
+    assert g.neighbours(g.vertex(0, 0)) == (g.vertex(1, 0), g.vertex(0, 1))
+    assert g.vertex(1, 1) not in g.neighbours(g.vertex(1, 0))
+    assert g.neighbours(g.vertex(1, 1)) == ()
+
+
+def test_distance_map_is_exact_bfs():
+    g = Grid.from_rows(["....", ".@@.", "....", "@@@."])
+    d = g.distance_map(g.vertex(0, 0))
+    assert d[g.vertex(3, 0)] == 3
+    assert d[g.vertex(0, 2)] == 2
+    assert d[g.vertex(3, 3)] == 6
+    assert d[g.vertex(1, 1)] == UNREACHABLE
+    assert d[g.vertex(0, 3)] == UNREACHABLE
+
+
+def test_segment_cells_exact_cases():
+    g = Grid.from_rows(["....", "....", "....", "...."])
+    assert g.segment_cells((0.5, 0.5), (3.5, 0.5)) == [(0, 0), (1, 0), (2, 0), (3, 0)]
+    # Through a corner going up-right: the corner point lies in cell (1, 1) only.
+    assert g.segment_cells((0.5, 0.5), (1.5, 1.5)) == [(0, 0), (1, 1)]
+    # Through a corner going down-right: the corner point (1, 1) belongs to cell (1, 1).
+    assert g.segment_cells((0.5, 1.5), (1.5, 0.5)) == [(0, 1), (1, 1), (1, 0)]
+    # A shallow line crossing several rows and columns.
+    cells = g.segment_cells((0.2, 0.1), (3.9, 2.2))
+    assert cells[0] == (0, 0) and cells[-1] == (3, 2)
+    assert all(abs(a[0] - b[0]) + abs(a[1] - b[1]) == 1 for a, b in zip(cells, cells[1:]))
+
+
+def test_line_of_sight_against_dense_sampling():
+    rng = np.random.default_rng(4)
+    g = Grid.random(10, 10, 0.25, rng)
+    for _ in range(300):
+        p, q = rng.uniform(0, 10, 2), rng.uniform(0, 10, 2)
+        t = np.linspace(0, 1, 4001)
+        pts = p[None] + t[:, None] * (q - p)[None]
+        ij = np.floor(pts).astype(int)
+        sampled = not g.blocked[ij[:, 1], ij[:, 0]].any()
+        exact = g.line_of_sight(tuple(p), tuple(q))
+        # Exact traversal never misses a blocked cell that sampling sees.
+        if not sampled:
+            assert not exact
+        exact_cells = set(g.segment_cells(tuple(p), tuple(q)))
+        assert {tuple(c) for c in ij} <= exact_cells
+
+
+def test_line_of_sight_leaving_map_is_blocked():
+    g = Grid.from_rows(["...", "..."])
+    assert not g.line_of_sight((0.5, 0.5), (3.5, 0.5))
+
+
+def test_clearance():
+    g = Grid.from_rows(["...", ".@.", "..."])
+    assert g.clear_of_obstacles(0.25).sum() == 8
+    ok = g.clear_of_obstacles(0.6)  # every free cell touches the pillar or the border
+    assert not ok.any()
+
+
+def test_random_density_exact():
+    g = Grid.random(10, 20, 0.15, np.random.default_rng(0))
+    assert g.blocked.sum() == 30
+
+
+def test_movingai_errors(tmp_path):
+    bad = tmp_path / "bad.map"
+    bad.write_text("type octile\nheight 2\nwidth 3\nmap\n...\n..\n")
+    with pytest.raises(SceneError, match=r"bad.map: body must be 2 rows of 3 symbols"):
+        Grid.from_movingai(bad)
+    with pytest.raises(SceneError, match=r"nothere.map: cannot read map file"):
+        Grid.from_movingai(tmp_path / "nothere.map")
+
+
+def test_movingai_shared_map():
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "shared/data/movingai/random-32-32-10.map"
+    if not path.exists():
+        pytest.skip("shared data not present")
+    g = Grid.from_movingai(path)
+    assert (g.width, g.height) == (32, 32)
+    assert 0.09 < g.blocked.mean() < 0.11
