@@ -46,8 +46,8 @@ def actor_blocks(
     dt : float
         Step length [s].
     steps : int
-        Horizon in steps; the actors are taken to stand still after ``t0 + steps * dt``
-        (so the last entries describe "forever after").
+        Horizon in steps. Entry ``steps`` of the move blocks treats the actors as standing
+        still after ``t0 + steps * dt``; after that the actors block nothing (see Returns).
     drone_radius : float
         [m].
     passable : numpy.ndarray
@@ -58,11 +58,12 @@ def actor_blocks(
     Returns
     -------
     blocked_vertices : tuple of frozenset of int
-        ``steps + 1`` entries, entry ``k`` the vertices blocked at step ``k``. Entry 0 is
-        empty: the drones' positions at ``t0`` are given, not chosen.
+        ``steps + 2`` entries, entry ``k`` the vertices blocked at step ``k``. Entry 0 is
+        empty (the drones' positions at ``t0`` are given, not chosen), and so is the last,
+        which the route search holds for every later step.
     blocked_edges : tuple of frozenset of (int, int)
-        ``steps + 1`` entries, entry ``k`` the moves ``(u, v)`` blocked from ``k`` to
-        ``k + 1`` (the last one with the actors standing still).
+        ``steps + 2`` entries, entry ``k`` the moves ``(u, v)`` blocked from ``k`` to
+        ``k + 1`` (entry ``steps`` with the actors standing still; the last empty).
     """
     s = grid.cell_size
     centers = grid.centers()
@@ -101,4 +102,9 @@ def actor_blocks(
                         u == cell1 and v == cell0 and u != v
                     ):
                         edge[k].add((u, v))
+    # Past the horizon nothing is known and nothing is executed: the actors are released,
+    # so a drone's cost-to-go is not made infinite by an actor predicted to stand in a
+    # doorway at the horizon's end. (The empty entry is held forever.)
+    vert.append(set())
+    edge.append(set())
     return tuple(frozenset(b) for b in vert), tuple(frozenset(b) for b in edge)

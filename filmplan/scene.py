@@ -238,7 +238,7 @@ class PlannerSettings:
     assignment: str = "ilp"
     min_yaw_separation_deg: float = 45.0
     switch_penalty: float = 3.0
-    quality_weight: float = 2.0
+    quality_weight: float = 10.0
     cbs_node_limit: int = 2000
     cbs_time_limit: float = 20.0
 
@@ -582,7 +582,7 @@ def _parse_planner(c: _Check, value: Any) -> PlannerSettings:
         min_yaw_separation_deg=c.number(m.get("min_yaw_separation_deg", 45.0), "planner.min_yaw_separation_deg",
                                         minimum=0.0, maximum=180.0),
         switch_penalty=c.number(m.get("switch_penalty", 3.0), "planner.switch_penalty", minimum=0.0),
-        quality_weight=c.number(m.get("quality_weight", 2.0), "planner.quality_weight", minimum=0.0),
+        quality_weight=c.number(m.get("quality_weight", 10.0), "planner.quality_weight", minimum=0.0),
         cbs_node_limit=c.integer(m.get("cbs_node_limit", 2000), "planner.cbs_node_limit", minimum=1),
         cbs_time_limit=c.number(m.get("cbs_time_limit", 20.0), "planner.cbs_time_limit", positive=True),
     )

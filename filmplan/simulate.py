@@ -18,10 +18,10 @@ import numpy as np
 
 from filmplan.assign import Assignment, assign_ilp, assign_ring_greedy
 from filmplan.grid import UNREACHABLE
-from filmplan.mapf import GridEnvironment, cbs
+from filmplan.mapf import GridEnvironment, solve_cbs
 from filmplan.obstacles import actor_blocks
 from filmplan.scene import Scene
-from filmplan.viewpoints import make_viewpoints, ring_viewpoints, viewpoint_track
+from filmplan.viewpoints import make_viewpoints, ring_viewpoints, viewpoint_tracks
 
 __all__ = ["Replan", "Execution", "run_online"]
 
@@ -75,16 +75,69 @@ class Execution:
     replans: tuple[Replan, ...]
 
 
-def _safe_vertex(v: int, blocked: tuple[frozenset[int], ...], dist: np.ndarray, free: np.ndarray) -> int:
-    """``v`` if no actor ever blocks it over the horizon, else the nearest cell that none does."""
-    bad = set().union(*blocked)
-    if v not in bad:
-        return v
-    order = np.lexsort((np.arange(dist.size), dist))
-    for w in order:
-        if free[w] and dist[w] < UNREACHABLE and int(w) not in bad:
-            return int(w)
-    return v
+def _goal_tracks(
+    scene: Scene,
+    assignment: Assignment,
+    cur: list[int],
+    dist: np.ndarray,
+    horizon_t: np.ndarray,
+    passable: np.ndarray,
+    blocked_v: tuple[frozenset[int], ...],
+) -> tuple[list[tuple[int, ...]], int]:
+    """Each drone's goal track over the horizon, pairwise apart.
+
+    A drone with a viewpoint follows its viewpoint's track (tracks computed in drone order,
+    each keeping clear of the ones before). A drone without one, or whose track would end
+    on a cell another track ends on, hovers: its goal is the nearest cell (by true grid
+    distance) that no actor enters over the horizon and no other goal uses.
+
+    Returns
+    -------
+    goals : list of tuple of int
+    demoted : int
+        Drones whose viewpoint had to give way and that hover instead.
+    """
+    grid, m = scene.grid, len(cur)
+    chosen = [d for d in range(m) if assignment.viewpoint[d] is not None]
+    tracks = viewpoint_tracks(
+        grid,
+        [assignment.viewpoint[d] for d in chosen],
+        [scene.actors[assignment.viewpoint[d].actor].positions(horizon_t) for d in chosen],
+        passable,
+        blocked_v,
+    )
+    goals: list[tuple[int, ...] | None] = [None] * m
+    finals: set[int] = set()
+    demoted = 0
+    for d, track in zip(chosen, tracks, strict=True):
+        if track[-1] in finals:
+            demoted += 1
+            continue
+        goals[d] = track
+        finals.add(track[-1])
+    on_tracks = set().union(*(set(g) for g in goals if g is not None))
+    actor_cells = set().union(*blocked_v)
+    order_cache: dict[int, np.ndarray] = {}
+    for d in range(m):
+        if goals[d] is not None:
+            continue
+        order = order_cache.setdefault(d, np.lexsort((np.arange(dist[d].size), dist[d])))
+        hold = None
+        for strict in (True, False):
+            for w in order:
+                w = int(w)
+                if dist[d, w] >= UNREACHABLE:
+                    break
+                if passable[w] and w not in finals and w not in actor_cells and (
+                    not strict or w not in on_tracks
+                ):
+                    hold = w
+                    break
+            if hold is not None:
+                break
+        goals[d] = (cur[d] if hold is None else hold,)
+        finals.add(goals[d][0])
+    return [g for g in goals if g is not None], demoted
 
 
 def run_online(scene: Scene) -> Execution:
@@ -133,17 +186,11 @@ def run_online(scene: Scene) -> Execution:
         blocked_v, blocked_e = actor_blocks(grid, scene.actors, t0, tm.dt, H, dr.radius, passable)
         t_ob = _time.perf_counter()
         horizon_t = t0 + tm.dt * np.arange(H + 1)
-        goals = []
-        for d in range(m):
-            vp = assignment.viewpoint[d]
-            if vp is None:
-                goals.append((_safe_vertex(cur[d], blocked_v, dist[d], passable),))
-            else:
-                track_xy = scene.actors[vp.actor].positions(horizon_t)
-                goals.append(viewpoint_track(grid, vp, track_xy, passable, blocked_v))
-        env = GridEnvironment(grid=grid, starts=cur, goals=goals, passable=passable,
+        goals, demoted = _goal_tracks(scene, assignment, cur, dist, horizon_t, passable, blocked_v)
+        env = GridEnvironment(grid, cur, goals, passable=passable,
                               blocked_vertices=blocked_v, blocked_edges=blocked_e)
-        result = cbs(env, node_limit=pl.cbs_node_limit, time_limit=pl.cbs_time_limit, fallback=True)
+        result = solve_cbs(env, node_limit=pl.cbs_node_limit, time_limit=pl.cbs_time_limit,
+                           fallback=True)
         t_rt = _time.perf_counter()
         steps = min(R, K - k0)
         for d in range(m):
@@ -170,7 +217,8 @@ def run_online(scene: Scene) -> Execution:
             mapf={"solver": result.solver, "status": result.status, "soc": result.soc,
                   "lower_bound": result.lower_bound, "nodes_expanded": stats.nodes_expanded,
                   "nodes_generated": stats.nodes_generated,
-                  "low_level_expansions": stats.low_level_expansions, "runtime_s": stats.runtime_s},
+                  "low_level_expansions": stats.low_level_expansions, "demoted": demoted,
+                  "runtime_s": stats.runtime_s},
             timing={"viewpoints": t_vp - clock, "assignment": t_as - t_vp, "obstacles": t_ob - t_as,
                     "routes": t_rt - t_ob, "total": t_rt - clock},
         ))

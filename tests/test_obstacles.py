@@ -16,7 +16,8 @@ def test_standing_actor_blocks_its_cell_and_close_cells_only():
     assert bv[0] == frozenset()  # step 0 is given, not chosen
     for k in range(1, 5):
         assert bv[k] == {g.vertex(2, 1)}
-    assert len(bv) == 5 and len(be) == 5
+    assert len(bv) == 6 and len(be) == 6
+    assert bv[5] == frozenset() and be[5] == frozenset()  # released past the horizon
     # Waiting in the actor's cell is blocked; moving next to it is not.
     assert (g.vertex(2, 1), g.vertex(2, 1)) in be[0]
     assert (g.vertex(1, 1), g.vertex(1, 1)) not in be[0]

@@ -1,0 +1,837 @@
+"""The world a multi-agent path finder sees, and the values solvers exchange.
+
+Conflict-based search and prioritized planning know the world only through the small
+:class:`Environment` protocol — start, moves, heuristic, one low-level search entry
+point, conflicts between two paths and the two constraints that resolve a conflict —
+as libMultiRobotPlanning's ``cbs.hpp`` does. :class:`GridEnvironment` implements it for
+the 4-connected :class:`~filmplan.grid.Grid` with wait moves, moving goals (goal
+tracks) and moving obstacles (actors); a 3D roadmap is a new environment, not an edit
+to the solvers.
+
+Time is the integer step ``k`` (``t = k * dt``). A path is one vertex per step from
+``k = 0``; after its end the agent stays on its last vertex forever. An agent's goal
+is a *track* ``g[0..T]``; past ``T`` the goal is ``g[T]`` forever (a static goal is a
+track of length 1). The agent's cost is its *join time*: the first step ``k*`` from
+which it is at ``g[k]`` at every later step.
+"""
+
+from __future__ import annotations
+
+from collections import Counter, deque
+from collections.abc import Iterable, Sequence
+from collections.abc import Set as AbstractSet
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from filmplan.errors import SceneError
+from filmplan.grid import UNREACHABLE, Grid
+from filmplan.mapf.astar import AgentPlan, space_time_astar
+
+__all__ = [
+    "Constraint",
+    "Conflict",
+    "SearchStats",
+    "MAPFResult",
+    "Environment",
+    "GridEnvironment",
+    "path_conflicts",
+    "PLAN_MODES",
+]
+
+#: Paths whose encoded keys are kept for the conflict-avoidance table.
+_PATH_CACHE_SIZE = 1 << 16
+#: Goals a low-level search can be asked for: the agent's own track, staying at its
+#: start, or parking anywhere it can stay forever.
+PLAN_MODES = ("goal", "stay", "park")
+
+
+# ---------------------------------------------------------------------- exchanged values
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Constraint:
+    """A negative constraint on one agent (Sharon et al. 2015).
+
+    Attributes
+    ----------
+    agent : int
+        Constrained agent.
+    k : int
+        Time step [steps]. Vertex constraint: not at ``v`` at step ``k``. Edge
+        constraint: not moving ``u -> v`` from step ``k`` to ``k + 1``.
+    v : int
+        Vertex (vertex constraint) or move target (edge constraint).
+    u : int
+        Move source of an edge constraint; -1 for a vertex constraint.
+    """
+
+    agent: int
+    k: int
+    v: int
+    u: int = -1
+
+    @property
+    def is_edge(self) -> bool:
+        """Whether this forbids a move rather than a vertex."""
+        return self.u >= 0
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Conflict:
+    """Two agents breaking the one-agent-per-vertex or no-swap rule.
+
+    Attributes
+    ----------
+    a, b : int
+        The agents, ``a < b``.
+    k : int
+        Step [steps] of a vertex conflict, or step the swap starts from.
+    v : int
+        Shared vertex; for a swap, where ``a`` moves to (``b`` moves ``v -> u``).
+    u : int
+        For a swap, where ``a`` moves from; -1 for a vertex conflict.
+    """
+
+    a: int
+    b: int
+    k: int
+    v: int
+    u: int = -1
+
+    @property
+    def is_edge(self) -> bool:
+        """Whether this is a swap (edge) conflict."""
+        return self.u >= 0
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class SearchStats:
+    """Counters of one solver run (libMultiRobotPlanning's expanded-node counters).
+
+    Attributes
+    ----------
+    nodes_expanded, nodes_generated : int
+        High-level (constraint tree) nodes expanded and generated, root included; a
+        node counts as expanded when it is taken off the open list, the solution node
+        too (a conflict-free root gives 1); prioritized planning counts one node per
+        agent it routed.
+    low_level_calls, low_level_expansions : int
+        Single-agent searches run, and states they expanded in total.
+    runtime_s : float
+        Wall-clock time [s].
+    """
+
+    nodes_expanded: int
+    nodes_generated: int
+    low_level_calls: int
+    low_level_expansions: int
+    runtime_s: float
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class MAPFResult:
+    """Paths for every agent, with cost, bound, status and statistics.
+
+    Attributes
+    ----------
+    paths : tuple of tuple of int
+        One vertex per step from ``k = 0`` per agent (stays on its last vertex after
+        the end); empty when the solver has no usable answer.
+    costs : tuple of (int or None)
+        Join time [steps] of each path with its goal track; None for an agent that was
+        not routed to its goal (prioritized fallback). Empty with no paths.
+    soc : int or None
+        Sum of costs [steps]; None unless every agent reaches its goal.
+    lower_bound : int or None
+        Proven lower bound on the optimal sum of costs [steps] (CBS: best open node
+        cost); None when no bound is known (an agent cannot reach its goal at all).
+    makespan : int or None
+        Steps of the longest path (``len - 1``); None without paths.
+    status : str
+        ``"optimal"``, ``"time_limit"``, ``"node_limit"``, ``"infeasible"``,
+        ``"fallback_prioritized"`` (CBS stopped, paths come from prioritized planning;
+        see ``fallback_from``), or prioritized planning's ``"solved"`` / ``"failed"``.
+    solver : str
+        Name of the solver called (``"cbs"`` also when its fallback made the paths).
+    stats : SearchStats
+        Counters; for a fallback, those of both runs together.
+    failed_agents : tuple of int
+        Agents whose path does not join their goal (prioritized planning).
+    unsafe_agents : tuple of int
+        Agents for which not even a collision-free holding path exists (their start is
+        run over by a moving obstacle they cannot escape); their paths break a rule.
+    fallback_from : str or None
+        Status of the CBS run that triggered the fallback.
+    message : str
+        One line saying what happened, for logs.
+    """
+
+    paths: tuple[tuple[int, ...], ...]
+    costs: tuple[int | None, ...]
+    soc: int | None
+    lower_bound: int | None
+    makespan: int | None
+    status: str
+    solver: str
+    stats: SearchStats
+    failed_agents: tuple[int, ...] = ()
+    unsafe_agents: tuple[int, ...] = ()
+    fallback_from: str | None = None
+    message: str = ""
+
+    @property
+    def reached_goals(self) -> bool:
+        """Whether there are paths and every agent's path joins its goal."""
+        return bool(self.paths) and not self.failed_agents and not self.unsafe_agents
+
+
+# ---------------------------------------------------------------------- the protocol
+@runtime_checkable
+class Environment(Protocol):
+    """What a MAPF solver may ask of the world.
+
+    Vertices are the integers ``0 .. n_vertices - 1``; agents ``0 .. n_agents - 1``.
+    """
+
+    @property
+    def n_agents(self) -> int:
+        """Number of agents."""
+        ...
+
+    @property
+    def n_vertices(self) -> int:
+        """Number of vertices."""
+        ...
+
+    def start(self, agent: int) -> int:
+        """Vertex of ``agent`` at step 0."""
+        ...
+
+    def goal(self, agent: int, k: int) -> int:
+        """Goal vertex of ``agent`` at step ``k`` (its track's last vertex past the end)."""
+        ...
+
+    def neighbours(self, v: int) -> Sequence[int]:
+        """Vertices one move from ``v`` (waiting is always a move too)."""
+        ...
+
+    def heuristic(self, agent: int, v: int, k: int) -> int:
+        """Admissible, consistent lower bound [steps] on ``join time - k`` from ``(v, k)``,
+        ignoring other agents, constraints and moving obstacles."""
+        ...
+
+    def plan(
+        self,
+        agent: int,
+        constraints: Iterable[Constraint] = (),
+        *,
+        avoid: Sequence[Sequence[int] | None] | None = None,
+        reserved: Sequence[Sequence[int]] = (),
+        mode: str = "goal",
+        deadline: float | None = None,
+    ) -> AgentPlan:
+        """Cheapest path of ``agent`` under its constraints (the low level)."""
+        ...
+
+    def conflicts(
+        self, a: int, path_a: Sequence[int], b: int, path_b: Sequence[int]
+    ) -> list[Conflict]:
+        """Every conflict between two agents' paths, earliest first."""
+        ...
+
+    def conflicts_with(
+        self, agent: int, path: Sequence[int], paths: Sequence[Sequence[int]]
+    ) -> list[Conflict]:
+        """Every conflict of ``agent`` on ``path`` with ``paths[b]``, ``b != agent``."""
+        ...
+
+    def split(self, conflict: Conflict) -> tuple[Constraint, Constraint]:
+        """The two constraints, one per agent, that each resolve ``conflict``."""
+        ...
+
+    def join_time(self, agent: int, path: Sequence[int]) -> int | None:
+        """Cost [steps] of ``path`` for ``agent``; None if it never joins its goal."""
+        ...
+
+
+def path_conflicts(a: int, path_a: Sequence[int], b: int, path_b: Sequence[int]) -> list[Conflict]:
+    """Vertex and swap conflicts between two paths on a graph, earliest first.
+
+    Agents stay on their last vertex after their path ends. The result uses the
+    agent order ``a < b`` whatever order they were passed in.
+
+    Examples
+    --------
+    >>> [c.k for c in path_conflicts(0, (1, 2, 3), 1, (3, 2))]
+    [1]
+    >>> path_conflicts(0, (1, 2), 1, (2, 1))[0].is_edge
+    True
+    """
+    if a > b:
+        a, b, path_a, path_b = b, a, path_b, path_a
+    if set(path_a).isdisjoint(path_b):
+        return []
+    la, lb = len(path_a), len(path_b)
+    size = max(la, lb)
+    pa = tuple(path_a) + (path_a[-1],) * (size - la)
+    pb = tuple(path_b) + (path_b[-1],) * (size - lb)
+    out: list[Conflict] = []
+    for k in range(size):
+        x, y = pa[k], pb[k]
+        if x == y:
+            out.append(Conflict(a=a, b=b, k=k, v=x))
+        elif k + 1 < size and pa[k + 1] == y and pb[k + 1] == x:
+            out.append(Conflict(a=a, b=b, k=k, v=y, u=x))
+    return out
+
+
+# ---------------------------------------------------------------------- the grid world
+def _bfs(moves: Sequence[Sequence[int]], source: int, n: int) -> list[int]:
+    """Exact distances [steps] from ``source`` over ``moves``; UNREACHABLE elsewhere."""
+    dist = [UNREACHABLE] * n
+    if not moves[source]:
+        return dist
+    dist[source] = 0
+    queue = deque([source])
+    while queue:
+        u = queue.popleft()
+        du = dist[u] + 1
+        for w in moves[u]:
+            if dist[w] == UNREACHABLE:
+                dist[w] = du
+                queue.append(w)
+    return dist
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class _PathKeys:
+    """One path encoded for look-ups, last vertex held up to step ``span``.
+
+    ``vertices``: vertex key of every step; ``swaps``: key of the move that would swap
+    with each of its moves (``v -> u`` for its ``u -> v``).
+    """
+
+    span: int
+    vertices: tuple[int, ...]
+    swaps: tuple[int, ...]
+
+
+class GridEnvironment:
+    """Agents on a 4-connected grid with wait moves, goal tracks and moving obstacles.
+
+    Parameters
+    ----------
+    grid : Grid
+        The map; vertices ``v = j * width + i``.
+    starts : sequence of int
+        Vertex of each agent at step 0; free, passable and pairwise distinct.
+    goals : sequence of sequence of int
+        Goal track ``g[0..T_i]`` of each agent, one vertex per step; the last vertex
+        is held forever and must be free, passable and different for every agent.
+        Track vertices need not be adjacent or free: where the track cannot be
+        followed, the agent simply cannot join before that step.
+    passable : array_like of bool, optional
+        Flat mask over vertices of the cells agents may use (e.g. clear of obstacles
+        by a safety radius); default every free cell.
+    blocked_vertices : sequence of frozenset of int, optional
+        Moving obstacles: ``blocked_vertices[k]`` holds the vertices no agent may be on
+        at step ``k``; past the end the last entry holds forever.
+    blocked_edges : sequence of frozenset of tuple of int, optional
+        ``blocked_edges[k]`` holds moves ``(u, v)`` no agent may make from step ``k``
+        to ``k + 1``, in either direction (pass an actor's own moves ``(a, b)`` to
+        forbid swapping with it); a wait ``(v, v)`` may be blocked too (an actor
+        sweeping over ``v`` within the step); past the end the last entry holds forever.
+
+    Raises
+    ------
+    SceneError
+        If a start or goal is out of the map, blocked or not passable, if two starts
+        or two final goals coincide, or if the counts of starts and goals differ.
+
+    Notes
+    -----
+    A start covered by a moving obstacle at step 0 is not an input error (an actor's
+    prediction can do that); no plan exists for that agent, so CBS reports
+    ``"infeasible"`` and prioritized planning marks it unsafe.
+
+    Examples
+    --------
+    >>> g = Grid.from_rows(["...", "..."])
+    >>> env = GridEnvironment(g, starts=[0], goals=[[2]])
+    >>> env.plan(0).path
+    (0, 1, 2)
+    """
+
+    __slots__ = (
+        "_grid",
+        "_n",
+        "_starts",
+        "_tracks",
+        "_usable",
+        "_moves",
+        "_nbr5",
+        "_bv",
+        "_be",
+        "_obs_horizon",
+        "_obs_keys",
+        "_obs_span",
+        "_rows",
+        "_zero_rows",
+        "_path_cache",
+        "_cat_source",
+        "_cat_span",
+        "_cat_full",
+    )
+
+    def __init__(
+        self,
+        grid: Grid,
+        starts: Sequence[int],
+        goals: Sequence[Sequence[int]],
+        *,
+        passable: Sequence[bool] | np.ndarray | None = None,
+        blocked_vertices: Sequence[Iterable[int]] = (),
+        blocked_edges: Sequence[Iterable[tuple[int, int]]] = (),
+    ) -> None:
+        if not isinstance(grid, Grid):
+            raise SceneError(f"grid must be a filmplan Grid, got {type(grid).__name__}")
+        n = grid.n_vertices
+        usable = ~grid.blocked.ravel()
+        if passable is not None:
+            mask = np.asarray(passable, dtype=bool).ravel()
+            if mask.size != n:
+                raise SceneError(f"passable must have one entry per vertex ({n}), got {mask.size}")
+            usable = usable & mask
+        self._grid = grid
+        self._n = n
+        self._usable = tuple(bool(x) for x in usable)
+        self._starts = tuple(
+            self._check_vertex(s, f"start of agent {a}") for a, s in enumerate(starts)
+        )
+        if len(goals) != len(self._starts):
+            raise SceneError(f"got {len(self._starts)} starts but {len(goals)} goal tracks")
+        tracks = []
+        for a, track in enumerate(goals):
+            if isinstance(track, (int, np.integer)):
+                raise SceneError(
+                    f"goal of agent {a} must be a track (sequence of vertices), got {track}"
+                )
+            t = tuple(self._vertex_index(v, f"goal track of agent {a}") for v in track)
+            if not t:
+                raise SceneError(f"goal track of agent {a} is empty")
+            self._check_vertex(t[-1], f"final goal of agent {a}")
+            tracks.append(t)
+        self._tracks = tuple(tracks)
+        self._check_distinct(self._starts, "start")
+        self._check_distinct([t[-1] for t in self._tracks], "final goal")
+
+        moves = []
+        for v in range(n):
+            if self._usable[v]:
+                moves.append((v, *(w for w in grid.neighbours(v) if self._usable[w])))
+            else:
+                moves.append(())
+        self._moves = tuple(moves)
+        nbr5 = np.arange(n, dtype=np.int64)[:, None].repeat(5, axis=1)
+        for v, mv in enumerate(moves):
+            nbr5[v, : len(mv)] = mv
+        self._nbr5 = nbr5
+
+        self._bv = tuple(
+            frozenset(self._vertex_index(v, f"blocked_vertices[{k}]") for v in vs)
+            for k, vs in enumerate(blocked_vertices)
+        )
+        be = []
+        for k, edges in enumerate(blocked_edges):
+            both: set[tuple[int, int]] = set()
+            for edge in edges:
+                u, v = (self._vertex_index(x, f"blocked_edges[{k}]") for x in edge)
+                both.add((u, v))
+                both.add((v, u))
+            be.append(frozenset(both))
+        self._be = tuple(be)
+        self._obs_horizon = max(len(self._bv) - 1, len(self._be) - 1, 0)
+        self._obs_keys: tuple[frozenset[int], frozenset[int]] = (frozenset(), frozenset())
+        self._obs_span = -1
+        self._rows: dict[tuple[int, str], list[list[int]]] = {}
+        self._zero_rows = [[0] * n]
+        self._cat_source: object = None
+        self._cat_span = -1
+        self._cat_full: tuple[Counter[int], Counter[int], list[_PathKeys | None]] = (
+            Counter(),
+            Counter(),
+            [],
+        )
+        self._path_cache: dict[tuple[int, ...], _PathKeys] = {}
+
+    # ------------------------------------------------------------------ input checks
+    def _vertex_index(self, v: object, what: str) -> int:
+        if not isinstance(v, (int, np.integer)) or isinstance(v, bool):
+            raise SceneError(f"{what}: vertices must be integers, got {v!r}")
+        if not 0 <= int(v) < self._n:
+            raise SceneError(f"{what}: vertex {v} is outside the map (0 .. {self._n - 1})")
+        return int(v)
+
+    def _check_vertex(self, v: object, what: str) -> int:
+        v = self._vertex_index(v, what)
+        if not self._usable[v]:
+            cell = self._grid.cell(v)
+            raise SceneError(f"{what}: vertex {v} (cell {cell}) is blocked or not passable")
+        return v
+
+    def _check_distinct(self, vertices: Sequence[int], what: str) -> None:
+        seen: dict[int, int] = {}
+        for a, v in enumerate(vertices):
+            if v in seen:
+                cell = self._grid.cell(v)
+                raise SceneError(
+                    f"agents {seen[v]} and {a} share the {what} vertex {v} (cell {cell})"
+                )
+            seen[v] = a
+
+    # ------------------------------------------------------------------ protocol
+    @property
+    def grid(self) -> Grid:
+        """The map."""
+        return self._grid
+
+    @property
+    def n_agents(self) -> int:
+        """Number of agents."""
+        return len(self._starts)
+
+    @property
+    def n_vertices(self) -> int:
+        """Number of grid cells (free or not)."""
+        return self._n
+
+    @property
+    def starts(self) -> tuple[int, ...]:
+        """Start vertex of each agent."""
+        return self._starts
+
+    @property
+    def goals(self) -> tuple[tuple[int, ...], ...]:
+        """Goal track of each agent."""
+        return self._tracks
+
+    def start(self, agent: int) -> int:
+        """Vertex of ``agent`` at step 0."""
+        return self._starts[agent]
+
+    def goal(self, agent: int, k: int) -> int:
+        """Goal vertex ``g(k)`` of ``agent`` at step ``k`` [steps]."""
+        track = self._tracks[agent]
+        return track[k] if k < len(track) else track[-1]
+
+    def neighbours(self, v: int) -> tuple[int, ...]:
+        """Passable 4-neighbours of ``v`` (the wait move is implied)."""
+        return self._moves[v][1:]
+
+    def heuristic(self, agent: int, v: int, k: int) -> int:
+        """Exact-distance lower bound [steps] on ``join time - k`` from ``(v, k)``.
+
+        ``min(min{k' - k : k <= k' < T, d_k'(v) <= k' - k}, max(T - k, d_T(v)))`` with
+        ``d_k'`` the distance map of ``g(k')``: the earliest step at which the agent,
+        alone in the world, can stand on its track. Consistent, so A* stays optimal.
+        """
+        rows = self._heuristic_rows(agent, "goal")
+        return rows[k if k < len(rows) else -1][v]
+
+    def plan(
+        self,
+        agent: int,
+        constraints: Iterable[Constraint] = (),
+        *,
+        avoid: Sequence[Sequence[int] | None] | None = None,
+        reserved: Sequence[Sequence[int]] = (),
+        mode: str = "goal",
+        deadline: float | None = None,
+    ) -> AgentPlan:
+        """Cheapest path of ``agent`` by join time: space-time A* (the CBS low level).
+
+        Parameters
+        ----------
+        agent : int
+            Agent to route.
+        constraints : iterable of Constraint
+            Its constraints (their ``agent`` field is not checked).
+        avoid : sequence of (sequence of int or None), optional
+            Current paths of all agents (indexed by agent; its own entry and None are
+            skipped): ties between equally short paths go to fewer conflicts with them.
+        reserved : sequence of sequence of int, optional
+            Paths the agent must not conflict with at all (prioritized planning); each
+            holds its last vertex forever.
+        mode : {"goal", "stay", "park"}
+            Route to the agent's goal track, back to (or never away from) its start, or
+            to any vertex it can keep forever.
+        deadline : float, optional
+            ``time.perf_counter()`` value [s] at which to give up.
+
+        Returns
+        -------
+        AgentPlan
+        """
+        if mode not in PLAN_MODES:
+            raise ValueError(f"mode must be one of {PLAN_MODES}, got {mode!r}")
+        n = self._n
+        if mode == "goal":
+            track: tuple[int, ...] | None = self._tracks[agent]
+        elif mode == "stay":
+            track = (self._starts[agent],)
+        else:
+            track = None
+        last = 0 if track is None else len(track) - 1
+
+        cons = list(constraints)
+        horizon = max(last, self._obs_horizon)
+        for c in cons:
+            horizon = max(horizon, c.k + 1)
+        for p in reserved:
+            horizon = max(horizon, len(p))
+        if avoid is not None:
+            for b, other in enumerate(avoid):
+                if b != agent and other:
+                    horizon = max(horizon, len(other))
+        S = horizon + 1
+
+        vforb: AbstractSet[int]
+        eforb: AbstractSet[int]
+        vforb, eforb = self._obstacle_keys(S)
+        if cons or reserved:
+            vset, eset = set(vforb), set(eforb)
+            for c in cons:
+                if c.u >= 0:
+                    eset.add((c.k * n + c.u) * n + c.v)
+                else:
+                    vset.add(c.k * n + c.v)
+            for p in reserved:
+                _reserve(p, n, S, vset, eset)
+            vforb, eforb = vset, eset
+
+        cat_v, cat_e = self._conflict_table(agent, avoid, S) if avoid is not None else ({}, {})
+
+        if mode == "park":
+            rows = self._zero_rows
+        else:
+            rows = self._heuristic_rows(agent, mode)
+        return space_time_astar(
+            start=self._starts[agent],
+            n_vertices=n,
+            moves=self._moves,
+            heuristic=rows,
+            track=track,
+            horizon=S,
+            vertex_forbidden=vforb,
+            edge_forbidden=eforb,
+            cat_vertex=cat_v,
+            cat_edge=cat_e,
+            deadline=deadline,
+        )
+
+    def conflicts(
+        self, a: int, path_a: Sequence[int], b: int, path_b: Sequence[int]
+    ) -> list[Conflict]:
+        """Vertex and swap conflicts between two agents' paths, earliest first."""
+        return path_conflicts(a, path_a, b, path_b)
+
+    def conflicts_with(
+        self, agent: int, path: Sequence[int], paths: Sequence[Sequence[int]]
+    ) -> list[Conflict]:
+        """Every conflict of ``agent`` on ``path`` with ``paths[b]`` for ``b != agent``.
+
+        Looks the path up in the occupancy table of ``paths`` (the one the low level
+        just used, when ``paths`` is the same tuple), so only agents that really meet
+        it are compared step by step.
+        """
+        horizon = max(len(path), *(len(p) for p in paths))
+        full_v, full_e, parts = self._table(paths, horizon)
+        mine = self._path_keys(path, horizon)
+        own = parts[agent]
+        n = self._n
+        met: set[int] = set()
+        for k in range(horizon + 1):
+            key = mine.vertices[k]
+            count = full_v.get(key, 0)
+            if own is not None and own.vertices[k] == key:
+                count -= 1
+            if count > 0:
+                v = key - k * n
+                met.update(
+                    b for b, p in enumerate(paths) if b != agent and p[k if k < len(p) else -1] == v
+                )
+        if full_e:
+            own_swaps = frozenset(own.swaps) if own is not None else frozenset()
+            for k in range(len(path) - 1):
+                u, v = path[k], path[k + 1]
+                if u != v:
+                    key = (k * n + u) * n + v
+                    count = full_e.get(key, 0) - (key in own_swaps)
+                    if count > 0:
+                        met.update(
+                            b
+                            for b, p in enumerate(paths)
+                            if b != agent and k + 1 < len(p) and p[k] == v and p[k + 1] == u
+                        )
+        out: list[Conflict] = []
+        for b in sorted(met):
+            out.extend(path_conflicts(agent, path, b, paths[b]))
+        return out
+
+    def split(self, conflict: Conflict) -> tuple[Constraint, Constraint]:
+        """Constraints for agents ``a`` and ``b`` that each resolve ``conflict``."""
+        c = conflict
+        if c.is_edge:
+            return (
+                Constraint(agent=c.a, k=c.k, v=c.v, u=c.u),
+                Constraint(agent=c.b, k=c.k, v=c.u, u=c.v),
+            )
+        return Constraint(agent=c.a, k=c.k, v=c.v), Constraint(agent=c.b, k=c.k, v=c.v)
+
+    def join_time(self, agent: int, path: Sequence[int]) -> int | None:
+        """Join time [steps] of ``path`` with the agent's goal track; None if never."""
+        track = self._tracks[agent]
+        if not path:
+            return None
+        end = max(len(path), len(track)) - 1
+        pos = path[end] if end < len(path) else path[-1]
+        if pos != self.goal(agent, end):
+            return None
+        k = end
+        while k > 0 and (path[k - 1] if k - 1 < len(path) else path[-1]) == self.goal(agent, k - 1):
+            k -= 1
+        return k
+
+    # ------------------------------------------------------------------ caches
+    def _heuristic_rows(self, agent: int, mode: str) -> list[list[int]]:
+        """Rows ``h[k][v]`` for ``k = 0 .. T`` (the last row serves every later step)."""
+        key = (agent, mode)
+        rows = self._rows.get(key)
+        if rows is not None:
+            return rows
+        track = self._tracks[agent] if mode == "goal" else (self._starts[agent],)
+        n = self._n
+        h = np.array(_bfs(self._moves, track[-1], n), dtype=np.int64)
+        table = [h]
+        # h_k(v) = 0 on g(k), else 1 + min over moves of h_{k+1}: the earliest meeting
+        # with the track, which equals the min-over-k' formula of the docstring.
+        for k in range(len(track) - 2, -1, -1):
+            h = np.minimum(h[self._nbr5].min(axis=1) + 1, UNREACHABLE)
+            if self._usable[track[k]]:
+                h[track[k]] = 0
+            table.append(h)
+        table.reverse()
+        rows = [row.tolist() for row in table]
+        self._rows[key] = rows
+        return rows
+
+    def _table(
+        self, paths: Sequence[Sequence[int] | None], horizon: int
+    ) -> tuple[Counter[int], Counter[int], list[_PathKeys | None]]:
+        """Occupancy counts of all ``paths`` by vertex key and by swap key.
+
+        Kept for the last tuple of paths asked for: CBS asks for both children of a
+        node, and for their conflicts, with the same tuple.
+        """
+        if paths is self._cat_source and self._cat_span >= horizon:
+            return self._cat_full
+        parts = [self._path_keys(p, horizon) if p else None for p in paths]
+        full_v: Counter[int] = Counter()
+        full_e: Counter[int] = Counter()
+        for part in parts:
+            if part is not None:
+                full_v.update(part.vertices)
+                full_e.update(part.swaps)
+        if isinstance(paths, tuple):
+            self._cat_source, self._cat_span = paths, horizon
+            self._cat_full = (full_v, full_e, parts)
+        return full_v, full_e, parts
+
+    def _conflict_table(
+        self, agent: int, avoid: Sequence[Sequence[int] | None], horizon: int
+    ) -> tuple[dict[int, int], dict[int, int]]:
+        """Conflict-avoidance table of every path in ``avoid`` but ``agent``'s own."""
+        if not isinstance(avoid, tuple):
+            # The root's growing list: count the others directly.
+            cat_v: Counter[int] = Counter()
+            cat_e: Counter[int] = Counter()
+            for b, p in enumerate(avoid):
+                if p and b != agent:
+                    part = self._path_keys(p, horizon)
+                    cat_v.update(part.vertices)
+                    cat_e.update(part.swaps)
+            return cat_v, cat_e
+        full_v, full_e, parts = self._table(avoid, horizon)
+        own = parts[agent] if agent < len(parts) else None
+        if own is None:
+            return full_v, full_e
+        mine_v, mine_e = dict(full_v), dict(full_e)
+        for key in own.vertices:
+            mine_v[key] -= 1
+        for key in own.swaps:
+            mine_e[key] -= 1
+        return mine_v, mine_e
+
+    def _path_keys(self, path: Sequence[int], horizon: int) -> _PathKeys:
+        """Encoded keys of ``path`` up to at least ``horizon`` steps (cached per path).
+
+        Keys past a later call's shorter horizon are never looked up, so one cached
+        entry serves every horizon up to the one it was built for.
+        """
+        key = tuple(path)
+        hit = self._path_cache.get(key)
+        if hit is not None and hit.span >= horizon:
+            return hit
+        if len(self._path_cache) >= _PATH_CACHE_SIZE:
+            self._path_cache.clear()
+        n = self._n
+        last = len(key) - 1
+        span = max(horizon, last + 32)
+        vertices = tuple(k * n + key[k] for k in range(last)) + tuple(
+            k * n + key[last] for k in range(last, span + 1)
+        )
+        entry = _PathKeys(
+            span=span,
+            vertices=vertices,
+            swaps=tuple(
+                (k * n + key[k + 1]) * n + key[k] for k in range(last) if key[k] != key[k + 1]
+            ),
+        )
+        self._path_cache[key] = entry
+        return entry
+
+    def _obstacle_keys(self, horizon: int) -> tuple[frozenset[int], frozenset[int]]:
+        """Encoded moving obstacles up to ``horizon`` steps (cached, grown as needed).
+
+        A set built for a longer horizon also serves a shorter one: keys past the
+        shorter horizon are never looked up, and the held last entry makes the layer at
+        any horizon ``>= _obs_horizon`` mean "forever".
+        """
+        if not self._bv and not self._be:
+            return self._obs_keys
+        if horizon > self._obs_span:
+            span = max(horizon, 2 * self._obs_span, 16)
+            n = self._n
+            vkeys: set[int] = set()
+            ekeys: set[int] = set()
+            for k in range(span + 1):
+                if self._bv:
+                    for v in self._bv[min(k, len(self._bv) - 1)]:
+                        vkeys.add(k * n + v)
+                if self._be:
+                    for u, v in self._be[min(k, len(self._be) - 1)]:
+                        ekeys.add((k * n + u) * n + v)
+            self._obs_keys = (frozenset(vkeys), frozenset(ekeys))
+            self._obs_span = span
+        return self._obs_keys
+
+
+def _reserve(path: Sequence[int], n: int, horizon: int, vforb: set[int], eforb: set[int]) -> None:
+    """Forbid every vertex and swap of ``path``, its last vertex held forever."""
+    last = len(path) - 1
+    for k in range(horizon + 1):
+        vforb.add(k * n + path[k if k < last else last])
+    for k in range(min(last, horizon)):
+        u, v = path[k], path[k + 1]
+        if u != v:
+            eforb.add((k * n + v) * n + u)

@@ -1,0 +1,314 @@
+"""MovingAI MAPF benchmark runs: ``.scen`` files and the ``filmplan mapf`` command.
+
+Implements the contract of ``spec/mapf.md``: take the first ``K`` agents of a
+scenario on a MovingAI map, solve, and report one JSON object (optionally the paths).
+
+References
+----------
+Stern et al., "Multi-Agent Pathfinding: Definitions, Variants, and Benchmarks",
+SoCS 2019.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from filmplan.errors import FilmplanError, SceneError
+from filmplan.grid import Grid
+from filmplan.mapf.cbs import solve_cbs
+from filmplan.mapf.env import GridEnvironment, MAPFResult
+from filmplan.mapf.prioritized import solve_prioritized
+
+__all__ = [
+    "ScenarioAgent",
+    "read_scenario",
+    "run_mapf",
+    "paths_document",
+    "add_mapf_arguments",
+    "mapf_command",
+    "SOLVERS",
+    "AVAILABLE_SOLVERS",
+    "CBS_SWITCHES",
+]
+
+logger = logging.getLogger(__name__)
+
+#: Solver names of spec/mapf.md.
+SOLVERS = ("cbs", "ecbs", "eecbs", "lacam", "pibt", "prioritized")
+#: The ones this version implements.
+AVAILABLE_SOLVERS = ("cbs", "prioritized")
+#: CBS improvement switches and their defaults (``--no-<name>`` on the command line).
+CBS_SWITCHES = {"conflict_avoidance": True, "cardinal_lookahead": True}
+#: Conflicts tried per expansion when ``cardinal_lookahead`` is on.
+LOOKAHEAD = 8
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ScenarioAgent:
+    """One agent of a scenario: start and goal cells ``(x, y)`` = (column, row)."""
+
+    start: tuple[int, int]
+    goal: tuple[int, int]
+    optimal_length: float
+
+
+def read_scenario(path: str | Path, k: int) -> list[ScenarioAgent]:
+    """The first ``k`` agents of a MovingAI ``.scen`` file (version 1).
+
+    Parameters
+    ----------
+    path : str or Path
+        Scenario file: ``version 1`` then tab-separated rows ``bucket, map, width,
+        height, start x, start y, goal x, goal y, optimal length``.
+    k : int
+        Number of agents to take, from the top.
+
+    Returns
+    -------
+    list of ScenarioAgent
+
+    Raises
+    ------
+    SceneError
+        If the file is missing or malformed, or has fewer than ``k`` agents.
+    """
+    path = Path(path)
+    if k < 1:
+        raise SceneError(f"{path}: number of agents must be at least 1, got {k}")
+    try:
+        lines = path.read_text().splitlines()
+    except OSError as exc:
+        raise SceneError(f"{path}: cannot read scenario file ({exc.strerror})") from None
+    lines = [ln for ln in lines if ln.strip()]
+    if not lines or lines[0].split() != ["version", "1"]:
+        raise SceneError(f"{path}: line 1: scenario must start with 'version 1'")
+    body = lines[1:]
+    if len(body) < k:
+        raise SceneError(f"{path}: asked for {k} agents but the scenario has {len(body)}")
+    agents = []
+    for n, line in enumerate(body[:k], start=2):
+        cols = line.split("\t")
+        if len(cols) != 9:
+            cols = line.split()
+        if len(cols) != 9:
+            raise SceneError(f"{path}: line {n}: expected 9 tab-separated columns, got {len(cols)}")
+        try:
+            sx, sy, gx, gy = (int(c) for c in cols[4:8])
+            length = float(cols[8])
+        except ValueError:
+            raise SceneError(f"{path}: line {n}: start, goal and length must be numbers") from None
+        agents.append(ScenarioAgent(start=(sx, sy), goal=(gx, gy), optimal_length=length))
+    return agents
+
+
+def _environment(grid: Grid, agents: Sequence[ScenarioAgent], scen: Path) -> GridEnvironment:
+    starts, goals = [], []
+    for n, agent in enumerate(agents):
+        for what, (x, y) in (("start", agent.start), ("goal", agent.goal)):
+            if not grid.is_free(x, y):
+                raise SceneError(
+                    f"{scen}: agent {n}: {what} ({x}, {y}) is outside the map or blocked"
+                )
+        starts.append(grid.vertex(*agent.start))
+        goals.append([grid.vertex(*agent.goal)])
+    try:
+        return GridEnvironment(grid, starts, goals)
+    except SceneError as exc:
+        raise SceneError(f"{scen}: {exc}") from None
+
+
+def paths_document(
+    map_path: str | Path, grid: Grid, env: GridEnvironment, result: MAPFResult
+) -> dict:
+    """The ``--paths-out`` document: map name and, per agent, start, goal and path in
+    cells ``[x, y]``, one per step from ``t = 0``, ending on the goal."""
+    agents = []
+    for a, path in enumerate(result.paths):
+        agents.append(
+            {
+                "start": list(grid.cell(env.start(a))),
+                "goal": list(grid.cell(env.goals[a][-1])),
+                "path": [list(grid.cell(v)) for v in path],
+            }
+        )
+    return {"map": Path(map_path).name, "agents": agents}
+
+
+def run_mapf(
+    map_path: str | Path,
+    scen_path: str | Path,
+    k: int,
+    solver: str = "cbs",
+    w: float = 1.2,
+    time_limit: float = 60.0,
+    *,
+    node_limit: int | None = None,
+    paths_out: str | Path | None = None,
+    **switches: bool,
+) -> dict[str, Any]:
+    """Solve the first ``k`` agents of a MovingAI scenario; the JSON object of spec/mapf.md.
+
+    Parameters
+    ----------
+    map_path, scen_path : str or Path
+        MovingAI ``.map`` and ``.scen`` files.
+    k : int
+        Number of agents (the first ``k`` rows of the scenario).
+    solver : str
+        ``"cbs"`` (optimal) or ``"prioritized"``; ``ecbs``, ``eecbs``, ``lacam`` and
+        ``pibt`` are named by the spec but not available yet.
+    w : float
+        Suboptimality factor of the bounded-suboptimal solvers (unused by cbs).
+    time_limit : float
+        Wall-clock budget [s].
+    node_limit : int, optional
+        Budget of CBS high-level expansions (deterministic).
+    paths_out : str or Path, optional
+        Where to write the paths document (:func:`paths_document`) when solved.
+    **switches : bool
+        CBS improvements by name (:data:`CBS_SWITCHES`), all on by default:
+        ``conflict_avoidance`` (low-level tie-breaking) and ``cardinal_lookahead``
+        (prefer cardinal conflicts among the 8 earliest).
+
+    Returns
+    -------
+    dict
+        ``solver, agents, solved, soc, makespan, lower_bound, runtime_s,
+        nodes_expanded, nodes_generated``; ``soc`` and ``makespan`` are None unless
+        solved.
+
+    Raises
+    ------
+    SceneError
+        For a missing or malformed file, ``k`` larger than the scenario, an unknown or
+        unavailable solver, or an unknown switch.
+    """
+    if solver not in SOLVERS:
+        raise SceneError(f"unknown solver {solver!r}; choose from {', '.join(SOLVERS)}")
+    if solver not in AVAILABLE_SOLVERS:
+        raise SceneError(
+            f"solver {solver!r} is not available in this version of filmplan; "
+            f"available: {', '.join(AVAILABLE_SOLVERS)}"
+        )
+    unknown = sorted(set(switches) - set(CBS_SWITCHES))
+    if unknown:
+        raise SceneError(f"unknown solver switch {unknown[0]!r}; known: {', '.join(CBS_SWITCHES)}")
+    if not w >= 1.0:
+        raise SceneError(f"suboptimality factor w must be >= 1, got {w}")
+    if not time_limit > 0:
+        raise SceneError(f"time limit must be positive [s], got {time_limit}")
+    if node_limit is not None and node_limit < 0:
+        raise SceneError(f"node limit must be >= 0, got {node_limit}")
+    grid = Grid.from_movingai(map_path)
+    agents = read_scenario(scen_path, k)
+    env = _environment(grid, agents, Path(scen_path))
+    options = {**CBS_SWITCHES, **switches}
+    if solver == "cbs":
+        result = solve_cbs(
+            env,
+            time_limit=time_limit,
+            node_limit=node_limit,
+            conflict_avoidance=options["conflict_avoidance"],
+            cardinal_lookahead=LOOKAHEAD if options["cardinal_lookahead"] else 1,
+        )
+        solved = result.status == "optimal"
+    else:
+        result = solve_prioritized(env, time_limit=time_limit)
+        solved = result.status == "solved"
+    if solved and paths_out is not None:
+        doc = paths_document(map_path, grid, env, result)
+        try:
+            Path(paths_out).write_text(json.dumps(doc) + "\n")
+        except OSError as exc:
+            raise SceneError(f"{paths_out}: cannot write paths file ({exc.strerror})") from None
+    logger.info("mapf %s k=%d: %s", solver, k, result.message)
+    return {
+        "solver": solver,
+        "agents": k,
+        "solved": solved,
+        "soc": result.soc if solved else None,
+        "makespan": result.makespan if solved else None,
+        "lower_bound": result.lower_bound,
+        "runtime_s": round(result.stats.runtime_s, 4),
+        "nodes_expanded": result.stats.nodes_expanded,
+        "nodes_generated": result.stats.nodes_generated,
+    }
+
+
+def add_mapf_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the arguments of ``filmplan mapf`` (spec/mapf.md) to ``parser``."""
+    parser.add_argument("map", help="MovingAI .map file")
+    parser.add_argument("scen", help="MovingAI .scen file (version 1)")
+    parser.add_argument(
+        "--agents",
+        "-k",
+        type=int,
+        required=True,
+        metavar="K",
+        help="number of agents: the first K of the scenario",
+    )
+    parser.add_argument(
+        "--solver",
+        default="cbs",
+        metavar="NAME",
+        help=f"one of {', '.join(SOLVERS)} (available now: "
+        f"{', '.join(AVAILABLE_SOLVERS)}; default cbs)",
+    )
+    parser.add_argument(
+        "--w", type=float, default=1.2, help="suboptimality factor of ecbs/eecbs (default 1.2)"
+    )
+    parser.add_argument(
+        "--time-limit",
+        type=float,
+        default=60.0,
+        metavar="SECONDS",
+        help="wall-clock budget [s] (default 60)",
+    )
+    parser.add_argument(
+        "--node-limit",
+        type=int,
+        default=None,
+        metavar="N",
+        help="budget of CBS high-level expansions (deterministic)",
+    )
+    parser.add_argument(
+        "--paths-out", default=None, metavar="FILE", help="write the paths as JSON to FILE"
+    )
+    for name, default in CBS_SWITCHES.items():
+        flag = name.replace("_", "-")
+        parser.add_argument(
+            f"--no-{flag}",
+            dest=name,
+            action="store_false",
+            default=default,
+            help=f"CBS switch: turn off {name.replace('_', ' ')}",
+        )
+
+
+def mapf_command(args: argparse.Namespace) -> int:
+    """Run ``filmplan mapf``: one JSON line on stdout; exit status 0, or 2 for bad input
+    (one-line error on stderr)."""
+    try:
+        out = run_mapf(
+            args.map,
+            args.scen,
+            args.agents,
+            solver=args.solver,
+            w=args.w,
+            time_limit=args.time_limit,
+            node_limit=args.node_limit,
+            paths_out=args.paths_out,
+            **{name: getattr(args, name) for name in CBS_SWITCHES},
+        )
+    except FilmplanError as exc:
+        sys.stderr.write(f"filmplan mapf: error: {exc}\n")
+        return 2
+    sys.stdout.write(json.dumps(out) + "\n")
+    return 0

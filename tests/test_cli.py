@@ -1,0 +1,77 @@
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from filmplan.cli import main
+
+HERE = Path(__file__).parent
+SHARED = HERE.parents[1] / "shared" / "data" / "movingai"
+
+
+def test_plan_writes_plan_and_pictures(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["plan", str(HERE / "scenes" / "bottleneck.yaml"), "--out", str(out)]) == 0
+    doc = json.loads((out / "plan.json").read_text())
+    assert doc["format"] == "filmplan.plan/1" and doc["scene"] == "bottleneck"
+    for png in ("plan.png", "snapshots.png"):
+        assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "coverage" in capsys.readouterr().out
+
+
+def test_bad_scene_exits_2_with_one_line_and_writes_nothing(tmp_path, scene_dict):
+    scene_dict["drones"]["starts"].append([3.5, 1.5])
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump(scene_dict))
+    out = tmp_path / "out"
+    proc = subprocess.run([sys.executable, "-m", "filmplan.cli", "plan", str(bad), "--out", str(out)],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [
+        f"filmplan: error: {bad}: drones.starts[2] (3.5, 1.5) lies in a blocked cell"]
+    assert proc.stdout == ""
+    assert not out.exists()
+
+
+def test_missing_scene_exits_2(tmp_path, capsys):
+    assert main(["plan", str(tmp_path / "none.yaml"), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("filmplan: error: ") and "none.yaml: cannot read scene file" in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_generate_round_trips(tmp_path):
+    out = tmp_path / "s.yaml"
+    assert main(["generate", "--drones", "3", "--actors", "2", "--density", "0.1", "--size", "14",
+                 "--seed", "2", "--out", str(out)]) == 0
+    from filmplan.scene import load_scene
+
+    s = load_scene(out)
+    assert s.drones.count == 3 and len(s.actors) == 2
+
+
+@pytest.mark.skipif(not SHARED.exists(), reason="shared MovingAI data not present")
+def test_mapf_prints_one_json_line(tmp_path, capsys):
+    paths = tmp_path / "paths.json"
+    rc = main(["mapf", str(SHARED / "random-32-32-10.map"), str(SHARED / "random-32-32-10-random-1.scen"),
+               "--agents", "10", "--paths-out", str(paths)])
+    assert rc == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert len(lines) == 1
+    res = json.loads(lines[0])
+    assert res["solved"] is True and res["soc"] == 232 and res["agents"] == 10
+    doc = json.loads(paths.read_text())
+    assert len(doc["agents"]) == 10
+    for a in doc["agents"]:
+        assert a["path"][0] == a["start"] and a["path"][-1] == a["goal"]
+
+
+@pytest.mark.skipif(not SHARED.exists(), reason="shared MovingAI data not present")
+def test_mapf_bad_input_exits_2(capsys):
+    rc = main(["mapf", str(SHARED / "random-32-32-10.map"), str(SHARED / "random-32-32-10-random-1.scen"),
+               "--agents", "100000"])
+    assert rc == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1

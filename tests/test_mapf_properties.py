@@ -1,0 +1,342 @@
+"""Property tests: random small worlds give valid plans, and CBS is optimal.
+
+Optimality is checked against an independent joint-state search over all agents at
+once (it shares no code with the planners): a state is the step, every agent's vertex
+and which agents have *committed* to their goal track (joined it for good). Each step
+costs one per uncommitted agent, so the cheapest way to commit everyone is the minimum
+sum of join times.
+"""
+
+from __future__ import annotations
+
+import heapq
+import itertools
+from collections import deque
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from filmplan.grid import Grid
+from filmplan.mapf.cbs import solve_cbs
+from filmplan.mapf.env import GridEnvironment
+from filmplan.mapf.prioritized import solve_prioritized
+from filmplan.mapf.validate import join_times, validate_paths
+
+INF = float("inf")
+
+
+# ---------------------------------------------------------------- the brute force
+def _grid_moves(grid: Grid, passable) -> list[tuple[int, ...]]:
+    w, h = grid.width, grid.height
+    ok = [
+        not grid.blocked[v // w, v % w] and (passable is None or passable[v]) for v in range(w * h)
+    ]
+    moves = []
+    for v in range(w * h):
+        i, j = v % w, v // w
+        if not ok[v]:
+            moves.append(())
+            continue
+        nb = [v]
+        for a, b in ((i + 1, j), (i - 1, j), (i, j + 1), (i, j - 1)):
+            if 0 <= a < w and 0 <= b < h and ok[b * w + a]:
+                nb.append(b * w + a)
+        moves.append(tuple(nb))
+    return moves
+
+
+def _bfs(moves, src):
+    d = {src: 0} if moves[src] else {}
+    q = deque(d)
+    while q:
+        u = q.popleft()
+        for x in moves[u]:
+            if x not in d:
+                d[x] = d[u] + 1
+                q.append(x)
+    return d
+
+
+def brute_force_soc(grid, starts, goals, blocked_vertices=(), blocked_edges=(), passable=None):
+    """Minimum sum of join times by A* over joint states; None if there is no plan."""
+    moves = _grid_moves(grid, passable)
+    m = len(starts)
+    bv = [frozenset(s) for s in blocked_vertices]
+    be = [frozenset(e) | frozenset((b, a) for a, b in e) for e in blocked_edges]
+    horizon = max([len(t) - 1 for t in goals] + [len(bv) - 1, len(be) - 1, 0])
+
+    def g(i, k):
+        t = goals[i]
+        return t[k] if k < len(t) else t[-1]
+
+    def vblocked(v, k):
+        return bool(bv) and v in bv[min(k, len(bv) - 1)]
+
+    def eblocked(u, v, k):
+        return bool(be) and (u, v) in be[min(k, len(be) - 1)]
+
+    dists = [[_bfs(moves, g(i, k)) for k in range(len(goals[i]))] for i in range(m)]
+
+    def lb(i, v, k):
+        """Earliest step at which agent i alone can stand on its track, minus k."""
+        t = len(goals[i]) - 1
+        for kk in range(k, t):
+            if dists[i][kk].get(v, INF) <= kk - k:
+                return kk - k
+        return max(t - k, dists[i][t].get(v, INF))
+
+    def h(pos, mask, k):
+        return sum(lb(i, pos[i], k) for i in range(m) if not mask >> i & 1)
+
+    def commits(pos, mask, k):
+        free = [i for i in range(m) if not mask >> i & 1 and pos[i] == g(i, k)]
+        for r in range(len(free) + 1):
+            for sub in itertools.combinations(free, r):
+                yield mask | sum(1 << i for i in sub)
+
+    if any(not moves[s] or vblocked(s, 0) for s in starts):
+        return None
+    full = (1 << m) - 1
+    heap, best = [], {}
+    for mask in commits(tuple(starts), 0, 0):
+        state = (0, tuple(starts), mask)
+        best[state] = 0
+        heapq.heappush(heap, (h(state[1], mask, 0), 0, state))
+    while heap:
+        f, cost, state = heapq.heappop(heap)
+        if f == INF:
+            return None
+        if best.get(state, INF) < cost:
+            continue
+        k, pos, mask = state
+        if mask == full and k >= horizon:
+            return cost
+        step = m - bin(mask).count("1")
+        options = []
+        for i in range(m):
+            if mask >> i & 1:
+                nxt = g(i, k + 1)
+                options.append((nxt,) if nxt in moves[pos[i]] else ())
+            else:
+                options.append(moves[pos[i]])
+        for new in itertools.product(*options):
+            if len(set(new)) < m:
+                continue
+            if any(vblocked(x, k + 1) for x in new):
+                continue
+            if any(pos[i] != new[i] and eblocked(pos[i], new[i], k) for i in range(m)):
+                continue
+            if any(
+                pos[i] == new[j] and pos[j] == new[i] and pos[i] != new[i]
+                for i in range(m)
+                for j in range(i + 1, m)
+            ):
+                continue
+            k1 = min(k + 1, horizon)
+            for nmask in commits(new, mask, k + 1):
+                nstate = (k1, new, nmask)
+                ncost = cost + step
+                if ncost < best.get(nstate, INF):
+                    best[nstate] = ncost
+                    heapq.heappush(heap, (ncost + h(new, nmask, k + 1), ncost, nstate))
+    return None
+
+
+# ---------------------------------------------------------------- fixed instances
+POCKET = Grid.from_rows(["@.@", "..."])
+OPEN3 = Grid.from_rows(["...", "...", "..."])
+STEP_ASIDE = Grid.from_rows(["...", "@.@"])
+CORRIDOR = Grid.from_rows(["......"])
+ACTOR_MAP = Grid.from_rows(["@@@.@@@", ".......", "@.@@@.@"])
+ACTOR = [ACTOR_MAP.vertex(i, 1) for i in range(7)]
+ACTOR_BV = [frozenset({v}) for v in ACTOR] + [frozenset()]
+ACTOR_BE = [frozenset({(a, b)}) for a, b in itertools.pairwise(ACTOR)] + [frozenset()]
+
+KNOWN = {
+    # name: (grid, starts, goals, blocked_vertices, blocked_edges, optimal sum of costs)
+    "corridor swap with a side pocket": (POCKET, [3, 5], [[5], [3]], (), (), 7),
+    "head-on in an open grid": (OPEN3, [3, 5], [[5], [3]], (), (), 6),
+    "crossing in an open grid": (OPEN3, [3, 1], [[5], [7]], (), (), 5),
+    "step aside from its goal and come back": (STEP_ASIDE, [0, 1], [[2], [1]], (), (), 4),
+    "three agents rotate in an open grid": (OPEN3, [0, 2, 8], [[2], [8], [0]], (), (), 8),
+    "three agents cross in an open grid": (OPEN3, [3, 1, 5], [[5], [7], [3]], (), (), None),
+    "goal slides along a corridor": (CORRIDOR, [0], [[3, 4, 5]], (), (), 5),
+    "reach a goal coming the other way and follow it": (
+        Grid.from_rows(["........"]),
+        [0],
+        [[7, 6, 5, 4, 3, 2, 1]],
+        (),
+        (),
+        4,
+    ),
+    "dodge an actor walking the corridor": (
+        ACTOR_MAP,
+        [ACTOR_MAP.vertex(5, 1)],
+        [[ACTOR_MAP.vertex(1, 1)]],
+        ACTOR_BV,
+        ACTOR_BE,
+        6,
+    ),
+    "catch a creeping goal across another agent's route": (
+        Grid.from_rows(["......", "......"]),
+        [5, 6],
+        [[10, 10, 9, 9, 8, 8, 7], [11]],
+        (),
+        (),
+        9,
+    ),
+    "two agents dodge an actor": (
+        ACTOR_MAP,
+        [ACTOR_MAP.vertex(5, 1), ACTOR_MAP.vertex(4, 1)],
+        [[ACTOR_MAP.vertex(1, 1)], [ACTOR_MAP.vertex(2, 1)]],
+        ACTOR_BV,
+        ACTOR_BE,
+        20,
+    ),
+}
+
+
+@pytest.mark.parametrize("name", sorted(KNOWN))
+def test_known_optima_match_brute_force(name):
+    grid, starts, goals, bv, be, optimum = KNOWN[name]
+    brute = brute_force_soc(grid, starts, goals, bv, be)
+    if optimum is not None:
+        assert brute == optimum
+    env = GridEnvironment(grid, starts, goals, blocked_vertices=bv, blocked_edges=be)
+    r = solve_cbs(env, node_limit=5000, time_limit=None)
+    assert r.status == "optimal" and r.soc == brute
+    assert validate_paths(grid, starts, goals, r.paths, blocked_vertices=bv, blocked_edges=be) == []
+    assert list(r.costs) == join_times(goals, r.paths)
+
+
+# ---------------------------------------------------------------- random worlds
+def random_instance(seed, max_side, max_agents, moving=True):
+    """A small random world: grid, agents with static or moving goals, an actor."""
+    rng = np.random.default_rng(seed)
+    w, h = int(rng.integers(3, max_side + 1)), int(rng.integers(2, max_side + 1))
+    grid = Grid.random(w, h, float(rng.choice([0.0, 0.1, 0.2, 0.3])), rng)
+    free = [int(v) for v in grid.free_vertices()]
+    m = 1 if rng.random() < 0.1 else int(rng.integers(2, max_agents + 1))
+    if len(free) < 2 * m + 1:
+        return None
+    picks = [int(v) for v in rng.choice(free, size=2 * m, replace=False)]
+    starts, finals = picks[:m], picks[m:]
+    goals = []
+    for a in range(m):
+        if not moving or rng.random() < 0.5:
+            goals.append([finals[a]])
+            continue
+        # A track ending on the final goal; mostly a walk, sometimes with jumps.
+        track = [finals[a]]
+        for _ in range(int(rng.integers(1, 4))):
+            v = track[-1]
+            nb = [v, *grid.neighbours(v)] if rng.random() < 0.85 else free
+            track.append(int(rng.choice(nb)))
+        track.reverse()
+        track[-1] = finals[a]
+        goals.append(track)
+    bv, be = [], []
+    if moving and rng.random() < 0.6:
+        v = int(rng.choice(free))
+        walk = [v]
+        for _ in range(int(rng.integers(1, 5))):
+            v = int(rng.choice([v, *grid.neighbours(v)]))
+            walk.append(v)
+        bv = [frozenset({x}) for x in walk]
+        be = [frozenset({(x, y)}) for x, y in itertools.pairwise(walk)]
+        if rng.random() < 0.5:  # the actor leaves the map after its walk
+            bv.append(frozenset())
+            be.append(frozenset())
+    return grid, starts, goals, bv, be
+
+
+def rule_errors_of_fallback(result, grid, starts, goals, bv, be):
+    """Validator messages that matter for a fallback: everything but the goals of
+    the agents it reports as failed, and nothing about agents it reports unsafe."""
+    errors = validate_paths(
+        grid, starts, goals, result.paths, blocked_vertices=bv, blocked_edges=be
+    )
+    excused = set(result.unsafe_agents)
+    out = []
+    for e in errors:
+        words = e.split()
+        if "ends on" in e and int(words[1].rstrip(":")) in result.failed_agents:
+            continue
+        agents = {int(w.rstrip(":")) for w in words[1:4] if w.rstrip(":").isdigit()}
+        if agents & excused:
+            continue
+        out.append(e)
+    return out
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**32 - 1), lookahead=st.sampled_from([1, 8]))
+def test_cbs_matches_brute_force_on_tiny_worlds(seed, lookahead):
+    inst = random_instance(seed, max_side=4, max_agents=3)
+    if inst is None:
+        return
+    grid, starts, goals, bv, be = inst
+    if len(starts) == 3 and grid.n_vertices > 12:
+        starts, goals = starts[:2], goals[:2]
+    brute = brute_force_soc(grid, starts, goals, bv, be)
+    env = GridEnvironment(grid, starts, goals, blocked_vertices=bv, blocked_edges=be)
+    r = solve_cbs(env, node_limit=400, time_limit=None, cardinal_lookahead=lookahead)
+    if brute is None:
+        assert r.status != "optimal"
+        return
+    if r.status == "node_limit":  # CBS may not prove some tiny instances quickly
+        assert r.lower_bound <= brute
+        return
+    assert r.status == "optimal"
+    assert r.soc == brute
+    assert validate_paths(grid, starts, goals, r.paths, blocked_vertices=bv, blocked_edges=be) == []
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**32 - 1))
+def test_random_worlds_give_valid_plans(seed):
+    inst = random_instance(seed, max_side=6, max_agents=4)
+    if inst is None:
+        return
+    grid, starts, goals, bv, be = inst
+    env = GridEnvironment(grid, starts, goals, blocked_vertices=bv, blocked_edges=be)
+    r = solve_cbs(env, node_limit=200, time_limit=None, fallback=True)
+    if r.status == "optimal":
+        assert (
+            validate_paths(grid, starts, goals, r.paths, blocked_vertices=bv, blocked_edges=be)
+            == []
+        )
+        assert list(r.costs) == join_times(goals, r.paths)
+        assert r.soc == sum(r.costs) >= r.lower_bound
+        # The conflict-free bound: each agent alone.
+        assert r.soc >= sum(env.plan(a).cost for a in range(len(starts)))
+        for p, track in zip(r.paths, goals, strict=True):
+            assert len(p) >= len(track) and p[-1] == track[-1]
+    else:
+        assert r.status == "fallback_prioritized"
+        assert r.fallback_from in ("node_limit", "infeasible")
+        assert len(r.paths) == len(starts)
+        assert rule_errors_of_fallback(r, grid, starts, goals, bv, be) == []
+    again = solve_cbs(env, node_limit=200, time_limit=None, fallback=True)
+    assert again.paths == r.paths and again.status == r.status
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**32 - 1))
+def test_safe_prioritized_is_always_collision_free(seed):
+    inst = random_instance(seed, max_side=6, max_agents=4)
+    if inst is None:
+        return
+    grid, starts, goals, bv, be = inst
+    env = GridEnvironment(grid, starts, goals, blocked_vertices=bv, blocked_edges=be)
+    r = solve_prioritized(env, safe=True)
+    assert len(r.paths) == len(starts)
+    assert rule_errors_of_fallback(r, grid, starts, goals, bv, be) == []
+    if r.status == "solved":
+        assert r.failed_agents == () and r.soc == sum(join_times(goals, r.paths))
+        assert r.soc >= r.lower_bound
+    # An agent without any collision-free path holds its start, and is reported.
+    for a in r.unsafe_agents:
+        assert a in r.failed_agents and r.paths[a] == (starts[a],)

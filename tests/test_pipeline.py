@@ -1,0 +1,75 @@
+"""End to end: spec-only scenes in, plans out, checked by the independent plan checker."""
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+import plancheck
+from filmplan.generate import random_scene
+from filmplan.pipeline import plan
+from filmplan.planfile import TIMING_KEYS, plan_to_dict
+from filmplan.scene import load_scene
+
+SCENES = sorted(Path(__file__).parent.joinpath("scenes").glob("*.yaml"))
+
+
+def _strip_timing(obj):
+    if isinstance(obj, dict):
+        return {k: _strip_timing(v) for k, v in obj.items() if k not in TIMING_KEYS}
+    if isinstance(obj, list):
+        return [_strip_timing(v) for v in obj]
+    return obj
+
+
+@pytest.fixture(scope="module", params=SCENES, ids=lambda p: p.stem)
+def spec_plan(request):
+    return plan_to_dict(plan(load_scene(request.param)))
+
+
+def test_spec_scenes_are_collision_free_and_metrics_recompute(spec_plan):
+    assert plancheck.check_structure(spec_plan) == []
+    assert spec_plan["metrics"]["collisions"] == 0
+    assert plancheck.compare(spec_plan) == []
+    assert plancheck.recompute(spec_plan)["collisions"] == 0
+
+
+def test_spec_scenes_cover_their_actors(spec_plan):
+    # Every scene is built so that the actors can be filmed most of the time.
+    assert spec_plan["metrics"]["coverage"] >= 0.6, spec_plan["scene"]
+
+
+def test_one_assignment_per_drone_per_replan(spec_plan):
+    n_drones = len(spec_plan["drones"])
+    times = sorted({a["t"] for a in spec_plan["assignments"]})
+    assert len(spec_plan["assignments"]) == n_drones * len(times) == n_drones * len(spec_plan["replans"])
+    for t in times:
+        cells = [tuple(a["viewpoint"][:2]) for a in spec_plan["assignments"]
+                 if a["t"] == t and a["viewpoint"] is not None]
+        assert len(cells) == len(set(cells)), "two drones on one viewpoint cell"
+
+
+def test_same_scene_same_plan_byte_for_byte():
+    scene = load_scene(SCENES[0])
+    a = json.dumps(_strip_timing(plan_to_dict(plan(scene))), sort_keys=True)
+    b = json.dumps(_strip_timing(plan_to_dict(plan(scene))), sort_keys=True)
+    assert a == b
+
+
+@pytest.mark.parametrize("method", ["ilp", "ring-greedy"])
+@pytest.mark.parametrize("seed", [0, 1])
+def test_random_scenes_both_methods(method, seed):
+    sc = random_scene(3, 3, 0.1, size=16, seed=seed)
+    sc = replace(sc, time=replace(sc.time, duration=10.0), planner=replace(sc.planner, assignment=method))
+    doc = plan_to_dict(plan(sc))
+    assert doc["planner"]["assignment"] == method
+    assert doc["metrics"]["collisions"] == 0
+    assert plancheck.compare(doc) == []
+
+
+def test_more_drones_use_spare_viewpoints_with_separation():
+    doc = plan_to_dict(plan(load_scene(Path(__file__).parent / "scenes" / "more-drones.yaml")))
+    first = [a for a in doc["assignments"] if a["t"] == 0.0]
+    assert all(a["actor"] is not None for a in first), "spare drones left idle"
+    assert {a["actor"] for a in first} == {"a1", "a2"}
