@@ -21,10 +21,21 @@ from filmplan.generate import random_scene
 from filmplan.pipeline import plan
 
 #: (drones, actors, obstacle density, map size) — the paper's rows; map sizes are ours.
-CONFIGS = [(3, 2, 0.07, 16), (2, 2, 0.05, 16), (3, 3, 0.05, 16), (5, 5, 0.10, 24), (10, 10, 0.15, 32)]
+CONFIGS = [
+    (3, 2, 0.07, 16),
+    (2, 2, 0.05, 16),
+    (3, 3, 0.05, 16),
+    (5, 5, 0.10, 24),
+    (10, 10, 0.15, 32),
+]
 #: The paper's reported numbers: initial viewpoints, actors' cost, agents' cost, nodes.
-PAPER = {(3, 2): (24, 15, 59, 2), (2, 2): (20, 27, 44, 3), (3, 3): (33, 23, 65, 3),
-         (5, 5): (51, 34, 63, 5), (10, 10): (91, 89, 141, 7)}
+PAPER = {
+    (3, 2): (24, 15, 59, 2),
+    (2, 2): (20, 27, 44, 3),
+    (3, 3): (33, 23, 65, 3),
+    (5, 5): (51, 34, 63, 5),
+    (10, 10): (91, 89, 141, 7),
+}
 
 
 def run(seeds: int, duration: float) -> list[dict]:
@@ -34,13 +45,19 @@ def run(seeds: int, duration: float) -> list[dict]:
             runs = []
             for seed in range(seeds):
                 sc = random_scene(drones, actors, density, size=size, seed=seed)
-                sc = replace(sc, time=replace(sc.time, duration=duration),
-                             planner=replace(sc.planner, assignment=method))
+                sc = replace(
+                    sc,
+                    time=replace(sc.time, duration=duration),
+                    planner=replace(sc.planner, assignment=method),
+                )
                 t = time.perf_counter()
                 m = plan(sc).metrics
                 runs.append({**m, "wall": time.perf_counter() - t})
-                print(f"  {drones}/{actors}/{density:.0%} {method} seed {seed}: coverage "
-                      f"{m['coverage']:.3f} collisions {m['collisions']}", file=sys.stderr)
+                print(
+                    f"  {drones}/{actors}/{density:.0%} {method} seed {seed}: coverage "
+                    f"{m['coverage']:.3f} collisions {m['collisions']}",
+                    file=sys.stderr,
+                )
             rows.append({"config": (drones, actors, density), "method": method, "runs": runs})
     return rows
 
@@ -50,12 +67,15 @@ def table(rows: list[dict], seeds: int, duration: float) -> str:
         v = np.array([r[key] for r in runs], dtype=float)
         return f"{fmt.format(v.mean())} ± {fmt.format(v.std())}"
 
-    out = [f"Random scenes, {seeds} seeds per row, {duration:g} s shots; mean ± std. "
-           "Paper columns: its Table 1 (one scene each).", "",
-           "| drones/actors/density | method | initial viewpoints | coverage | actors' cost [m] | "
-           "agents' cost [m] | nodes expanded | re-plan time median [s] | collisions | "
-           "paper: viewpoints / actors' / agents' / nodes |",
-           "|---|---|---|---|---|---|---|---|---|---|"]
+    out = [
+        f"Random scenes, {seeds} seeds per row, {duration:g} s shots; mean ± std. "
+        "Paper columns: its Table 1 (one scene each).",
+        "",
+        "| drones/actors/density | method | initial viewpoints | coverage | actors' cost [m] | "
+        "agents' cost [m] | nodes expanded | re-plan time median [s] | collisions | "
+        "paper: viewpoints / actors' / agents' / nodes |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for row in rows:
         d, a, p = row["config"]
         runs = row["runs"]
@@ -65,7 +85,9 @@ def table(rows: list[dict], seeds: int, duration: float) -> str:
             f"{ms('coverage', runs, '{:.3f}')} | {ms('actors_total_cost', runs)} | "
             f"{ms('agents_total_cost', runs)} | {ms('nodes_expanded', runs, '{:.1f}')} | "
             f"{np.mean([r['timing']['total']['median'] for r in runs]):.3f} | "
-            f"{sum(r['collisions'] for r in runs)} | {paper[0]} / {paper[1]} / {paper[2]} / {paper[3]} |")
+            f"{sum(r['collisions'] for r in runs)} | "
+            f"{paper[0]} / {paper[1]} / {paper[2]} / {paper[3]} |"
+        )
     return "\n".join(out) + "\n"
 
 
@@ -80,7 +102,9 @@ def main() -> None:
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         cmd = "python benchmarks/table1_quick.py " + " ".join(sys.argv[1:])
-        Path(args.out).write_text(f"# Table 1 configurations (issue 2)\n\nMade by `{cmd}`.\n\n{text}")
+        Path(args.out).write_text(
+            f"# Table 1 configurations (issue 2)\n\nMade by `{cmd}`.\n\n{text}"
+        )
 
 
 if __name__ == "__main__":

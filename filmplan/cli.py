@@ -12,8 +12,14 @@ import sys
 from dataclasses import replace
 from importlib import resources
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from filmplan.errors import FilmplanError, SceneError
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from filmplan.scene import Scene
 
 __all__ = ["main"]
 
@@ -29,26 +35,35 @@ def _summary(doc: dict) -> str:
         ("agents' total cost [m]", f"{m['agents_total_cost']:.1f}"),
         ("actors' total cost [m]", f"{m['actors_total_cost']:.1f}"),
         ("nodes expanded", str(m["nodes_expanded"])),
-        ("min separation [m]", "n/a" if m["min_separation"] is None else f"{m['min_separation']:.2f}"),
+        (
+            "min separation [m]",
+            "n/a" if m["min_separation"] is None else f"{m['min_separation']:.2f}",
+        ),
         ("collisions", str(m["collisions"])),
         ("route status", ", ".join(f"{k}: {v}" for k, v in m["route_status"].items())),
-        ("planning time [s]", f"{m['planning_time_s']:.2f} (per re-plan median "
-                              f"{m['timing']['total']['median']:.3f}, p95 {m['timing']['total']['p95']:.3f})"),
+        (
+            "planning time [s]",
+            f"{m['planning_time_s']:.2f} (per re-plan median "
+            f"{m['timing']['total']['median']:.3f}, p95 {m['timing']['total']['p95']:.3f})",
+        ),
     ]
     width = max(len(k) for k, _ in rows)
     return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
 
 
-def _plan_to_dir(scene, out: Path, png: bool) -> dict:
+def _plan_to_dir(scene: Scene, out: Path, png: bool) -> dict:
     from filmplan.pipeline import plan
     from filmplan.planfile import plan_to_dict, write_json_atomic
 
     doc = plan_to_dict(plan(scene))
-    figures = []
+    figures: list[tuple[Callable[[dict, Path], object], Path]] = []
     if png:
         from filmplan.plot import plot_plan, plot_snapshots
 
-        figures = [(plot_plan, out / "plan.png"), (plot_snapshots, out / "snapshots.png")]
+        figures = [
+            (plot_plan, out / "plan.png"),
+            (plot_snapshots, out / "snapshots.png"),
+        ]
     out.mkdir(parents=True, exist_ok=True)
     write_json_atomic(doc, out / "plan.json")
     for draw, path in figures:
@@ -85,8 +100,14 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     from filmplan.generate import random_scene
     from filmplan.scene import scene_to_dict
 
-    scene = random_scene(args.drones, args.actors, args.density, size=args.size, seed=args.seed,
-                         actor_speed=args.actor_speed)
+    scene = random_scene(
+        args.drones,
+        args.actors,
+        args.density,
+        size=args.size,
+        seed=args.seed,
+        actor_speed=args.actor_speed,
+    )
     text = yaml.safe_dump(scene_to_dict(scene), sort_keys=False, default_flow_style=None)
     if args.out == "-":
         sys.stdout.write(text)
@@ -106,7 +127,9 @@ def _parser() -> argparse.ArgumentParser:
     pp = sub.add_parser("plan", help="plan a scene file, write DIR/plan.json and pictures")
     pp.add_argument("scene", help="scene file (filmplan.scene/1 YAML)")
     pp.add_argument("--out", required=True, help="output folder")
-    pp.add_argument("--assignment", choices=["ilp", "ring-greedy"], help="override planner.assignment")
+    pp.add_argument(
+        "--assignment", choices=["ilp", "ring-greedy"], help="override planner.assignment"
+    )
     pp.add_argument("--no-png", action="store_true", help="write plan.json only")
     pp.set_defaults(func=_cmd_plan)
 
@@ -133,8 +156,9 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``filmplan`` command; returns the exit status."""
     args = _parser().parse_args(argv)
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
-                        format="%(name)s: %(message)s")
+    logging.basicConfig(
+        level=logging.INFO if args.verbose else logging.WARNING, format="%(name)s: %(message)s"
+    )
     try:
         return int(args.func(args) or 0)
     except SceneError as exc:

@@ -25,7 +25,9 @@ from filmplan.scene import (
 __all__ = ["random_scene", "shortest_route"]
 
 
-def shortest_route(grid: Grid, start: int, goal: int, dist_to_goal: np.ndarray | None = None) -> list[int]:
+def shortest_route(
+    grid: Grid, start: int, goal: int, dist_to_goal: np.ndarray | None = None
+) -> list[int]:
     """A shortest 4-connected route from ``start`` to ``goal`` (vertices), ties by fixed order.
 
     Raises
@@ -140,8 +142,10 @@ def random_scene(
     comp_ids, counts = np.unique(labels[free], return_counts=True)
     comp = free[labels[free] == comp_ids[np.argmax(counts)]]
     if comp.size < drones + 2 * actors:
-        raise InfeasibleError(f"largest free component has {comp.size} cells, too few for "
-                              f"{drones} drones and {actors} actors")
+        raise InfeasibleError(
+            f"largest free component has {comp.size} cells, too few for "
+            f"{drones} drones and {actors} actors"
+        )
     times = np.arange(0.0, time.duration + time.horizon + time.dt, time.dt / 2)
     radius = 0.3
     placed: list[Actor] = []
@@ -149,7 +153,9 @@ def random_scene(
     while len(placed) < actors:
         tries += 1
         if tries > max_tries:
-            raise InfeasibleError(f"could not draw {actors} separated actor routes in {max_tries} tries")
+            raise InfeasibleError(
+                f"could not draw {actors} separated actor routes in {max_tries} tries"
+            )
         start, goal = (int(v) for v in rng.choice(comp, size=2, replace=False))
         dist = grid.distance_map(goal)
         if dist[start] < min(width, height) // 2:
@@ -162,7 +168,9 @@ def random_scene(
     actor_xy = np.array([a.position(0.0) for a in placed])
     for v in rng.permutation(comp):
         xy = grid.center(int(v))
-        if np.min(np.hypot(*(actor_xy - xy).T)) >= max(camera.min_range, 2 * radius + drone_radius + cell_size):
+        if np.min(np.hypot(*(actor_xy - xy).T)) >= max(
+            camera.min_range, 2 * radius + drone_radius + cell_size
+        ):
             starts.append(xy)
             if len(starts) == drones:
                 break
@@ -172,8 +180,12 @@ def random_scene(
         name=name or f"random-d{drones}-a{actors}-p{round(100 * density)}-s{seed}",
         seed=seed,
         grid=grid,
-        drones=Drones(ids=tuple(f"d{n + 1}" for n in range(drones)), radius=drone_radius,
-                      max_speed=max_speed, starts=np.array(starts)),
+        drones=Drones(
+            ids=tuple(f"d{n + 1}" for n in range(drones)),
+            radius=drone_radius,
+            max_speed=max_speed,
+            starts=np.array(starts),
+        ),
         actors=tuple(placed),
         camera=camera,
         lattice=lattice or Lattice(),

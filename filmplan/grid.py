@@ -255,8 +255,11 @@ class Grid:
         for v in np.flatnonzero(ok):
             j, i = divmod(int(v), self.width)
             cx, cy = (i + 0.5) * s, (j + 0.5) * s
-            if cx - radius < 0 or cy - radius < 0 or cx + radius > self.width * s or (
-                cy + radius > self.height * s
+            if (
+                cx - radius < 0
+                or cy - radius < 0
+                or cx + radius > self.width * s
+                or (cy + radius > self.height * s)
             ):
                 ok[v] = False
                 continue
@@ -275,7 +278,9 @@ class Grid:
                     break
         return ok
 
-    def segment_cells(self, p: tuple[float, float], q: tuple[float, float]) -> list[tuple[int, int]]:
+    def segment_cells(
+        self, p: tuple[float, float], q: tuple[float, float]
+    ) -> list[tuple[int, int]]:
         """Every cell that contains a point of the segment ``p``-``q`` [m], in order.
 
         Exact traversal: the segment is cut at every grid line it crosses, and the cell of

@@ -42,7 +42,12 @@ def coverage_mask(grid: Grid, camera: Camera, drones: np.ndarray, actors: np.nda
         dist = np.hypot(rel[..., 0], rel[..., 1])
         bearing = np.arctan2(rel[..., 1], rel[..., 0])
         off = np.abs((bearing - d[None, :, 4] + math.pi) % (2 * math.pi) - math.pi)
-        cand = (~covered) & (dist >= camera.min_range) & (dist <= camera.max_range) & (off <= half + 1e-12)
+        cand = (
+            (~covered)
+            & (dist >= camera.min_range)
+            & (dist <= camera.max_range)
+            & (off <= half + 1e-12)
+        )
         for a, k in zip(*np.nonzero(cand), strict=True):
             if grid.line_of_sight((d[k, 1], d[k, 2]), (actors[a, k, 1], actors[a, k, 2])):
                 covered[a, k] = True
@@ -100,4 +105,8 @@ def percentiles(values: list[float]) -> dict[str, float]:
     if not values:
         return {"median": 0.0, "p95": 0.0, "max": 0.0}
     v = np.asarray(values, dtype=float)
-    return {"median": float(np.median(v)), "p95": float(np.percentile(v, 95)), "max": float(v.max())}
+    return {
+        "median": float(np.median(v)),
+        "p95": float(np.percentile(v, 95)),
+        "max": float(v.max()),
+    }

@@ -80,17 +80,18 @@ def actor_blocks(
         for k in range(steps + 1):
             a0, a1 = xy[k], xy[k + 1]
             window = reach + s + float(np.hypot(*(a1 - a0))) + margin
-            near = np.flatnonzero(
-                passable & (np.hypot(*(centers - 0.5 * (a0 + a1)).T) <= window)
-            )
+            near = np.flatnonzero(passable & (np.hypot(*(centers - 0.5 * (a0 + a1)).T) <= window))
             cell0, cell1 = grid.vertex_of(*a0), grid.vertex_of(*a1)
             if k > 0:
                 d0 = np.hypot(*(centers[near] - a0).T)
                 vert[k].update(int(v) for v in near[d0 < reach])
                 if cell0 is not None:
                     vert[k].add(cell0)
-            path = actor.positions(ts[k] + frac * (ts[k + 1] - ts[k])) if ts[k + 1] > ts[k] else (
-                np.repeat(a0[None, :], substeps + 1, axis=0))
+            path = (
+                actor.positions(ts[k] + frac * (ts[k + 1] - ts[k]))
+                if ts[k + 1] > ts[k]
+                else (np.repeat(a0[None, :], substeps + 1, axis=0))
+            )
             near_set = set(int(v) for v in near)
             for u in near_set:
                 cu = centers[u]

@@ -12,7 +12,13 @@ from pathlib import Path
 
 import numpy as np
 
-from filmplan.metrics import collision_times, coverage_mask, min_separation, path_length, percentiles
+from filmplan.metrics import (
+    collision_times,
+    coverage_mask,
+    min_separation,
+    path_length,
+    percentiles,
+)
 from filmplan.scene import Scene, load_scene
 from filmplan.simulate import Execution, run_online, sample
 
@@ -46,7 +52,9 @@ class Plan:
     metrics: dict
 
 
-def _metrics(scene: Scene, ex: Execution, drones: np.ndarray, actors: np.ndarray, wall: float) -> dict:
+def _metrics(
+    scene: Scene, ex: Execution, drones: np.ndarray, actors: np.ndarray, wall: float
+) -> dict:
     covered = coverage_mask(scene.grid, scene.camera, drones, actors)
     radii = np.array([a.radius for a in scene.actors])
     stages: dict[str, list[float]] = {}
@@ -63,11 +71,15 @@ def _metrics(scene: Scene, ex: Execution, drones: np.ndarray, actors: np.ndarray
         "actors_total_cost": path_length(actors),
         "nodes_expanded": int(sum(rp.mapf["nodes_expanded"] for rp in ex.replans)),
         "min_separation": None if not np.isfinite(sep) else sep,
-        "collisions": int(collision_times(scene.grid, drones, scene.drones.radius, actors, radii).sum()),
+        "collisions": int(
+            collision_times(scene.grid, drones, scene.drones.radius, actors, radii).sum()
+        ),
         "planning_time_s": wall,
         "replans": len(ex.replans),
         "initial_viewpoints": ex.replans[0].viewpoints["survived"],
-        "actors_covered_per_replan": float(np.mean([len(rp.assignment.covered) for rp in ex.replans])),
+        "actors_covered_per_replan": float(
+            np.mean([len(rp.assignment.covered) for rp in ex.replans])
+        ),
         "nodes_generated": int(sum(rp.mapf["nodes_generated"] for rp in ex.replans)),
         "low_level_expansions": int(sum(rp.mapf["low_level_expansions"] for rp in ex.replans)),
         "route_status": dict(sorted(statuses.items())),
@@ -105,5 +117,11 @@ def plan(scene: Scene | str | Path) -> Plan:
     ex = run_online(scene)
     times, drones, actors = sample(scene, ex)
     wall = _time.perf_counter() - start
-    return Plan(scene=scene, execution=ex, times=times, drones=drones, actors=actors,
-                metrics=_metrics(scene, ex, drones, actors, wall))
+    return Plan(
+        scene=scene,
+        execution=ex,
+        times=times,
+        drones=drones,
+        actors=actors,
+        metrics=_metrics(scene, ex, drones, actors, wall),
+    )

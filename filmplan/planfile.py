@@ -52,43 +52,71 @@ def plan_to_dict(p: Plan) -> dict:
     for rp in p.execution.replans:
         a = rp.assignment
         for d, did in enumerate(ids):
-            vp = a.viewpoint[d]
-            entry: dict[str, Any] = {"t": rp.t, "drone": did,
-                                     "actor": None if a.actor[d] is None else actor_ids[a.actor[d]],
-                                     "viewpoint": None if vp is None else list(vp.position)}
+            vp, actor = a.viewpoint[d], a.actor[d]
+            entry: dict[str, Any] = {
+                "t": rp.t,
+                "drone": did,
+                "actor": None if actor is None else actor_ids[actor],
+                "viewpoint": None if vp is None else list(vp.position),
+            }
             if vp is not None:
-                entry.update({"yaw": vp.yaw, "tilt": vp.tilt, "distance": vp.distance,
-                              "quality": vp.quality})
+                entry.update(
+                    {"yaw": vp.yaw, "tilt": vp.tilt, "distance": vp.distance, "quality": vp.quality}
+                )
             assignments.append(entry)
-        replans.append({
-            "t": rp.t,
-            "viewpoints": rp.viewpoints,
-            "assignment": {"method": a.method, "status": a.status, "objective": a.objective,
-                           "cost": a.cost, "covered": [actor_ids[i] for i in a.covered],
-                           "solve_time_s": a.solve_time_s},
-            "mapf": rp.mapf,
-            "timing": rp.timing,
-        })
+        replans.append(
+            {
+                "t": rp.t,
+                "viewpoints": rp.viewpoints,
+                "assignment": {
+                    "method": a.method,
+                    "status": a.status,
+                    "objective": a.objective,
+                    "cost": a.cost,
+                    "covered": [actor_ids[i] for i in a.covered],
+                    "solve_time_s": a.solve_time_s,
+                },
+                "mapf": rp.mapf,
+                "timing": rp.timing,
+            }
+        )
     doc = {
         "format": FORMAT,
         "scene": sc.name,
         "seed": sc.seed,
         "map": {"cell_size": sc.grid.cell_size, "rows": list(sc.grid.to_rows())},
-        "camera": {"fov_deg": sc.camera.fov_deg, "min_range": sc.camera.min_range,
-                   "max_range": sc.camera.max_range},
-        "time": {"dt": sc.time.dt, "horizon": sc.time.horizon, "replan_every": sc.time.replan_every,
-                 "duration": sc.time.duration},
-        "planner": {"assignment": sc.planner.assignment, "routes": "cbs",
-                    "trajectory": "piecewise-linear"},
+        "camera": {
+            "fov_deg": sc.camera.fov_deg,
+            "min_range": sc.camera.min_range,
+            "max_range": sc.camera.max_range,
+        },
+        "time": {
+            "dt": sc.time.dt,
+            "horizon": sc.time.horizon,
+            "replan_every": sc.time.replan_every,
+            "duration": sc.time.duration,
+        },
+        "planner": {
+            "assignment": sc.planner.assignment,
+            "routes": "cbs",
+            "trajectory": "piecewise-linear",
+        },
         "drones": [
-            {"id": did, "radius": sc.drones.radius, "max_speed": sc.drones.max_speed,
-             "max_accel": sc.drones.max_accel, "altitude": list(sc.drones.altitude),
-             "route": [list(sc.grid.cell(int(v))) for v in p.execution.routes[d]],
-             "samples": p.drones[d].tolist()}
+            {
+                "id": did,
+                "radius": sc.drones.radius,
+                "max_speed": sc.drones.max_speed,
+                "max_accel": sc.drones.max_accel,
+                "altitude": list(sc.drones.altitude),
+                "route": [list(sc.grid.cell(int(v))) for v in p.execution.routes[d]],
+                "samples": p.drones[d].tolist(),
+            }
             for d, did in enumerate(ids)
         ],
-        "actors": [{"id": a.id, "radius": a.radius, "samples": p.actors[n].tolist()}
-                   for n, a in enumerate(sc.actors)],
+        "actors": [
+            {"id": a.id, "radius": a.radius, "samples": p.actors[n].tolist()}
+            for n, a in enumerate(sc.actors)
+        ],
         "assignments": assignments,
         "replans": replans,
         "metrics": p.metrics,

@@ -211,7 +211,7 @@ def _draw(ax: Axes, p: _Plan, t: float, *, labels: bool = True) -> None:
     name_them = labels and len(p.drones) + len(p.actors) <= 16
     # Marker sizes follow the cell size on paper, so a 32 x 32 panel is not all stars.
     box = ax.get_position()
-    fig_w, fig_h = ax.figure.get_size_inches()
+    fig_w, fig_h = ax.get_figure(root=True).get_size_inches()  # type: ignore[union-attr]
     pt_per_m = 72.0 * min(box.width * fig_w / (w * s), box.height * fig_h / (h * s))
     star = float(np.clip(1.6 * s * pt_per_m, 7.0, 14.0))
     for a in p.actors:
@@ -221,15 +221,23 @@ def _draw(ax: Axes, p: _Plan, t: float, *, labels: bool = True) -> None:
         xy, _ = a.at(t)
         ax.plot(*xy, ls="none", marker="*", ms=star, mfc=_ACTOR, mec="black", mew=0.7, zorder=6)
         if name_them:
-            ax.annotate(a.id, xy, xytext=(5, 5), textcoords="offset points", fontsize=7, zorder=8)
+            ax.annotate(
+                a.id,
+                (float(xy[0]), float(xy[1])),
+                xytext=(5, 5),
+                textcoords="offset points",
+                fontsize=7,
+                zorder=8,
+            )
 
     positions = {a.id: a.at(t)[0] for a in p.actors}
     for d, c in zip(p.drones, _colours(len(p.drones), "tab10"), strict=True):
-        xy, yaw = d.at(t)
+        at, yaw = d.at(t)
+        pos = (float(at[0]), float(at[1]))
         yaw_deg = math.degrees(yaw)
         ax.add_patch(
             Wedge(
-                xy,
+                pos,
                 p.max_range,
                 yaw_deg - p.fov_deg / 2,
                 yaw_deg + p.fov_deg / 2,
@@ -245,15 +253,15 @@ def _draw(ax: Axes, p: _Plan, t: float, *, labels: bool = True) -> None:
         ax.plot(*d.xy[0], ls="none", marker="^", ms=6, mfc="none", mec=c, zorder=4)
         actor = p.assigned(d.id, t)
         if actor in positions:
-            seg = np.vstack([xy, positions[actor]])
+            seg = np.vstack([pos, positions[actor]])
             ax.plot(seg[:, 0], seg[:, 1], ls=":", lw=0.8, color=c, zorder=3)
-        ax.add_patch(Circle(xy, d.radius, fc=c, ec="black", lw=0.8, zorder=5))
+        ax.add_patch(Circle(pos, d.radius, fc=c, ec="black", lw=0.8, zorder=5))
         if 2 * d.radius * pt_per_m < 5.0:  # too small to see at its true size
-            ax.plot(*xy, ls="none", marker="o", ms=5.0, mfc=c, mec="black", mew=0.6, zorder=5)
+            ax.plot(*pos, ls="none", marker="o", ms=5.0, mfc=c, mec="black", mew=0.6, zorder=5)
         if name_them:
             ax.annotate(
                 d.id,
-                xy,
+                pos,
                 xytext=(5, -10),
                 textcoords="offset points",
                 fontsize=7,
@@ -359,7 +367,7 @@ def plot_plan(
         fig = _new_figure(w + 1.9, h + 0.7)
         ax = fig.add_subplot()
     else:
-        fig = ax.figure
+        fig = ax.get_figure(root=True)  # type: ignore[assignment]
     _draw(ax, p, when)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
@@ -414,9 +422,8 @@ def plot_snapshots(
         is not a positive integer.
     """
     p = _read(plan)
-    if times is None:
-        times = np.linspace(0.0, p.t_end, 8)
-    times = [_check_time(p, tt) for tt in times]
+    wanted = np.linspace(0.0, p.t_end, 8) if times is None else times
+    times = [_check_time(p, tt) for tt in wanted]
     if not times:
         raise ValueError("times must hold at least one panel time")
     if not (isinstance(cols, int | np.integer) and cols > 0):

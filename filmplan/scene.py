@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Mapping
+from collections.abc import Mapping, Set
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -204,7 +204,9 @@ class Actor:
         after the last waypoint)."""
         w = self.waypoints
         times = np.asarray(times, dtype=float)
-        return np.column_stack([np.interp(times, w[:, 0], w[:, 1]), np.interp(times, w[:, 0], w[:, 2])])
+        return np.column_stack(
+            [np.interp(times, w[:, 0], w[:, 1]), np.interp(times, w[:, 0], w[:, 2])]
+        )
 
     @property
     def max_speed(self) -> float:
@@ -287,21 +289,36 @@ class _Check:
     def fail(self, key: str, rule: str) -> SceneError:
         return SceneError(f"{self.source}: {key} {rule}")
 
-    def mapping(self, value: Any, key: str, allowed: set[str], required: set[str] = frozenset()) -> dict:
+    def mapping(
+        self, value: Any, key: str, allowed: set[str], required: Set[str] = frozenset()
+    ) -> dict:
         if not isinstance(value, Mapping):
             raise self.fail(key or "scene", f"must be a mapping, got {_kind(value)}")
         for k in value:
             if k not in allowed:
                 where = f"{key}.{k}" if key else str(k)
-                raise self.fail(where, f"is not a known key (allowed: {', '.join(sorted(allowed))})")
+                raise self.fail(
+                    where, f"is not a known key (allowed: {', '.join(sorted(allowed))})"
+                )
         for k in sorted(required):
             if k not in value:
                 raise self.fail(f"{key}.{k}" if key else k, "is required")
         return dict(value)
 
-    def number(self, value: Any, key: str, *, positive: bool = False, minimum: float | None = None,
-               maximum: float | None = None) -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+    def number(
+        self,
+        value: Any,
+        key: str,
+        *,
+        positive: bool = False,
+        minimum: float | None = None,
+        maximum: float | None = None,
+    ) -> float:
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, (int, float))
+            or not math.isfinite(value)
+        ):
             raise self.fail(key, f"must be a finite number, got {value!r}")
         value = float(value)
         if positive and value <= 0:
@@ -325,11 +342,15 @@ class _Check:
         if length is not None and len(value) != length:
             raise self.fail(key, f"must have {length} entries, got {len(value)}")
         if len(value) < min_len:
-            raise self.fail(key, f"must have at least {min_len} entr{'y' if min_len == 1 else 'ies'}")
+            raise self.fail(
+                key, f"must have at least {min_len} entr{'y' if min_len == 1 else 'ies'}"
+            )
         return list(value)
 
     def point(self, value: Any, key: str, n: int = 2) -> tuple[float, ...]:
-        return tuple(self.number(v, f"{key}[{i}]") for i, v in enumerate(self.seq(value, key, length=n)))
+        return tuple(
+            self.number(v, f"{key}[{i}]") for i, v in enumerate(self.seq(value, key, length=n))
+        )
 
     def string(self, value: Any, key: str) -> str:
         if not isinstance(value, str) or not value:
@@ -378,7 +399,18 @@ def load_scene(path: str | Path) -> Scene:
     return parse_scene(data, source=source, base_dir=path.parent)
 
 
-_TOP = {"format", "name", "seed", "map", "drones", "actors", "camera", "viewpoints", "time", "planner"}
+_TOP = {
+    "format",
+    "name",
+    "seed",
+    "map",
+    "drones",
+    "actors",
+    "camera",
+    "viewpoints",
+    "time",
+    "planner",
+}
 
 
 def parse_scene(data: Any, *, source: str = "<scene>", base_dir: str | Path | None = None) -> Scene:
@@ -417,7 +449,8 @@ def parse_scene(data: Any, *, source: str = "<scene>", base_dir: str | Path | No
         raise c.fail(
             "time.dt",
             f"too short: one cell ({_fmt(grid.cell_size)} m) per step of {_fmt(time.dt)} s needs "
-            f"{_fmt(grid.cell_size / time.dt)} m/s, above drones.max_speed {_fmt(drones.max_speed)} "
+            f"{_fmt(grid.cell_size / time.dt)} m/s, above drones.max_speed "
+            f"{_fmt(drones.max_speed)} "
             "(rule: map.cell_size / time.dt <= drones.max_speed)",
         )
     if drones.radius > MAX_RADIUS_FRACTION * grid.cell_size:
@@ -427,8 +460,18 @@ def parse_scene(data: Any, *, source: str = "<scene>", base_dir: str | Path | No
             f"({_fmt(MAX_RADIUS_FRACTION * grid.cell_size)} m), the largest radius grid routes "
             "keep collision-free (filmplan rule)",
         )
-    return Scene(name=name, seed=seed, grid=grid, drones=drones, actors=actors, camera=camera,
-                 lattice=lattice, time=time, planner=planner, source=source)
+    return Scene(
+        name=name,
+        seed=seed,
+        grid=grid,
+        drones=drones,
+        actors=actors,
+        camera=camera,
+        lattice=lattice,
+        time=time,
+        planner=planner,
+        source=source,
+    )
 
 
 def _parse_map(c: _Check, value: Any, seed: int, base_dir: str | Path | None) -> Grid:
@@ -443,10 +486,14 @@ def _parse_map(c: _Check, value: Any, seed: int, base_dir: str | Path | None) ->
             if not isinstance(r, str) or not r:
                 raise c.fail(f"map.rows[{n}]", f"must be a non-empty string, got {r!r}")
             if len(r) != len(rows[0]):
-                raise c.fail(f"map.rows[{n}]", f"has length {len(r)}, not {len(rows[0])} like map.rows[0]")
+                raise c.fail(
+                    f"map.rows[{n}]", f"has length {len(r)}, not {len(rows[0])} like map.rows[0]"
+                )
             bad = sorted(set(r) - {".", "G", "S", "@", "T", "O", "W"})
             if bad:
-                raise c.fail(f"map.rows[{n}]", f"uses unknown symbol {bad[0]!r} (known: . G S @ T O W)")
+                raise c.fail(
+                    f"map.rows[{n}]", f"uses unknown symbol {bad[0]!r} (known: . G S @ T O W)"
+                )
         return Grid.from_rows(rows, cell)
     if "file" in m:
         f = c.string(m["file"], "map.file")
@@ -457,7 +504,9 @@ def _parse_map(c: _Check, value: Any, seed: int, base_dir: str | Path | None) ->
             return Grid.from_movingai(path, cell)
         except SceneError as exc:
             raise c.fail("map.file", f"is not a valid MovingAI map: {exc}") from None
-    r = c.mapping(m["random"], "map.random", {"width", "height", "obstacle_density"}, {"width", "height"})
+    r = c.mapping(
+        m["random"], "map.random", {"width", "height", "obstacle_density"}, {"width", "height"}
+    )
     width = c.integer(r["width"], "map.random.width", minimum=1)
     height = c.integer(r["height"], "map.random.height", minimum=1)
     density = c.number(r.get("obstacle_density", 0.0), "map.random.obstacle_density", minimum=0.0)
@@ -469,18 +518,29 @@ def _parse_map(c: _Check, value: Any, seed: int, base_dir: str | Path | None) ->
 def _check_inside(c: _Check, grid: Grid, p: tuple[float, ...], key: str) -> None:
     s = grid.cell_size
     if not (0 <= p[0] < grid.width * s and 0 <= p[1] < grid.height * s):
-        raise c.fail(key, f"({_fmt(p[0])}, {_fmt(p[1])}) lies outside the map "
-                          f"[0, {_fmt(grid.width * s)}) x [0, {_fmt(grid.height * s)})")
+        raise c.fail(
+            key,
+            f"({_fmt(p[0])}, {_fmt(p[1])}) lies outside the map "
+            f"[0, {_fmt(grid.width * s)}) x [0, {_fmt(grid.height * s)})",
+        )
 
 
 def _parse_drones(c: _Check, value: Any, grid: Grid) -> Drones:
-    d = c.mapping(value, "drones", {"radius", "max_speed", "max_accel", "altitude", "starts", "ids"}, {"starts"})
+    d = c.mapping(
+        value,
+        "drones",
+        {"radius", "max_speed", "max_accel", "altitude", "starts", "ids"},
+        {"starts"},
+    )
     radius = c.number(d.get("radius", 0.25), "drones.radius", positive=True)
     speed = c.number(d.get("max_speed", 2.0), "drones.max_speed", positive=True)
     accel = c.number(d.get("max_accel", 3.0), "drones.max_accel", positive=True)
     lo, hi = c.point(d.get("altitude", [2.0, 6.0]), "drones.altitude")
     if lo < 0 or lo >= hi:
-        raise c.fail("drones.altitude", f"must be [low, high] with 0 <= low < high, got [{_fmt(lo)}, {_fmt(hi)}]")
+        raise c.fail(
+            "drones.altitude",
+            f"must be [low, high] with 0 <= low < high, got [{_fmt(lo)}, {_fmt(hi)}]",
+        )
     starts = c.seq(d["starts"], "drones.starts", min_len=1)
     seen: dict[tuple[int, int], int] = {}
     pts = []
@@ -492,7 +552,10 @@ def _parse_drones(c: _Check, value: Any, grid: Grid) -> Drones:
         if grid.blocked[cell[1], cell[0]]:
             raise c.fail(key, f"({_fmt(p[0])}, {_fmt(p[1])}) lies in a blocked cell")
         if cell in seen:
-            raise c.fail(key, f"({_fmt(p[0])}, {_fmt(p[1])}) is in the same cell as drones.starts[{seen[cell]}]")
+            raise c.fail(
+                key,
+                f"({_fmt(p[0])}, {_fmt(p[1])}) is in the same cell as drones.starts[{seen[cell]}]",
+            )
         seen[cell] = n
         pts.append(p)
     if "ids" in d:
@@ -502,8 +565,14 @@ def _parse_drones(c: _Check, value: Any, grid: Grid) -> Drones:
             raise c.fail("drones.ids", "must be unique")
     else:
         ids = [f"d{n + 1}" for n in range(len(pts))]
-    return Drones(ids=tuple(ids), radius=radius, max_speed=speed, max_accel=accel, altitude=(lo, hi),
-                  starts=np.array(pts))
+    return Drones(
+        ids=tuple(ids),
+        radius=radius,
+        max_speed=speed,
+        max_accel=accel,
+        altitude=(lo, hi),
+        starts=np.array(pts),
+    )
 
 
 def _parse_actors(c: _Check, value: Any, grid: Grid) -> tuple[Actor, ...]:
@@ -521,15 +590,18 @@ def _parse_actors(c: _Check, value: Any, grid: Grid) -> tuple[Actor, ...]:
         ids.add(aid)
         radius = c.number(a.get("radius", 0.3), f"{key}.radius", positive=True)
         wps = c.seq(a["waypoints"], f"{key}.waypoints", min_len=1)
-        rows = []
+        rows: list[tuple[float, ...]] = []
         for w, wp in enumerate(wps):
             wkey = f"{key}.waypoints[{w}]"
             t, x, y = c.point(wp, wkey, 3)
             if t < 0:
                 raise c.fail(wkey, f"time {_fmt(t)} is negative")
             if rows and t <= rows[-1][0]:
-                raise c.fail(wkey, f"time {_fmt(t)} is not after the previous waypoint's {_fmt(rows[-1][0])} "
-                                   "(times must strictly increase)")
+                raise c.fail(
+                    wkey,
+                    f"time {_fmt(t)} is not after the previous waypoint's {_fmt(rows[-1][0])} "
+                    "(times must strictly increase)",
+                )
             _check_inside(c, grid, (x, y), wkey)
             rows.append((t, x, y))
         actors.append(Actor(id=aid, radius=radius, waypoints=np.array(rows)))
@@ -550,7 +622,10 @@ def _parse_lattice(c: _Check, value: Any) -> Lattice:
     m = c.mapping(value, "viewpoints", {"yaw_bins", "tilt_deg", "distances"})
     bins = c.integer(m.get("yaw_bins", 16), "viewpoints.yaw_bins", minimum=1)
     tilts = c.seq(m.get("tilt_deg", list(Lattice().tilt_deg)), "viewpoints.tilt_deg", min_len=1)
-    tilts = [c.number(t, f"viewpoints.tilt_deg[{n}]", minimum=0.0, maximum=90.0) for n, t in enumerate(tilts)]
+    tilts = [
+        c.number(t, f"viewpoints.tilt_deg[{n}]", minimum=0.0, maximum=90.0)
+        for n, t in enumerate(tilts)
+    ]
     dists = c.seq(m.get("distances", list(Lattice().distances)), "viewpoints.distances", min_len=1)
     dists = [c.number(x, f"viewpoints.distances[{n}]", positive=True) for n, x in enumerate(dists)]
     return Lattice(yaw_bins=bins, tilt_deg=tuple(tilts), distances=tuple(dists))
@@ -564,27 +639,51 @@ def _parse_time(c: _Check, value: Any) -> TimeSettings:
     duration = c.number(m.get("duration", 30.0), "time.duration", positive=True)
     for key, v in (("time.horizon", horizon), ("time.replan_every", every)):
         if abs(v / dt - round(v / dt)) > 1e-6:
-            raise c.fail(key, f"{_fmt(v)} must be a whole number of time.dt steps ({_fmt(dt)} s) (filmplan rule)")
+            raise c.fail(
+                key,
+                f"{_fmt(v)} must be a whole number of time.dt steps ({_fmt(dt)} s) (filmplan rule)",
+            )
     if every > horizon + 1e-9:
-        raise c.fail("time.replan_every", f"{_fmt(every)} must not exceed time.horizon {_fmt(horizon)} (filmplan rule)")
+        raise c.fail(
+            "time.replan_every",
+            f"{_fmt(every)} must not exceed time.horizon {_fmt(horizon)} (filmplan rule)",
+        )
     return TimeSettings(dt=dt, horizon=horizon, replan_every=every, duration=duration)
 
 
 def _parse_planner(c: _Check, value: Any) -> PlannerSettings:
-    keys = {"assignment", "min_yaw_separation_deg", "switch_penalty", "quality_weight",
-            "cbs_node_limit", "cbs_time_limit"}
+    keys = {
+        "assignment",
+        "min_yaw_separation_deg",
+        "switch_penalty",
+        "quality_weight",
+        "cbs_node_limit",
+        "cbs_time_limit",
+    }
     m = c.mapping(value, "planner", keys)
     method = m.get("assignment", "ilp")
     if method not in ("ilp", "ring-greedy"):
         raise c.fail("planner.assignment", f"must be 'ilp' or 'ring-greedy', got {method!r}")
     return PlannerSettings(
         assignment=method,
-        min_yaw_separation_deg=c.number(m.get("min_yaw_separation_deg", 45.0), "planner.min_yaw_separation_deg",
-                                        minimum=0.0, maximum=180.0),
-        switch_penalty=c.number(m.get("switch_penalty", 3.0), "planner.switch_penalty", minimum=0.0),
-        quality_weight=c.number(m.get("quality_weight", 10.0), "planner.quality_weight", minimum=0.0),
-        cbs_node_limit=c.integer(m.get("cbs_node_limit", 2000), "planner.cbs_node_limit", minimum=1),
-        cbs_time_limit=c.number(m.get("cbs_time_limit", 20.0), "planner.cbs_time_limit", positive=True),
+        min_yaw_separation_deg=c.number(
+            m.get("min_yaw_separation_deg", 45.0),
+            "planner.min_yaw_separation_deg",
+            minimum=0.0,
+            maximum=180.0,
+        ),
+        switch_penalty=c.number(
+            m.get("switch_penalty", 3.0), "planner.switch_penalty", minimum=0.0
+        ),
+        quality_weight=c.number(
+            m.get("quality_weight", 10.0), "planner.quality_weight", minimum=0.0
+        ),
+        cbs_node_limit=c.integer(
+            m.get("cbs_node_limit", 2000), "planner.cbs_node_limit", minimum=1
+        ),
+        cbs_time_limit=c.number(
+            m.get("cbs_time_limit", 20.0), "planner.cbs_time_limit", positive=True
+        ),
     )
 
 
@@ -607,14 +706,32 @@ def scene_to_dict(scene: Scene) -> dict:
             "altitude": list(scene.drones.altitude),
             "starts": scene.drones.starts.tolist(),
         },
-        "actors": [{"id": a.id, "radius": a.radius, "waypoints": a.waypoints.tolist()} for a in scene.actors],
-        "camera": {"fov_deg": scene.camera.fov_deg, "min_range": scene.camera.min_range,
-                   "max_range": scene.camera.max_range},
-        "viewpoints": {"yaw_bins": scene.lattice.yaw_bins, "tilt_deg": list(scene.lattice.tilt_deg),
-                       "distances": list(scene.lattice.distances)},
-        "time": {"dt": scene.time.dt, "horizon": scene.time.horizon,
-                 "replan_every": scene.time.replan_every, "duration": scene.time.duration},
-        "planner": {"assignment": p.assignment, "min_yaw_separation_deg": p.min_yaw_separation_deg,
-                    "switch_penalty": p.switch_penalty, "quality_weight": p.quality_weight,
-                    "cbs_node_limit": p.cbs_node_limit, "cbs_time_limit": p.cbs_time_limit},
+        "actors": [
+            {"id": a.id, "radius": a.radius, "waypoints": a.waypoints.tolist()}
+            for a in scene.actors
+        ],
+        "camera": {
+            "fov_deg": scene.camera.fov_deg,
+            "min_range": scene.camera.min_range,
+            "max_range": scene.camera.max_range,
+        },
+        "viewpoints": {
+            "yaw_bins": scene.lattice.yaw_bins,
+            "tilt_deg": list(scene.lattice.tilt_deg),
+            "distances": list(scene.lattice.distances),
+        },
+        "time": {
+            "dt": scene.time.dt,
+            "horizon": scene.time.horizon,
+            "replan_every": scene.time.replan_every,
+            "duration": scene.time.duration,
+        },
+        "planner": {
+            "assignment": p.assignment,
+            "min_yaw_separation_deg": p.min_yaw_separation_deg,
+            "switch_penalty": p.switch_penalty,
+            "quality_weight": p.quality_weight,
+            "cbs_node_limit": p.cbs_node_limit,
+            "cbs_time_limit": p.cbs_time_limit,
+        },
     }

@@ -98,18 +98,18 @@ def _goal_tracks(
         Drones whose viewpoint had to give way and that hover instead.
     """
     grid, m = scene.grid, len(cur)
-    chosen = [d for d in range(m) if assignment.viewpoint[d] is not None]
+    chosen = [(d, vp) for d, vp in enumerate(assignment.viewpoint) if vp is not None]
     tracks = viewpoint_tracks(
         grid,
-        [assignment.viewpoint[d] for d in chosen],
-        [scene.actors[assignment.viewpoint[d].actor].positions(horizon_t) for d in chosen],
+        [vp for _, vp in chosen],
+        [scene.actors[vp.actor].positions(horizon_t) for _, vp in chosen],
         passable,
         blocked_v,
     )
     goals: list[tuple[int, ...] | None] = [None] * m
     finals: set[int] = set()
     demoted = 0
-    for d, track in zip(chosen, tracks, strict=True):
+    for (d, _), track in zip(chosen, tracks, strict=True):
         if track[-1] in finals:
             demoted += 1
             continue
@@ -128,15 +128,19 @@ def _goal_tracks(
                 w = int(w)
                 if dist[d, w] >= UNREACHABLE:
                     break
-                if passable[w] and w not in finals and w not in actor_cells and (
-                    not strict or w not in on_tracks
+                if (
+                    passable[w]
+                    and w not in finals
+                    and w not in actor_cells
+                    and (not strict or w not in on_tracks)
                 ):
                     hold = w
                     break
             if hold is not None:
                 break
-        goals[d] = (cur[d] if hold is None else hold,)
-        finals.add(goals[d][0])
+        goal = cur[d] if hold is None else hold
+        goals[d] = (goal,)
+        finals.add(goal)
     return [g for g in goals if g is not None], demoted
 
 
@@ -157,7 +161,8 @@ def run_online(scene: Scene) -> Execution:
     m, K, H, R = dr.count, tm.total_steps, tm.horizon_steps, tm.replan_steps
     passable = grid.clear_of_obstacles(dr.radius)
     routes = np.zeros((m, K + 1), dtype=np.int64)
-    routes[:, 0] = [grid.vertex_of(*p) for p in dr.starts]
+    # Starts were checked to lie in free cells of the map at load.
+    routes[:, 0] = [grid.vertex(*grid.cell_of(*p)) for p in dr.starts]
     altitude = np.zeros((m, K + 1))
     altitude[:, 0] = 0.5 * (dr.altitude[0] + dr.altitude[1])
     targets = np.full((m, K + 1), -1, dtype=np.int64)
@@ -187,10 +192,12 @@ def run_online(scene: Scene) -> Execution:
         t_ob = _time.perf_counter()
         horizon_t = t0 + tm.dt * np.arange(H + 1)
         goals, demoted = _goal_tracks(scene, assignment, cur, dist, horizon_t, passable, blocked_v)
-        env = GridEnvironment(grid, cur, goals, passable=passable,
-                              blocked_vertices=blocked_v, blocked_edges=blocked_e)
-        result = solve_cbs(env, node_limit=pl.cbs_node_limit, time_limit=pl.cbs_time_limit,
-                           fallback=True)
+        env = GridEnvironment(
+            grid, cur, goals, passable=passable, blocked_vertices=blocked_v, blocked_edges=blocked_e
+        )
+        result = solve_cbs(
+            env, node_limit=pl.cbs_node_limit, time_limit=pl.cbs_time_limit, fallback=True
+        )
         t_rt = _time.perf_counter()
         steps = min(R, K - k0)
         for d in range(m):
@@ -209,19 +216,35 @@ def run_online(scene: Scene) -> Execution:
             actor = assignment.actor[d]
             targets[d, k0 : k0 + steps + 1] = -1 if actor is None else actor
         stats = result.stats
-        replans.append(Replan(
-            t=t0,
-            assignment=assignment,
-            viewpoints={"candidates": vps.candidates, "survived": len(vps.viewpoints),
-                        "per_actor": list(vps.per_actor)},
-            mapf={"solver": result.solver, "status": result.status, "soc": result.soc,
-                  "lower_bound": result.lower_bound, "nodes_expanded": stats.nodes_expanded,
-                  "nodes_generated": stats.nodes_generated,
-                  "low_level_expansions": stats.low_level_expansions, "demoted": demoted,
-                  "runtime_s": stats.runtime_s},
-            timing={"viewpoints": t_vp - clock, "assignment": t_as - t_vp, "obstacles": t_ob - t_as,
-                    "routes": t_rt - t_ob, "total": t_rt - clock},
-        ))
+        replans.append(
+            Replan(
+                t=t0,
+                assignment=assignment,
+                viewpoints={
+                    "candidates": vps.candidates,
+                    "survived": len(vps.viewpoints),
+                    "per_actor": list(vps.per_actor),
+                },
+                mapf={
+                    "solver": result.solver,
+                    "status": result.status,
+                    "soc": result.soc,
+                    "lower_bound": result.lower_bound,
+                    "nodes_expanded": stats.nodes_expanded,
+                    "nodes_generated": stats.nodes_generated,
+                    "low_level_expansions": stats.low_level_expansions,
+                    "demoted": demoted,
+                    "runtime_s": stats.runtime_s,
+                },
+                timing={
+                    "viewpoints": t_vp - clock,
+                    "assignment": t_as - t_vp,
+                    "obstacles": t_ob - t_as,
+                    "routes": t_rt - t_ob,
+                    "total": t_rt - clock,
+                },
+            )
+        )
         previous = assignment
     return Execution(routes=routes, altitude=altitude, targets=targets, replans=tuple(replans))
 

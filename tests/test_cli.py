@@ -27,11 +27,15 @@ def test_bad_scene_exits_2_with_one_line_and_writes_nothing(tmp_path, scene_dict
     bad = tmp_path / "bad.yaml"
     bad.write_text(yaml.safe_dump(scene_dict))
     out = tmp_path / "out"
-    proc = subprocess.run([sys.executable, "-m", "filmplan.cli", "plan", str(bad), "--out", str(out)],
-                          capture_output=True, text=True)
+    proc = subprocess.run(
+        [sys.executable, "-m", "filmplan.cli", "plan", str(bad), "--out", str(out)],
+        capture_output=True,
+        text=True,
+    )
     assert proc.returncode == 2
     assert proc.stderr.strip().splitlines() == [
-        f"filmplan: error: {bad}: drones.starts[2] (3.5, 1.5) lies in a blocked cell"]
+        f"filmplan: error: {bad}: drones.starts[2] (3.5, 1.5) lies in a blocked cell"
+    ]
     assert proc.stdout == ""
     assert not out.exists()
 
@@ -45,8 +49,26 @@ def test_missing_scene_exits_2(tmp_path, capsys):
 
 def test_generate_round_trips(tmp_path):
     out = tmp_path / "s.yaml"
-    assert main(["generate", "--drones", "3", "--actors", "2", "--density", "0.1", "--size", "14",
-                 "--seed", "2", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "generate",
+                "--drones",
+                "3",
+                "--actors",
+                "2",
+                "--density",
+                "0.1",
+                "--size",
+                "14",
+                "--seed",
+                "2",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     from filmplan.scene import load_scene
 
     s = load_scene(out)
@@ -56,8 +78,17 @@ def test_generate_round_trips(tmp_path):
 @pytest.mark.skipif(not SHARED.exists(), reason="shared MovingAI data not present")
 def test_mapf_prints_one_json_line(tmp_path, capsys):
     paths = tmp_path / "paths.json"
-    rc = main(["mapf", str(SHARED / "random-32-32-10.map"), str(SHARED / "random-32-32-10-random-1.scen"),
-               "--agents", "10", "--paths-out", str(paths)])
+    rc = main(
+        [
+            "mapf",
+            str(SHARED / "random-32-32-10.map"),
+            str(SHARED / "random-32-32-10-random-1.scen"),
+            "--agents",
+            "10",
+            "--paths-out",
+            str(paths),
+        ]
+    )
     assert rc == 0
     lines = capsys.readouterr().out.strip().splitlines()
     assert len(lines) == 1
@@ -71,7 +102,14 @@ def test_mapf_prints_one_json_line(tmp_path, capsys):
 
 @pytest.mark.skipif(not SHARED.exists(), reason="shared MovingAI data not present")
 def test_mapf_bad_input_exits_2(capsys):
-    rc = main(["mapf", str(SHARED / "random-32-32-10.map"), str(SHARED / "random-32-32-10-random-1.scen"),
-               "--agents", "100000"])
+    rc = main(
+        [
+            "mapf",
+            str(SHARED / "random-32-32-10.map"),
+            str(SHARED / "random-32-32-10-random-1.scen"),
+            "--agents",
+            "100000",
+        ]
+    )
     assert rc == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 1

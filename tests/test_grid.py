@@ -43,7 +43,9 @@ def test_segment_cells_exact_cases():
     # A shallow line crossing several rows and columns.
     cells = g.segment_cells((0.2, 0.1), (3.9, 2.2))
     assert cells[0] == (0, 0) and cells[-1] == (3, 2)
-    assert all(abs(a[0] - b[0]) + abs(a[1] - b[1]) == 1 for a, b in zip(cells, cells[1:]))
+    assert all(
+        abs(a[0] - b[0]) + abs(a[1] - b[1]) == 1 for a, b in zip(cells, cells[1:], strict=False)
+    )
 
 
 def test_line_of_sight_against_dense_sampling():

@@ -3,7 +3,13 @@ import math
 import numpy as np
 
 from filmplan.grid import Grid
-from filmplan.metrics import collision_times, coverage_mask, min_separation, path_length, percentiles
+from filmplan.metrics import (
+    collision_times,
+    coverage_mask,
+    min_separation,
+    path_length,
+    percentiles,
+)
 from filmplan.scene import Camera
 
 

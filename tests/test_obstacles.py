@@ -38,7 +38,9 @@ def test_blocks_are_collision_free_at_fine_times():
     g = Grid.from_rows(["........"] * 6)
     rng = np.random.default_rng(0)
     for trial in range(5):
-        wps = np.column_stack([np.arange(4) * 1.3, rng.uniform(0.5, 7.5, 4), rng.uniform(0.5, 5.5, 4)])
+        wps = np.column_stack(
+            [np.arange(4) * 1.3, rng.uniform(0.5, 7.5, 4), rng.uniform(0.5, 5.5, 4)]
+        )
         a = Actor(id="a", radius=0.3, waypoints=wps)
         bv, be = actor_blocks(g, (a,), 0.0, 0.5, 8, 0.25, g.clear_of_obstacles(0.25))
         centers = g.centers()

@@ -4,9 +4,9 @@ import json
 from dataclasses import replace
 from pathlib import Path
 
+import plancheck
 import pytest
 
-import plancheck
 from filmplan.generate import random_scene
 from filmplan.pipeline import plan
 from filmplan.planfile import TIMING_KEYS, plan_to_dict
@@ -43,10 +43,17 @@ def test_spec_scenes_cover_their_actors(spec_plan):
 def test_one_assignment_per_drone_per_replan(spec_plan):
     n_drones = len(spec_plan["drones"])
     times = sorted({a["t"] for a in spec_plan["assignments"]})
-    assert len(spec_plan["assignments"]) == n_drones * len(times) == n_drones * len(spec_plan["replans"])
+    assert (
+        len(spec_plan["assignments"])
+        == n_drones * len(times)
+        == n_drones * len(spec_plan["replans"])
+    )
     for t in times:
-        cells = [tuple(a["viewpoint"][:2]) for a in spec_plan["assignments"]
-                 if a["t"] == t and a["viewpoint"] is not None]
+        cells = [
+            tuple(a["viewpoint"][:2])
+            for a in spec_plan["assignments"]
+            if a["t"] == t and a["viewpoint"] is not None
+        ]
         assert len(cells) == len(set(cells)), "two drones on one viewpoint cell"
 
 
@@ -61,7 +68,9 @@ def test_same_scene_same_plan_byte_for_byte():
 @pytest.mark.parametrize("seed", [0, 1])
 def test_random_scenes_both_methods(method, seed):
     sc = random_scene(3, 3, 0.1, size=16, seed=seed)
-    sc = replace(sc, time=replace(sc.time, duration=10.0), planner=replace(sc.planner, assignment=method))
+    sc = replace(
+        sc, time=replace(sc.time, duration=10.0), planner=replace(sc.planner, assignment=method)
+    )
     doc = plan_to_dict(plan(sc))
     assert doc["planner"]["assignment"] == method
     assert doc["metrics"]["collisions"] == 0

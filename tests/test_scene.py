@@ -35,7 +35,8 @@ def test_round_trip(scene_dict):
 def test_three_map_sources(tmp_path, scene_dict):
     (tmp_path / "maps").mkdir()
     (tmp_path / "maps" / "m.map").write_text(
-        "type octile\nheight 4\nwidth 8\nmap\n" + "\n".join(scene_dict["map"]["rows"]) + "\n")
+        "type octile\nheight 4\nwidth 8\nmap\n" + "\n".join(scene_dict["map"]["rows"]) + "\n"
+    )
     scene_dict["map"] = {"file": "maps/m.map"}
     path = tmp_path / "s.yaml"
     path.write_text(yaml.safe_dump(scene_dict))
@@ -60,55 +61,109 @@ def _expect(scene_dict, message, **where):
 @pytest.mark.parametrize(
     "edit, message",
     [
-        (lambda d: d.update(format="filmplan.scene/2"), r"^scene.yaml: format must be 'filmplan.scene/1'"),
+        (
+            lambda d: d.update(format="filmplan.scene/2"),
+            r"^scene.yaml: format must be 'filmplan.scene/1'",
+        ),
         (lambda d: d.update(name="Bad Name"), r"^scene.yaml: name must match \[a-z0-9._-\]\+"),
         (lambda d: d.update(colour="red"), r"^scene.yaml: colour is not a known key"),
         (lambda d: d.pop("drones"), r"^scene.yaml: drones is required"),
         (lambda d: d["drones"].update(speed=3), r"^scene.yaml: drones.speed is not a known key"),
-        (lambda d: d["map"].update(random={"width": 4, "height": 4}),
-         r"^scene.yaml: map must have exactly one of rows, file, random \(got 2\)"),
-        (lambda d: d["map"].update(rows=["....", "..."]),
-         r"^scene.yaml: map.rows\[1\] has length 3, not 4 like map.rows\[0\]"),
-        (lambda d: d["map"].update(rows=["..x."]), r"^scene.yaml: map.rows\[0\] uses unknown symbol 'x'"),
-        (lambda d: d["map"].update(cell_size=0), r"^scene.yaml: map.cell_size must be positive, got 0"),
-        (lambda d: d["drones"]["starts"].append([3.5, 1.5]),
-         r"^scene.yaml: drones.starts\[2\] \(3.5, 1.5\) lies in a blocked cell"),
-        (lambda d: d["drones"]["starts"].append([0.9, 0.1]),
-         r"^scene.yaml: drones.starts\[2\] \(0.9, 0.1\) is in the same cell as drones.starts\[0\]"),
-        (lambda d: d["drones"]["starts"].append([8.5, 0.5]),
-         r"^scene.yaml: drones.starts\[2\] \(8.5, 0.5\) lies outside the map \[0, 8\) x \[0, 4\)"),
-        (lambda d: d["drones"].update(starts=[]), r"^scene.yaml: drones.starts must have at least 1 entry"),
-        (lambda d: d["drones"].update(radius=-1), r"^scene.yaml: drones.radius must be positive, got -1"),
-        (lambda d: d["drones"].update(radius=0.4),
-         r"^scene.yaml: drones.radius 0.4 is above 0.3536 x map.cell_size"),
-        (lambda d: d["drones"].update(altitude=[5, 2]),
-         r"^scene.yaml: drones.altitude must be \[low, high\] with 0 <= low < high, got \[5, 2\]"),
-        (lambda d: d["drones"].update(max_speed=1.0),
-         r"^scene.yaml: time.dt too short: .* \(rule: map.cell_size / time.dt <= drones.max_speed\)"),
-        (lambda d: d["actors"].append({"id": "a1", "waypoints": [[0, 1.5, 2.5]]}),
-         r"^scene.yaml: actors\[1\].id 'a1' is not unique"),
-        (lambda d: d["actors"][0].update(waypoints=[[0, 1.5, 2.5], [0, 2.5, 2.5]]),
-         r"^scene.yaml: actors\[0\].waypoints\[1\] time 0 is not after the previous waypoint's 0"),
-        (lambda d: d["actors"][0].update(waypoints=[[0, 1.5, 9.5]]),
-         r"^scene.yaml: actors\[0\].waypoints\[0\] \(1.5, 9.5\) lies outside the map"),
-        (lambda d: d["actors"][0].update(waypoints=[[0, 1.5]]),
-         r"^scene.yaml: actors\[0\].waypoints\[0\] must have 3 entries, got 2"),
+        (
+            lambda d: d["map"].update(random={"width": 4, "height": 4}),
+            r"^scene.yaml: map must have exactly one of rows, file, random \(got 2\)",
+        ),
+        (
+            lambda d: d["map"].update(rows=["....", "..."]),
+            r"^scene.yaml: map.rows\[1\] has length 3, not 4 like map.rows\[0\]",
+        ),
+        (
+            lambda d: d["map"].update(rows=["..x."]),
+            r"^scene.yaml: map.rows\[0\] uses unknown symbol 'x'",
+        ),
+        (
+            lambda d: d["map"].update(cell_size=0),
+            r"^scene.yaml: map.cell_size must be positive, got 0",
+        ),
+        (
+            lambda d: d["drones"]["starts"].append([3.5, 1.5]),
+            r"^scene.yaml: drones.starts\[2\] \(3.5, 1.5\) lies in a blocked cell",
+        ),
+        (
+            lambda d: d["drones"]["starts"].append([0.9, 0.1]),
+            r"^scene.yaml: drones.starts\[2\] \(0.9, 0.1\) is in the same cell as drones.starts\[0\]",
+        ),
+        (
+            lambda d: d["drones"]["starts"].append([8.5, 0.5]),
+            r"^scene.yaml: drones.starts\[2\] \(8.5, 0.5\) lies outside the map \[0, 8\) x \[0, 4\)",
+        ),
+        (
+            lambda d: d["drones"].update(starts=[]),
+            r"^scene.yaml: drones.starts must have at least 1 entry",
+        ),
+        (
+            lambda d: d["drones"].update(radius=-1),
+            r"^scene.yaml: drones.radius must be positive, got -1",
+        ),
+        (
+            lambda d: d["drones"].update(radius=0.4),
+            r"^scene.yaml: drones.radius 0.4 is above 0.3536 x map.cell_size",
+        ),
+        (
+            lambda d: d["drones"].update(altitude=[5, 2]),
+            r"^scene.yaml: drones.altitude must be \[low, high\] with 0 <= low < high, got \[5, 2\]",
+        ),
+        (
+            lambda d: d["drones"].update(max_speed=1.0),
+            r"^scene.yaml: time.dt too short: .* \(rule: map.cell_size / time.dt <= drones.max_speed\)",
+        ),
+        (
+            lambda d: d["actors"].append({"id": "a1", "waypoints": [[0, 1.5, 2.5]]}),
+            r"^scene.yaml: actors\[1\].id 'a1' is not unique",
+        ),
+        (
+            lambda d: d["actors"][0].update(waypoints=[[0, 1.5, 2.5], [0, 2.5, 2.5]]),
+            r"^scene.yaml: actors\[0\].waypoints\[1\] time 0 is not after the previous waypoint's 0",
+        ),
+        (
+            lambda d: d["actors"][0].update(waypoints=[[0, 1.5, 9.5]]),
+            r"^scene.yaml: actors\[0\].waypoints\[0\] \(1.5, 9.5\) lies outside the map",
+        ),
+        (
+            lambda d: d["actors"][0].update(waypoints=[[0, 1.5]]),
+            r"^scene.yaml: actors\[0\].waypoints\[0\] must have 3 entries, got 2",
+        ),
         (lambda d: d.update(actors=[]), r"^scene.yaml: actors must have at least 1 entry"),
-        (lambda d: d.update(camera={"fov_deg": 400}), r"^scene.yaml: camera.fov_deg must be at most 360, got 400"),
-        (lambda d: d.update(camera={"min_range": 9}),
-         r"^scene.yaml: camera.min_range 9 must be below camera.max_range 8"),
-        (lambda d: d.update(viewpoints={"distances": [1, -2]}),
-         r"^scene.yaml: viewpoints.distances\[1\] must be positive, got -2"),
-        (lambda d: d.update(time={"dt": 0.5, "replan_every": 1.2}),
-         r"^scene.yaml: time.replan_every 1.2 must be a whole number of time.dt steps"),
-        (lambda d: d.update(time={"horizon": 2, "replan_every": 4}),
-         r"^scene.yaml: time.replan_every 4 must not exceed time.horizon 2"),
+        (
+            lambda d: d.update(camera={"fov_deg": 400}),
+            r"^scene.yaml: camera.fov_deg must be at most 360, got 400",
+        ),
+        (
+            lambda d: d.update(camera={"min_range": 9}),
+            r"^scene.yaml: camera.min_range 9 must be below camera.max_range 8",
+        ),
+        (
+            lambda d: d.update(viewpoints={"distances": [1, -2]}),
+            r"^scene.yaml: viewpoints.distances\[1\] must be positive, got -2",
+        ),
+        (
+            lambda d: d.update(time={"dt": 0.5, "replan_every": 1.2}),
+            r"^scene.yaml: time.replan_every 1.2 must be a whole number of time.dt steps",
+        ),
+        (
+            lambda d: d.update(time={"horizon": 2, "replan_every": 4}),
+            r"^scene.yaml: time.replan_every 4 must not exceed time.horizon 2",
+        ),
         (lambda d: d.update(seed=-1), r"^scene.yaml: seed must be at least 0, got -1"),
         (lambda d: d.update(seed=True), r"^scene.yaml: seed must be an integer, got True"),
-        (lambda d: d["drones"].update(max_speed=float("nan")),
-         r"^scene.yaml: drones.max_speed must be a finite number, got nan"),
-        (lambda d: d.update(planner={"assignment": "magic"}),
-         r"^scene.yaml: planner.assignment must be 'ilp' or 'ring-greedy', got 'magic'"),
+        (
+            lambda d: d["drones"].update(max_speed=float("nan")),
+            r"^scene.yaml: drones.max_speed must be a finite number, got nan",
+        ),
+        (
+            lambda d: d.update(planner={"assignment": "magic"}),
+            r"^scene.yaml: planner.assignment must be 'ilp' or 'ring-greedy', got 'magic'",
+        ),
     ],
 )
 def test_rules_are_checked_with_one_line_messages(scene_dict, edit, message):
