@@ -77,8 +77,8 @@ def _metrics(
         "planning_time_s": wall,
         "replans": len(ex.replans),
         "initial_viewpoints": ex.replans[0].viewpoints["survived"],
-        "actors_covered_per_replan": float(
-            np.mean([len(rp.assignment.covered) for rp in ex.replans])
+        "tracking_accuracy": float(
+            np.mean([len(rp.assignment.covered) for rp in ex.replans]) / len(scene.actors)
         ),
         "nodes_generated": int(sum(rp.mapf["nodes_generated"] for rp in ex.replans)),
         "low_level_expansions": int(sum(rp.mapf["low_level_expansions"] for rp in ex.replans)),

@@ -105,6 +105,7 @@ def _goal_tracks(
         [scene.actors[vp.actor].positions(horizon_t) for _, vp in chosen],
         passable,
         blocked_v,
+        scene.camera,
     )
     goals: list[tuple[int, ...] | None] = [None] * m
     finals: set[int] = set()

@@ -545,6 +545,7 @@ def viewpoint_track(
     actor_future_xy: np.ndarray,
     passable: np.ndarray,
     blocked_vertices: Sequence[frozenset[int]] | None = None,
+    camera: Camera | None = None,
 ) -> tuple[int, ...]:
     """The vertex track of a moving viewpoint that a drone can follow, one move a step.
 
@@ -559,6 +560,12 @@ def viewpoint_track(
     whenever that is followable, and chases it one cell per step when it is not (an actor
     faster than the drones). With no option at all the drone waits.
 
+    With ``camera`` given, the track keeps filming where it can: an option from which
+    the actor at step ``k + 1`` is in horizontal range with a clear line of sight is
+    preferred to one from which it is not (the ideal cell first, then the nearest), so
+    an obstacle passing between the actor and the ideal cell makes the drone side-step
+    instead of staring at the obstacle.
+
     Parameters
     ----------
     grid : Grid
@@ -569,6 +576,8 @@ def viewpoint_track(
         Flat bool mask of cells a drone may occupy.
     blocked_vertices : sequence of frozenset of int, optional
         Per step, the vertices a drone must not enter.
+    camera : Camera, optional
+        Range [m] used to prefer cells that film the actor.
 
     Returns
     -------
@@ -609,6 +618,10 @@ def viewpoint_track(
         if not options:
             track.append(cur)
             continue
+        if camera is not None:
+            ax, ay = float(fut[k + 1, 0]), float(fut[k + 1, 1])
+            filming = [c for c in options if _films(grid, camera, grid.center(c), (ax, ay))]
+            options = filming or options
         ideal = grid.vertex_of(tx, ty)
         if ideal in options:
             track.append(ideal)
@@ -623,12 +636,19 @@ def viewpoint_track(
     return tuple(track)
 
 
+def _films(grid: Grid, camera: Camera, p: tuple[float, float], actor: tuple[float, float]) -> bool:
+    """Whether a camera at ``p`` [m], yawed at the actor, has it in range and in sight."""
+    d = math.hypot(actor[0] - p[0], actor[1] - p[1])
+    return camera.min_range <= d <= camera.max_range and grid.line_of_sight(p, actor)
+
+
 def viewpoint_tracks(
     grid: Grid,
     vps: Sequence[Viewpoint],
     actor_future_xy: Sequence[np.ndarray],
     passable: np.ndarray,
     blocked_vertices: Sequence[frozenset[int]] | None = None,
+    camera: Camera | None = None,
 ) -> tuple[tuple[int, ...], ...]:
     """Tracks of several viewpoints that stay apart: :func:`viewpoint_track` in order,
     each treating the tracks before it as moving obstacles.
@@ -651,6 +671,8 @@ def viewpoint_tracks(
         Flat bool mask of cells a drone may occupy.
     blocked_vertices : sequence of frozenset of int, optional
         As in :func:`viewpoint_track`, shared by all.
+    camera : Camera, optional
+        As in :func:`viewpoint_track`.
 
     Returns
     -------
@@ -680,7 +702,7 @@ def viewpoint_tracks(
         blocked = [
             (base[min(k, len(base) - 1)] if base else empty) | occupied[k] for k in range(steps)
         ]
-        track = viewpoint_track(grid, vp, fut, passable, blocked)
+        track = viewpoint_track(grid, vp, fut, passable, blocked, camera)
         for k, v in enumerate(track):
             occupied[k].add(v)
         tracks.append(track)

@@ -113,3 +113,30 @@ def test_mapf_bad_input_exits_2(capsys):
     )
     assert rc == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+def test_demo_writes_its_folder(tmp_path, capsys):
+    out = tmp_path / "demo"
+    assert main(["demo", "--out", str(out)]) == 0
+    doc = json.loads((out / "plan.json").read_text())
+    assert doc["scene"] == "demo-courtyard" and doc["metrics"]["collisions"] == 0
+    assert "coverage" in capsys.readouterr().out
+
+
+@pytest.mark.skipif(not SHARED.exists(), reason="shared MovingAI data not present")
+@pytest.mark.parametrize("k, optimum", [(20, 474), (30, 720)])
+def test_mapf_cbs_is_optimal_on_the_benchmark(k, optimum, capsys):
+    rc = main(
+        [
+            "mapf",
+            str(SHARED / "random-32-32-10.map"),
+            str(SHARED / "random-32-32-10-random-1.scen"),
+            "--agents",
+            str(k),
+            "--time-limit",
+            "60",
+        ]
+    )
+    assert rc == 0
+    res = json.loads(capsys.readouterr().out)
+    assert (res["solved"], res["soc"], res["lower_bound"]) == (True, optimum, optimum)

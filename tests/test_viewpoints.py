@@ -418,3 +418,46 @@ def test_joint_tracks_stay_apart_where_independent_ones_meet():
     assert all(_steps_ok(g, t) for t in joint)
     with pytest.raises(SceneError, match="viewpoints must lie on distinct vertices"):
         viewpoint_tracks(g, [v0, v0], [a0, a0], ok)
+
+
+def test_track_with_camera_side_steps_an_occluding_pillar():
+    """Without the camera the track stares into the pillar at (3, 1)-(3, 2) for two steps;
+    with it the drone waits where it still sees the actor, and loses it for one step only
+    (at step 6 no cell within reach sees past the pillar)."""
+    import math
+
+    from filmplan.scene import Camera
+    from filmplan.viewpoints import Viewpoint, viewpoint_track
+
+    g = Grid.from_rows(["........", "...@....", "...@....", "........", "........"])
+    cam = Camera(fov_deg=90, min_range=1.0, max_range=8.0)
+    fut = np.column_stack([np.linspace(0.5, 6.5, 13), np.full(13, 0.5)])
+    v = Viewpoint(
+        actor=0,
+        yaw=math.pi / 2,
+        tilt=0.5,
+        distance=3.0,
+        vertex=g.vertex(0, 3),
+        position=(0.5, 3.5, 2.0),
+        offset=(0.0, 3.0),
+        bearing=math.pi / 2,
+        quality=1.0,
+        covers=(0,),
+    )
+    free = ~g.blocked.ravel()
+
+    def sees(track):
+        return [
+            1.0 <= math.dist(g.center(c), fut[k]) <= 8.0
+            and g.line_of_sight(g.center(c), tuple(fut[k]))
+            for k, c in enumerate(track)
+        ]
+
+    plain = viewpoint_track(g, v, fut, free)
+    aware = viewpoint_track(g, v, fut, free, camera=cam)
+    assert [k for k, ok in enumerate(sees(plain)) if not ok] == [5, 6]
+    assert [k for k, ok in enumerate(sees(aware)) if not ok] == [6]
+    assert all(
+        abs(a % 8 - b % 8) + abs(a // 8 - b // 8) <= 1
+        for a, b in zip(aware, aware[1:], strict=False)
+    )
