@@ -130,6 +130,9 @@ def write_json_atomic(doc: dict, path: str | Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
     try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.fchmod(fd, 0o666 & ~umask)  # mkstemp makes 0600; a plan is for others to read
         with os.fdopen(fd, "w") as f:
             json.dump(doc, f, separators=(",", ":"), sort_keys=False)
             f.write("\n")

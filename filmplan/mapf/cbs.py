@@ -202,16 +202,8 @@ def solve_cbs(
                 message=message,
             )
         else:
-            result = MAPFResult(
-                paths=(),
-                costs=(),
-                soc=None,
-                lower_bound=lower_bound,
-                makespan=None,
-                status=status,
-                solver="cbs",
-                stats=stats,
-                message=message,
+            result = MAPFResult.without_paths(
+                status=status, solver="cbs", stats=stats, lower_bound=lower_bound, message=message
             )
         logger.debug("cbs: %s", message)
         if status == "optimal" or not fallback:

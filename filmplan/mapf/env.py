@@ -184,6 +184,33 @@ class MAPFResult:
         """Whether there are paths and every agent's path joins its goal."""
         return bool(self.paths) and not self.failed_agents and not self.unsafe_agents
 
+    @classmethod
+    def without_paths(
+        cls,
+        *,
+        status: str,
+        solver: str,
+        stats: SearchStats,
+        lower_bound: int | None,
+        message: str,
+        failed_agents: tuple[int, ...] = (),
+        unsafe_agents: tuple[int, ...] = (),
+    ) -> MAPFResult:
+        """A result that carries no solution (a limit was hit, or there is none)."""
+        return cls(
+            paths=(),
+            costs=(),
+            soc=None,
+            lower_bound=lower_bound,
+            makespan=None,
+            status=status,
+            solver=solver,
+            stats=stats,
+            failed_agents=failed_agents,
+            unsafe_agents=unsafe_agents,
+            message=message,
+        )
+
 
 # ---------------------------------------------------------------------- the protocol
 @runtime_checkable

@@ -236,18 +236,14 @@ def _result(
         runtime_s=time.perf_counter() - t0,
     )
     if not paths:
-        return MAPFResult(
-            paths=(),
-            costs=(),
-            soc=None,
-            lower_bound=lower_bound,
-            makespan=None,
+        return MAPFResult.without_paths(
             status=status,
             solver="prioritized",
             stats=stats,
+            lower_bound=lower_bound,
+            message=message,
             failed_agents=failed,
             unsafe_agents=unsafe,
-            message=message,
         )
     ordered = tuple(paths[a] for a in range(n))
     cost_list = tuple(costs[a] for a in range(n))
