@@ -27,8 +27,11 @@ def main() -> None:
     ap.add_argument("--agents", type=int, default=60)
     ap.add_argument("--node-limit", type=int, default=3000)
     ap.add_argument("--pyinstrument", action="store_true")
-    ap.add_argument("--no-cardinal-lookahead", action="store_true",
-                    help="split the earliest conflict instead of looking for a cardinal one")
+    ap.add_argument(
+        "--no-cardinal-lookahead",
+        action="store_true",
+        help="split the earliest conflict instead of looking for a cardinal one",
+    )
     args = ap.parse_args()
     profiler = None
     if args.pyinstrument:
@@ -37,14 +40,22 @@ def main() -> None:
         profiler = Profiler()
         profiler.start()
     t = time.perf_counter()
-    res = run_mapf(args.map, args.scen, args.agents, time_limit=600.0, node_limit=args.node_limit,
-                   cardinal_lookahead=not args.no_cardinal_lookahead)
+    res = run_mapf(
+        args.map,
+        args.scen,
+        args.agents,
+        time_limit=600.0,
+        node_limit=args.node_limit,
+        cardinal_lookahead=not args.no_cardinal_lookahead,
+    )
     wall = time.perf_counter() - t
     if profiler is not None:
         profiler.stop()
         print(profiler.output_text(unicode=False, color=False, show_all=False))
-    print(f"k={args.agents} node_limit={args.node_limit}: solved={res['solved']} "
-          f"nodes_expanded={res['nodes_expanded']} wall={wall:.2f} s")
+    print(
+        f"k={args.agents} node_limit={args.node_limit}: solved={res['solved']} "
+        f"nodes_expanded={res['nodes_expanded']} wall={wall:.2f} s"
+    )
 
 
 if __name__ == "__main__":

@@ -69,12 +69,14 @@ def table(rows: list[dict], seeds: int, duration: float) -> str:
 
     out = [
         f"Random scenes, {seeds} seeds per row, {duration:g} s shots; mean ± std. "
-        "Paper columns: its Table 1 (one scene each).",
+        "Paper columns: its Table 1 (one scene each). Nodes expanded are summed over the "
+        "re-plans (10 per shot; a conflict-free re-plan expands 1).",
         "",
-        "| drones/actors/density | method | initial viewpoints | coverage | actors' cost [m] | "
-        "agents' cost [m] | nodes expanded | re-plan time median [s] | collisions | "
+        "| drones/actors/density | method | initial viewpoints | coverage | tracking accuracy | "
+        "actors' cost [m] | agents' cost [m] | nodes expanded | re-plan time median [s] | "
+        "CBS time per re-plan median / p95 [s] | re-plans on fallback | collisions | "
         "paper: viewpoints / actors' / agents' / nodes |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for row in rows:
         d, a, p = row["config"]
@@ -82,9 +84,14 @@ def table(rows: list[dict], seeds: int, duration: float) -> str:
         paper = PAPER[(d, a)]
         out.append(
             f"| {d}/{a}/{p:.0%} | {row['method']} | {ms('initial_viewpoints', runs, '{:.0f}')} | "
-            f"{ms('coverage', runs, '{:.3f}')} | {ms('actors_total_cost', runs)} | "
+            f"{ms('coverage', runs, '{:.3f}')} | {ms('tracking_accuracy', runs, '{:.3f}')} | "
+            f"{ms('actors_total_cost', runs)} | "
             f"{ms('agents_total_cost', runs)} | {ms('nodes_expanded', runs, '{:.1f}')} | "
             f"{np.mean([r['timing']['total']['median'] for r in runs]):.3f} | "
+            f"{np.median([r['timing']['routes']['median'] for r in runs]):.4f} / "
+            f"{np.max([r['timing']['routes']['p95'] for r in runs]):.4f} | "
+            f"{sum(n for r in runs for st, n in r['route_status'].items() if st != 'optimal')} "
+            f"of {sum(r['replans'] for r in runs)} | "
             f"{sum(r['collisions'] for r in runs)} | "
             f"{paper[0]} / {paper[1]} / {paper[2]} / {paper[3]} |"
         )
