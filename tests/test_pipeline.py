@@ -6,7 +6,10 @@ from pathlib import Path
 
 import plancheck
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
+from filmplan.errors import InfeasibleError
 from filmplan.generate import random_scene
 from filmplan.pipeline import plan
 from filmplan.planfile import TIMING_KEYS, plan_to_dict
@@ -82,3 +85,23 @@ def test_more_drones_use_spare_viewpoints_with_separation():
     first = [a for a in doc["assignments"] if a["t"] == 0.0]
     assert all(a["actor"] is not None for a in first), "spare drones left idle"
     assert {a["actor"] for a in first} == {"a1", "a2"}
+
+
+@settings(max_examples=8, deadline=None)
+@given(
+    drones=st.integers(1, 4),
+    actors=st.integers(1, 3),
+    density=st.sampled_from([0.0, 0.1, 0.2]),
+    actor_speed=st.sampled_from([0.5, 1.0, 2.5]),
+    seed=st.integers(0, 10_000),
+)
+def test_random_small_worlds_give_valid_plans(drones, actors, density, actor_speed, seed):
+    try:
+        sc = random_scene(drones, actors, density, size=12, seed=seed, actor_speed=actor_speed)
+    except InfeasibleError:
+        return  # the generator could not place everything on this map: nothing to plan
+    sc = replace(sc, time=replace(sc.time, duration=8.0))
+    doc = plan_to_dict(plan(sc))
+    assert plancheck.check_structure(doc) == []
+    assert doc["metrics"]["collisions"] == 0
+    assert plancheck.compare(doc) == []
