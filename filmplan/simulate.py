@@ -23,7 +23,7 @@ from filmplan.obstacles import actor_blocks
 from filmplan.scene import Scene
 from filmplan.viewpoints import make_viewpoints, ring_viewpoints, viewpoint_tracks
 
-__all__ = ["Replan", "Execution", "run_online"]
+__all__ = ["Replan", "Execution", "run_online", "sample"]
 
 #: Sample period of plan.json [s] (10 Hz, spec/plan.md).
 SAMPLE_DT = 0.1
@@ -41,8 +41,10 @@ class Replan:
     viewpoints : dict
         ``candidates``, ``survived`` (total) and ``per_actor`` survivor counts.
     mapf : dict
-        Route search result: ``solver``, ``status``, ``soc``, ``lower_bound``,
-        ``nodes_expanded``, ``nodes_generated``, ``low_level_expansions``, ``runtime_s``.
+        Route search result: ``solver``, ``status``, ``fallback_from`` (the CBS outcome that
+        made the loop fall back, or None), ``soc``, ``lower_bound``, ``nodes_expanded``,
+        ``nodes_generated``, ``low_level_expansions``, ``demoted`` (drones whose viewpoint
+        track had to give way, see ``_goal_tracks``), ``runtime_s``.
     timing : dict
         Seconds spent per stage: ``viewpoints``, ``assignment``, ``obstacles``, ``routes``.
     """
@@ -229,6 +231,7 @@ def run_online(scene: Scene) -> Execution:
                 mapf={
                     "solver": result.solver,
                     "status": result.status,
+                    "fallback_from": result.fallback_from,
                     "soc": result.soc,
                     "lower_bound": result.lower_bound,
                     "nodes_expanded": stats.nodes_expanded,
