@@ -1,26 +1,180 @@
-"""CBS on a MovingAI map and scenario over a list of k: a table from real runs.
+"""MAPF benchmark harness: solvers x k on a MovingAI map and scenario, from real runs.
+
+For every solver configuration and every k, one ``run_mapf`` call (the code path of
+``filmplan mapf``) with a time limit; each solution is re-checked by the independent
+validator before it is reported. Writes ``OUT_DIR/<map>.csv`` (k, solver, solved, soc,
+lower bound, runtime, nodes), ``OUT_DIR/<map>.md`` (the same as a table, with the
+command) and ``OUT_DIR/<map>.png`` (runtime and success versus k), and prints the table.
+
+With ``--peer`` and the Python package cbs-mapf installed (``pip install -e .[peer]``),
+that solver runs on the same instances in a subprocess with the same time limit, and the
+runtime ratio peer / filmplan is printed. cbs-mapf plans 8-connected moves and does not
+forbid swaps, so its paths are not solutions of the same problem: only its runtime and
+its own path lengths are reported.
 
 Usage::
 
     python benchmarks/mapf_movingai.py ../shared/data/movingai/random-32-32-10.map \\
-        ../shared/data/movingai/random-32-32-10-random-1.scen --ks 10 20 30 40 50 60 \\
-        --time-limit 60 --out results/issue2/mapf-random-32-32-10.md
-
-Each row is one ``run_mapf`` call (the same code path as ``filmplan mapf``); the
-solution is re-checked by the independent validator before it is reported.
+        ../shared/data/movingai/random-32-32-10-random-1.scen \\
+        --ks 10 20 30 40 50 60 --solvers cbs cbs-plain --time-limit 60 --out-dir results/mapf
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
+import json
+import subprocess
 import sys
+import tempfile
+import textwrap
+import time
 from pathlib import Path
 
 from filmplan.grid import Grid
 from filmplan.mapf import join_times, read_scenario, run_mapf, validate_paths
 
 #: Optimal sums of costs on random-32-32-10 / random-1 (CBSH2-RTC, shared/data README).
-REFERENCE = {10: 232, 20: 474, 30: 720, 40: 940, 50: 1118, 60: 1338, 70: 1541, 80: 1776}
+REFERENCE = {
+    "random-32-32-10-random-1": {
+        10: 232,
+        20: 474,
+        30: 720,
+        40: 940,
+        50: 1118,
+        60: 1338,
+        70: 1541,
+        80: 1776,
+    },
+}
+
+#: Solver configurations: name -> (solver, switches for run_mapf).
+CONFIGS: dict[str, tuple[str, dict]] = {
+    "cbs": ("cbs", {}),
+    "cbs-plain": ("cbs", {"conflict_avoidance": False, "cardinal_lookahead": False}),
+    "prioritized": ("prioritized", {}),
+}
+
+FIELDS = [
+    "k",
+    "solver",
+    "solved",
+    "soc",
+    "lower_bound",
+    "runtime_s",
+    "nodes_expanded",
+    "nodes_generated",
+    "valid",
+    "reference",
+]
+
+
+def run_one(map_path: str, scen: str, k: int, name: str, w: float, limit: float) -> dict:
+    """One instance with one configuration, validated."""
+    solver, switches = CONFIGS[name]
+    grid = Grid.from_movingai(map_path)
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "paths.json"
+        res = run_mapf(
+            map_path, scen, k, solver=solver, w=w, time_limit=limit, paths_out=out, **switches
+        )
+        valid = ""
+        if res["solved"]:
+            agents = read_scenario(scen, k)
+            starts = [grid.vertex(*a.start) for a in agents]
+            goals = [[grid.vertex(*a.goal)] for a in agents]
+            doc = json.loads(out.read_text())
+            paths = [tuple(grid.vertex(x, y) for x, y in a["path"]) for a in doc["agents"]]
+            ok = not validate_paths(grid, starts, goals, paths)
+            valid = "yes" if ok and sum(join_times(goals, paths)) == res["soc"] else "NO"
+    ref = REFERENCE.get(Path(scen).stem, {}).get(k, "")
+    return {
+        "k": k,
+        "solver": name,
+        "solved": res["solved"],
+        "soc": res["soc"],
+        "lower_bound": res["lower_bound"],
+        "runtime_s": round(res["runtime_s"], 4),
+        "nodes_expanded": res["nodes_expanded"],
+        "nodes_generated": res["nodes_generated"],
+        "valid": valid,
+        "reference": ref,
+    }
+
+
+_PEER = textwrap.dedent("""
+    import json, sys, time
+    import numpy as np
+    from cbs_mapf.agent import Agent
+    from cbs_mapf.planner import Planner
+    from filmplan.grid import Grid
+    from filmplan.mapf.movingai import read_scenario
+    map_path, scen, k = sys.argv[1], sys.argv[2], int(sys.argv[3])
+    g = Grid.from_movingai(map_path)
+    agents = read_scenario(scen, k)
+    obst = [(int(i), int(j)) for j, i in np.argwhere(g.blocked)]
+    obst += [(x, y) for x in range(-1, g.width + 1) for y in (-1, g.height)]
+    obst += [(x, y) for x in (-1, g.width) for y in range(g.height)]
+    planner = Planner(grid_size=1, robot_radius=0.4, static_obstacles=obst)
+    keep_order = lambda starts, goals: [Agent(s, t) for s, t in zip(starts, goals)]
+    t = time.perf_counter()
+    paths = planner.plan([tuple(a.start) for a in agents], [tuple(a.goal) for a in agents],
+                         assign=keep_order, max_iter=100000, low_level_max_iter=100000,
+                         max_process=2)
+    runtime = time.perf_counter() - t
+    length = None
+    if len(paths):
+        length = float(sum(np.abs(np.diff(p, axis=0)).max(axis=1).astype(bool).sum()
+                           for p in paths))
+    print(json.dumps({"solved": bool(len(paths)), "runtime_s": runtime, "moves": length}))
+""")
+
+
+def run_peer(map_path: str, scen: str, k: int, limit: float) -> dict:
+    """cbs-mapf on the same instance, in a subprocess killed at the time limit."""
+    start = time.perf_counter()
+    try:
+        proc = subprocess.run(
+            [sys.executable, "-c", _PEER, map_path, scen, str(k)],
+            capture_output=True,
+            text=True,
+            timeout=limit,
+        )
+        res = json.loads(proc.stdout.strip().splitlines()[-1])
+    except subprocess.TimeoutExpired:
+        res = {"solved": False, "runtime_s": time.perf_counter() - start, "moves": None}
+    note = "n/a: 8-connected, swaps allowed"
+    if res["moves"] is not None:
+        note += f"; {res['moves']:.0f} moves"
+    return {
+        "k": k,
+        "solver": "peer:cbs-mapf",
+        "solved": res["solved"],
+        "soc": None,
+        "lower_bound": "",
+        "runtime_s": round(res["runtime_s"], 4),
+        "nodes_expanded": "",
+        "nodes_generated": "",
+        "valid": note,
+        "reference": "",
+    }
+
+
+def table(rows: list[dict]) -> str:
+    lines = ["| " + " | ".join(FIELDS) + " |", "|" + "---|" * len(FIELDS)]
+    lines += ["| " + " | ".join(str(r[f]) for f in FIELDS) + " |" for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def ratios(rows: list[dict]) -> list[str]:
+    """Runtime ratio peer / each filmplan configuration, where both solved."""
+    peer = {r["k"]: r for r in rows if r["solver"] == "peer:cbs-mapf" and r["solved"]}
+    out = []
+    for r in rows:
+        if r["solver"] != "peer:cbs-mapf" and r["solved"] and r["k"] in peer:
+            ratio = peer[r["k"]]["runtime_s"] / max(r["runtime_s"], 1e-6)
+            out.append(f"k={r['k']}: cbs-mapf / {r['solver']} runtime = {ratio:.1f}x")
+    return out
 
 
 def main() -> None:
@@ -28,61 +182,47 @@ def main() -> None:
     ap.add_argument("map")
     ap.add_argument("scen")
     ap.add_argument("--ks", type=int, nargs="+", default=[10, 20, 30, 40, 50, 60])
-    ap.add_argument("--solver", default="cbs")
-    ap.add_argument("--time-limit", type=float, default=60.0)
-    ap.add_argument("--out")
+    ap.add_argument("--solvers", nargs="+", default=["cbs"], choices=sorted(CONFIGS))
+    ap.add_argument("--w", type=float, default=1.2, help="suboptimality factor (ecbs, eecbs)")
+    ap.add_argument("--time-limit", type=float, default=60.0, help="per instance [s]")
+    ap.add_argument("--peer", action="store_true", help="also run cbs-mapf (if installed)")
+    ap.add_argument("--out-dir", default="results/mapf")
     args = ap.parse_args()
-    grid = Grid.from_movingai(args.map)
-    lines = [
-        "| k | solved | soc | reference optimum | lower bound | runtime [s] | nodes expanded | "
-        "nodes generated | valid |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
-    for k in args.ks:
-        res, paths = _run(args, k)
-        valid = "-"
-        if res["solved"]:
-            agents = read_scenario(args.scen, k)
-            starts = [grid.vertex(*a.start) for a in agents]
-            goals = [[grid.vertex(*a.goal)] for a in agents]
-            errors = validate_paths(grid, starts, goals, paths)
-            valid = "yes" if not errors and sum(join_times(goals, paths)) == res["soc"] else "NO"
-        ref = REFERENCE.get(k, "")
-        row = (
-            f"| {k} | {res['solved']} | {res['soc']} | {ref} | {res['lower_bound']} | "
-            f"{res['runtime_s']:.3f} | {res['nodes_expanded']} | {res['nodes_generated']} | "
-            f"{valid} |"
-        )
-        lines.append(row)
-        print(row, file=sys.stderr)
-    text = "\n".join(lines) + "\n"
-    print(text)
-    if args.out:
-        cmd = "python benchmarks/mapf_movingai.py " + " ".join(sys.argv[1:])
-        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.out).write_text(
-            f"# {Path(args.map).stem}, {Path(args.scen).stem}, solver {args.solver}\n\n"
-            f"Made by `{cmd}` on the 2-core machine.\n\n{text}"
-        )
+    rows = []
+    for name in args.solvers:
+        for k in args.ks:
+            rows.append(run_one(args.map, args.scen, k, name, args.w, args.time_limit))
+            print(" ".join(f"{f}={rows[-1][f]}" for f in FIELDS[:7]), file=sys.stderr)
+    if args.peer:
+        try:
+            import cbs_mapf  # noqa: F401
+        except ImportError:
+            print("cbs-mapf is not installed (pip install cbs-mapf); peer skipped", file=sys.stderr)
+        else:
+            for k in args.ks:
+                rows.append(run_peer(args.map, args.scen, k, args.time_limit))
+                print(
+                    f"peer k={k} solved={rows[-1]['solved']} runtime={rows[-1]['runtime_s']}",
+                    file=sys.stderr,
+                )
+    text = table(rows)
+    notes = ratios(rows)
+    print(text + "\n".join(notes))
+    out = Path(args.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    stem = Path(args.map).stem
+    with open(out / f"{stem}.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=FIELDS)
+        writer.writeheader()
+        writer.writerows(rows)
+    cmd = "python benchmarks/mapf_movingai.py " + " ".join(sys.argv[1:])
+    (out / f"{stem}.md").write_text(
+        f"# {stem} / {Path(args.scen).stem}\n\nMade by `{cmd}` on the 2-core machine "
+        f"({args.time_limit:g} s per instance).\n\n{text}\n" + "".join(f"- {n}\n" for n in notes)
+    )
+    from filmplan.plot import plot_mapf_benchmark
 
-
-def _run(args, k):
-    import json
-    import tempfile
-
-    with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp) / "paths.json"
-        res = run_mapf(
-            args.map, args.scen, k, solver=args.solver, time_limit=args.time_limit, paths_out=out
-        )
-        paths = []
-        if res["solved"]:
-            grid = Grid.from_movingai(args.map)
-            paths = [
-                tuple(grid.vertex(x, y) for x, y in a["path"])
-                for a in json.loads(out.read_text())["agents"]
-            ]
-    return res, paths
+    plot_mapf_benchmark(rows, out / f"{stem}.png", title=f"{stem} / {Path(args.scen).stem}")
 
 
 if __name__ == "__main__":

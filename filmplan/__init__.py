@@ -51,6 +51,7 @@ _EXPORTS = {
     "read_plan": "filmplan.planfile",
     "plot_plan": "filmplan.plot",
     "plot_snapshots": "filmplan.plot",
+    "plot_mapf_benchmark": "filmplan.plot",
 }
 
 __all__ = sorted(_EXPORTS) + ["__version__"]

@@ -35,7 +35,7 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-__all__ = ["plot_plan", "plot_snapshots"]
+__all__ = ["plot_plan", "plot_snapshots", "plot_mapf_benchmark"]
 
 _BLOCKED = frozenset("@TOW")
 _OBSTACLE = "0.55"
@@ -449,6 +449,73 @@ def plot_snapshots(
     fig.legend(
         handles=_legend_handles(), loc="outside lower center", ncols=8, fontsize=8, frameon=False
     )
+    if path is not None:
+        _save(fig, path, dpi)
+    return fig
+
+
+def plot_mapf_benchmark(
+    rows: Sequence[dict], path: str | Path | None = None, *, title: str = "", dpi: float = 100
+) -> Figure:
+    """Runtime and success versus number of agents, one line per solver.
+
+    Parameters
+    ----------
+    rows : sequence of dict
+        Benchmark rows with ``k``, ``solver``, ``solved`` and ``runtime_s`` [s].
+    path : str or Path, optional
+        Where to write the PNG.
+    title : str
+        Figure title.
+    dpi : float
+        Resolution of the written file.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    fig = _new_figure(10.0, 4.0)
+    ax_t, ax_s = fig.subplots(1, 2)
+    solvers = list(dict.fromkeys(r["solver"] for r in rows))
+    for colour, name in zip(_colours(len(solvers), "tab10"), solvers, strict=True):
+        mine = sorted((r for r in rows if r["solver"] == name), key=lambda r: r["k"])
+        ks = [r["k"] for r in mine]
+        solved = [bool(r["solved"]) for r in mine]
+        ax_t.plot(
+            [k for k, s in zip(ks, solved, strict=True) if s],
+            [r["runtime_s"] for r in mine if r["solved"]],
+            "o-",
+            color=colour,
+            label=name,
+        )
+        ax_t.plot(
+            [k for k, s in zip(ks, solved, strict=True) if not s],
+            [r["runtime_s"] for r in mine if not r["solved"]],
+            "x",
+            color=colour,
+            ms=8,
+        )
+        row = solvers.index(name)
+        ax_s.scatter(
+            ks,
+            [row] * len(ks),
+            s=60,
+            marker="o",
+            edgecolors=colour,
+            facecolors=[colour if ok else "none" for ok in solved],
+        )
+    ax_t.set_yscale("log")
+    ax_t.set_xlabel("agents k")
+    ax_t.set_ylabel("runtime [s] (x: not solved in the limit)")
+    ax_t.grid(True, which="both", alpha=0.3)
+    ax_s.set_xlabel("agents k")
+    ax_s.set_title("solved within the limit (filled) or not (hollow)", fontsize=9)
+    ax_s.set_yticks(range(len(solvers)), solvers)
+    ax_s.set_ylim(-0.5, len(solvers) - 0.5)
+    ax_s.grid(True, alpha=0.3)
+    ax_t.legend(fontsize=8)
+    if title:
+        fig.suptitle(title)
     if path is not None:
         _save(fig, path, dpi)
     return fig
