@@ -38,6 +38,8 @@ from filmplan.mapf.env import (
     path_conflicts,
 )
 from filmplan.mapf.movingai import add_mapf_arguments, mapf_command, read_scenario, run_mapf
+from filmplan.mapf.lacam import solve_lacam
+from filmplan.mapf.pibt import solve_pibt
 from filmplan.mapf.prioritized import solve_prioritized
 from filmplan.mapf.validate import join_times, validate_paths
 
@@ -57,6 +59,8 @@ __all__ = [
     "read_scenario",
     "run_mapf",
     "solve_cbs",
+    "solve_lacam",
+    "solve_pibt",
     "solve_prioritized",
     "space_time_astar",
     "validate_paths",

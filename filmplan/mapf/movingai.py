@@ -24,6 +24,8 @@ from filmplan.errors import FilmplanError, SceneError
 from filmplan.grid import Grid
 from filmplan.mapf.cbs import solve_cbs
 from filmplan.mapf.env import GridEnvironment, MAPFResult
+from filmplan.mapf.lacam import solve_lacam
+from filmplan.mapf.pibt import solve_pibt
 from filmplan.mapf.prioritized import solve_prioritized
 
 __all__ = [
@@ -43,7 +45,7 @@ logger = logging.getLogger(__name__)
 #: Solver names of spec/mapf.md.
 SOLVERS = ("cbs", "ecbs", "eecbs", "lacam", "pibt", "prioritized")
 #: The ones this version implements.
-AVAILABLE_SOLVERS = ("cbs", "prioritized")
+AVAILABLE_SOLVERS = ("cbs", "lacam", "pibt", "prioritized")
 #: CBS improvement switches and their defaults (``--no-<name>`` on the command line).
 CBS_SWITCHES = {"conflict_avoidance": True, "cardinal_lookahead": True}
 #: Conflicts tried per expansion when ``cardinal_lookahead`` is on.
@@ -218,10 +220,14 @@ def run_mapf(
             conflict_avoidance=options["conflict_avoidance"],
             cardinal_lookahead=LOOKAHEAD if options["cardinal_lookahead"] else 1,
         )
-        solved = result.status == "optimal"
+    elif solver == "lacam":
+        result = solve_lacam(env, time_limit=time_limit, node_limit=node_limit)
+    elif solver == "pibt":
+        result = solve_pibt(env, time_limit=time_limit)
     else:
         result = solve_prioritized(env, time_limit=time_limit)
-        solved = result.status == "solved"
+    # "optimal" for CBS, "solved" for the others: paths that reach every goal.
+    solved = result.status in ("optimal", "solved")
     if solved and paths_out is not None:
         doc = paths_document(map_path, grid, env, result)
         try:
