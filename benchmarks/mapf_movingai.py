@@ -53,6 +53,8 @@ CONFIGS: dict[str, tuple[str, dict]] = {
     "cbs": ("cbs", {}),
     "cbs-plain": ("cbs", {"conflict_avoidance": False, "cardinal_lookahead": False}),
     "prioritized": ("prioritized", {}),
+    "ecbs": ("ecbs", {}),
+    "eecbs": ("eecbs", {}),
     "lacam": ("lacam", {}),
     "pibt": ("pibt", {}),
 }

@@ -144,11 +144,47 @@ def test_mapf_cbs_is_optimal_on_the_benchmark(k, optimum, capsys):
 
 @pytest.mark.skipif(not SHARED.exists(), reason="shared MovingAI data not present")
 def test_mapf_lacam_solves_the_tunnel_and_400_agents(capsys):
-    assert main(["mapf", str(SHARED / "tunnel.map"), str(SHARED / "tunnel.scen"), "--agents", "4",
-                 "--solver", "lacam", "--time-limit", "30"]) == 0
+    assert (
+        main(
+            [
+                "mapf",
+                str(SHARED / "tunnel.map"),
+                str(SHARED / "tunnel.scen"),
+                "--agents",
+                "4",
+                "--solver",
+                "lacam",
+                "--time-limit",
+                "30",
+            ]
+        )
+        == 0
+    )
     tunnel = json.loads(capsys.readouterr().out)
     assert tunnel["solved"] and tunnel["soc"] >= tunnel["lower_bound"]
-    assert main(["mapf", str(SHARED / "random-32-32-10.map"), str(SHARED / "random-32-32-10-random-1.scen"),
-                 "--agents", "400", "--solver", "lacam", "--time-limit", "60"]) == 0
+    assert (
+        main(
+            [
+                "mapf",
+                str(SHARED / "random-32-32-10.map"),
+                str(SHARED / "random-32-32-10-random-1.scen"),
+                "--agents",
+                "400",
+                "--solver",
+                "lacam",
+                "--time-limit",
+                "60",
+            ]
+        )
+        == 0
+    )
     big = json.loads(capsys.readouterr().out)
     assert big["solved"] and big["agents"] == 400 and big["soc"] >= big["lower_bound"]
+
+
+@pytest.mark.skipif(not SHARED.exists(), reason="shared MovingAI data not present")
+def test_mapf_eecbs_200_agents_within_its_bound(capsys):
+    assert main(["mapf", str(SHARED / "random-32-32-10.map"), str(SHARED / "random-32-32-10-random-1.scen"),
+                 "--agents", "200", "--solver", "eecbs", "--w", "1.2", "--time-limit", "60"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["solved"] and res["soc"] <= 1.2 * res["lower_bound"]

@@ -105,8 +105,6 @@ def test_run_mapf_unsolved_reports_null_soc():
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
-        ({"solver": "ecbs"}, "solver 'ecbs' is not available in this version"),
-        ({"solver": "eecbs"}, "available: cbs, lacam, pibt, prioritized"),
         ({"solver": "magic"}, "unknown solver 'magic'; choose from cbs, ecbs"),
         ({"bypass": True}, "unknown solver switch 'bypass'"),
         ({"w": 0.5}, "suboptimality factor w must be >= 1"),
@@ -140,7 +138,6 @@ def test_command_time_limit_is_exit_zero(capsys):
     [
         (["/nonexistent.map", SCEN, "--agents", "5"], "cannot read map file"),
         ([MAP, SCEN, "--agents", "500"], "asked for 500 agents but the scenario has 461"),
-        ([MAP, SCEN, "--agents", "5", "--solver", "eecbs"], "solver 'eecbs' is not available"),
         ([MAP, SCEN, "--agents", "5", "--solver", "nope"], "unknown solver 'nope'"),
         ([DATA + "empty-8-8.map", SCEN, "--agents", "5"], "is outside the map or blocked"),
     ],

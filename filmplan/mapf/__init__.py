@@ -28,6 +28,7 @@ Examples
 
 from filmplan.mapf.astar import AgentPlan, space_time_astar
 from filmplan.mapf.cbs import choose_conflict, solve_cbs
+from filmplan.mapf.ecbs import solve_ecbs, solve_eecbs
 from filmplan.mapf.env import (
     Conflict,
     Constraint,
@@ -37,8 +38,8 @@ from filmplan.mapf.env import (
     SearchStats,
     path_conflicts,
 )
-from filmplan.mapf.movingai import add_mapf_arguments, mapf_command, read_scenario, run_mapf
 from filmplan.mapf.lacam import solve_lacam
+from filmplan.mapf.movingai import add_mapf_arguments, mapf_command, read_scenario, run_mapf
 from filmplan.mapf.pibt import solve_pibt
 from filmplan.mapf.prioritized import solve_prioritized
 from filmplan.mapf.validate import join_times, validate_paths
@@ -59,6 +60,8 @@ __all__ = [
     "read_scenario",
     "run_mapf",
     "solve_cbs",
+    "solve_ecbs",
+    "solve_eecbs",
     "solve_lacam",
     "solve_pibt",
     "solve_prioritized",

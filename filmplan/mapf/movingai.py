@@ -23,6 +23,7 @@ from typing import Any
 from filmplan.errors import FilmplanError, SceneError
 from filmplan.grid import Grid
 from filmplan.mapf.cbs import solve_cbs
+from filmplan.mapf.ecbs import solve_ecbs, solve_eecbs
 from filmplan.mapf.env import GridEnvironment, MAPFResult
 from filmplan.mapf.lacam import solve_lacam
 from filmplan.mapf.pibt import solve_pibt
@@ -36,7 +37,6 @@ __all__ = [
     "add_mapf_arguments",
     "mapf_command",
     "SOLVERS",
-    "AVAILABLE_SOLVERS",
     "CBS_SWITCHES",
 ]
 
@@ -44,8 +44,6 @@ logger = logging.getLogger(__name__)
 
 #: Solver names of spec/mapf.md.
 SOLVERS = ("cbs", "ecbs", "eecbs", "lacam", "pibt", "prioritized")
-#: The ones this version implements.
-AVAILABLE_SOLVERS = ("cbs", "lacam", "pibt", "prioritized")
 #: CBS improvement switches and their defaults (``--no-<name>`` on the command line).
 CBS_SWITCHES = {"conflict_avoidance": True, "cardinal_lookahead": True}
 #: Conflicts tried per expansion when ``cardinal_lookahead`` is on.
@@ -164,8 +162,9 @@ def run_mapf(
     k : int
         Number of agents (the first ``k`` rows of the scenario).
     solver : str
-        ``"cbs"`` (optimal) or ``"prioritized"``; ``ecbs``, ``eecbs``, ``lacam`` and
-        ``pibt`` are named by the spec but not available yet.
+        ``"cbs"`` (optimal), ``"ecbs"`` / ``"eecbs"`` (sum of costs at most ``w`` times
+        the lower bound), ``"lacam"`` (complete, fast), ``"pibt"`` (incomplete, fastest)
+        or ``"prioritized"``.
     w : float
         Suboptimality factor of the bounded-suboptimal solvers (unused by cbs).
     time_limit : float
@@ -189,16 +188,11 @@ def run_mapf(
     Raises
     ------
     SceneError
-        For a missing or malformed file, ``k`` larger than the scenario, an unknown or
-        unavailable solver, or an unknown switch.
+        For a missing or malformed file, ``k`` larger than the scenario, an unknown
+        solver, or an unknown switch.
     """
     if solver not in SOLVERS:
         raise SceneError(f"unknown solver {solver!r}; choose from {', '.join(SOLVERS)}")
-    if solver not in AVAILABLE_SOLVERS:
-        raise SceneError(
-            f"solver {solver!r} is not available in this version of filmplan; "
-            f"available: {', '.join(AVAILABLE_SOLVERS)}"
-        )
     unknown = sorted(set(switches) - set(CBS_SWITCHES))
     if unknown:
         raise SceneError(f"unknown solver switch {unknown[0]!r}; known: {', '.join(CBS_SWITCHES)}")
@@ -220,6 +214,9 @@ def run_mapf(
             conflict_avoidance=options["conflict_avoidance"],
             cardinal_lookahead=LOOKAHEAD if options["cardinal_lookahead"] else 1,
         )
+    elif solver in ("ecbs", "eecbs"):
+        solve = solve_ecbs if solver == "ecbs" else solve_eecbs
+        result = solve(env, w=w, time_limit=time_limit, node_limit=node_limit)
     elif solver == "lacam":
         result = solve_lacam(env, time_limit=time_limit, node_limit=node_limit)
     elif solver == "pibt":
@@ -264,8 +261,7 @@ def add_mapf_arguments(parser: argparse.ArgumentParser) -> None:
         "--solver",
         default="cbs",
         metavar="NAME",
-        help=f"one of {', '.join(SOLVERS)} (available now: "
-        f"{', '.join(AVAILABLE_SOLVERS)}; default cbs)",
+        help=f"one of {', '.join(SOLVERS)} (default cbs)",
     )
     parser.add_argument(
         "--w", type=float, default=1.2, help="suboptimality factor of ecbs/eecbs (default 1.2)"

@@ -1,0 +1,619 @@
+"""Focal space-time search for one agent: the low level of ECBS and EECBS.
+
+A bounded-suboptimal variant of :func:`~filmplan.mapf.astar.space_time_astar` over the
+same integer-encoded states (``min(k, S) * n + v``, see :mod:`filmplan.mapf.astar`):
+the open list is split into FOCAL, the states with ``f <= w * f_min``, expanded in order
+of fewest conflicts with the other agents' paths, and the rest, kept aside until
+``f_min`` rises. The answer costs at most ``w * f_min``, and ``f_min`` at the end is a
+lower bound on the agent's optimal join time under its constraints — what the high
+level sums into its bound.
+
+The other agents' paths arrive as an :class:`Occupancy`: bit masks of the agents on
+every vertex key and move key, so one dict look-up answers "how many others are here"
+(``(mask & not_me).bit_count()``), and the same table finds the high-level conflicts.
+
+:class:`FocalWorld` is what the search needs from an environment, extracted once: the
+move lists, exact heuristic tables for the goal tracks, and the moving obstacles as
+encoded keys. It uses only ``Environment`` calls (``neighbours``, ``start``, ``goal``,
+``n_vertices``, ``n_agents``) plus the moving obstacles of a
+:class:`~filmplan.mapf.env.GridEnvironment`.
+
+References
+----------
+Pearl, Kim, "Studies in semi-admissible heuristics", IEEE TPAMI 4 (1982) (focal search).
+Barer, Sharon, Stern, Felner, "Suboptimal variants of the conflict-based search
+algorithm for the multi-agent pathfinding problem", SoCS 2014.
+Li, Ruml, Koenig, "EECBS: A bounded-suboptimal search for multi-agent path finding",
+AAAI 2021.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+import time
+from collections import deque
+from collections.abc import Iterable, Sequence
+from collections.abc import Set as AbstractSet
+from dataclasses import dataclass
+
+import numpy as np
+
+from filmplan.grid import UNREACHABLE
+from filmplan.mapf.env import Constraint, Environment
+
+__all__ = ["FocalPlan", "FocalWorld", "Occupancy", "focal_search"]
+
+#: Multiplier that orders the pair (time, conflicts) of a state as one int.
+_SPAN = 1 << 24
+#: How many expansions pass between two looks at the wall clock.
+_CLOCK_EVERY = 1024
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class FocalPlan:
+    """The answer of one focal search.
+
+    Attributes
+    ----------
+    path : tuple of int
+        Vertex at every step from ``k = 0``, ending on the last track vertex; empty
+        without a path.
+    cost : int or None
+        Join time [steps] of ``path``, at most ``w * lower_bound``; None without a path.
+    lower_bound : int
+        ``f_min`` when the search stopped [steps]: no path under the constraints joins
+        earlier. For ``"no_path"`` it is meaningless (0).
+    conflicts : int
+        Conflicts of ``path`` with the other agents' paths (vertex and swap, counted
+        per step and agent, up to the step the agent joins its goal).
+    expanded : int
+        States taken off the focal list.
+    status : str
+        ``"found"``, ``"no_path"`` or ``"time_limit"``.
+    """
+
+    path: tuple[int, ...]
+    cost: int | None
+    lower_bound: int
+    conflicts: int
+    expanded: int
+    status: str
+
+
+class Occupancy:
+    """Which agents are on each vertex key and traverse each move key.
+
+    Time is capped at ``horizon`` ``H``: every path holds its last vertex, so the layer
+    ``H`` stands for every step ``k >= H`` once ``H`` is at least the longest path's last
+    step. ``vertex[k * n + v]`` is the bit mask of the agents on ``v`` at step ``k``;
+    ``swap[(k * n + v) * n + u]`` that of the agents moving ``u -> v`` from ``k`` — the
+    key an agent moving ``v -> u`` at ``k`` would swap with.
+    """
+
+    __slots__ = ("n", "horizon", "vertex", "swap", "held")
+
+    def __init__(self, n: int, paths: Sequence[Sequence[int] | None], horizon: int = 0) -> None:
+        self.n = n
+        self.horizon = max([horizon, *(len(p) - 1 for p in paths if p)])
+        self.vertex: dict[int, int] = {}
+        self.swap: dict[int, int] = {}
+        self.held: dict[int, int] = {}
+        for a, p in enumerate(paths):
+            if p:
+                self.add(a, p)
+
+    def add(self, agent: int, path: Sequence[int]) -> None:
+        """Put ``path`` of ``agent`` in the table (it must not be there yet)."""
+        last = len(path) - 1
+        if last > self.horizon:
+            self._extend(last)
+        n, bit = self.n, 1 << agent
+        vt, st = self.vertex, self.swap
+        for k in range(last):
+            key = k * n + path[k]
+            vt[key] = vt.get(key, 0) | bit
+            u, v = path[k], path[k + 1]
+            if u != v:
+                key = (k * n + v) * n + u
+                st[key] = st.get(key, 0) | bit
+        g = path[last]
+        for k in range(last, self.horizon + 1):
+            key = k * n + g
+            vt[key] = vt.get(key, 0) | bit
+        self.held[agent] = g
+
+    def remove(self, agent: int, path: Sequence[int]) -> None:
+        """Take ``path`` of ``agent`` (as added) out of the table."""
+        last = len(path) - 1
+        n, keep = self.n, ~(1 << agent)
+        vt, st = self.vertex, self.swap
+        for k in range(last):
+            key = k * n + path[k]
+            m = vt[key] & keep
+            if m:
+                vt[key] = m
+            else:
+                del vt[key]
+            u, v = path[k], path[k + 1]
+            if u != v:
+                key = (k * n + v) * n + u
+                m = st[key] & keep
+                if m:
+                    st[key] = m
+                else:
+                    del st[key]
+        g = path[last]
+        for k in range(last, self.horizon + 1):
+            key = k * n + g
+            m = vt[key] & keep
+            if m:
+                vt[key] = m
+            else:
+                del vt[key]
+        del self.held[agent]
+
+    def replaced(self, agent: int, old: Sequence[int], new: Sequence[int]) -> Occupancy:
+        """A copy of this table with ``agent`` on ``new`` instead of ``old``.
+
+        The copy keeps this table's horizon (or grows it), which is still valid: the
+        layers past the longest path only repeat the held vertices.
+        """
+        out = Occupancy.__new__(Occupancy)
+        out.n, out.horizon = self.n, self.horizon
+        out.vertex, out.swap, out.held = dict(self.vertex), dict(self.swap), dict(self.held)
+        out.remove(agent, old)
+        out.add(agent, new)
+        return out
+
+    def _extend(self, horizon: int) -> None:
+        n, vt = self.n, self.vertex
+        for agent, g in self.held.items():
+            bit = 1 << agent
+            for k in range(self.horizon + 1, horizon + 1):
+                key = k * n + g
+                vt[key] = vt.get(key, 0) | bit
+        self.horizon = horizon
+
+    def conflicts(
+        self, agent: int, path: Sequence[int], skip: int = 0
+    ) -> list[tuple[int, int, int, int, int, int]]:
+        """Conflicts of ``path`` of ``agent`` with the agents in the table.
+
+        Agents whose bit is in ``skip`` (and ``agent`` itself) are ignored. Each conflict
+        is ``(k, is_edge, a, b, v, u)`` with ``a < b`` as in
+        :class:`~filmplan.mapf.env.Conflict`, earliest first for each kind.
+        """
+        n, H = self.n, self.horizon
+        notme = ~((1 << agent) | skip)
+        vt, st = self.vertex, self.swap
+        out: list[tuple[int, int, int, int, int, int]] = []
+        last = len(path) - 1
+        for k in range(max(last, H) + 1):
+            v = path[k] if k < last else path[last]
+            m = vt.get((k if k < H else H) * n + v, 0) & notme
+            while m:
+                low = m & -m
+                b = low.bit_length() - 1
+                m ^= low
+                out.append((k, 0, min(agent, b), max(agent, b), v, -1))
+        if st:
+            for k in range(min(last, H)):
+                u, v = path[k], path[k + 1]
+                if u == v:
+                    continue
+                m = st.get((k * n + u) * n + v, 0) & notme
+                while m:
+                    low = m & -m
+                    b = low.bit_length() - 1
+                    m ^= low
+                    if agent < b:
+                        out.append((k, 1, agent, b, v, u))
+                    else:
+                        out.append((k, 1, b, agent, u, v))
+        return out
+
+
+class FocalWorld:
+    """What the focal search needs from an environment, encoded once.
+
+    Parameters
+    ----------
+    env : Environment
+        The world. Moving obstacles are read from a
+        :class:`~filmplan.mapf.env.GridEnvironment` (its ``blocked_vertices`` /
+        ``blocked_edges`` as given to the constructor); other environments have none.
+    """
+
+    __slots__ = ("n", "moves", "tracks", "starts", "_rows", "_bv", "_be", "obs_horizon", "_obs")
+
+    def __init__(self, env: Environment) -> None:
+        n = env.n_vertices
+        m = env.n_agents
+        self.n = n
+        self.starts = tuple(env.start(a) for a in range(m))
+        goals = getattr(env, "goals", None)
+        if goals is not None:
+            tracks = [tuple(goals[a]) for a in range(m)]
+        else:  # a generic environment: its goal is static
+            tracks = [(env.goal(a, 0),) for a in range(m)]
+        self.tracks = tuple(tracks)
+        anchors = set(self.starts) | {t[-1] for t in self.tracks}
+        moves = []
+        for v in range(n):
+            nb = tuple(env.neighbours(v))
+            moves.append((v, *nb) if nb or v in anchors else ())
+        self.moves = tuple(moves)
+        self._rows: dict[int, list[list[int]]] = {}
+        # GridEnvironment keeps the actors as given (the last entry held forever); read
+        # them through a public name first, should it ever grow one.
+        bv: Sequence[Iterable[int]] = (
+            getattr(env, "blocked_vertices", None) or getattr(env, "_bv", None) or ()
+        )
+        be: Sequence[Iterable[tuple[int, int]]] = (
+            getattr(env, "blocked_edges", None) or getattr(env, "_be", None) or ()
+        )
+        self._bv = tuple(frozenset(s) for s in bv)
+        self._be = tuple(frozenset(e) | frozenset((y, x) for x, y in frozenset(e)) for e in be)
+        self.obs_horizon = max(len(self._bv) - 1, len(self._be) - 1, 0)
+        self._obs: tuple[int, frozenset[int], frozenset[int]] = (-1, frozenset(), frozenset())
+
+    def rows(self, agent: int) -> list[list[int]]:
+        """Heuristic rows ``h[k][v]``, ``k = 0 .. T``: exact earliest meeting with the track
+        of ``agent``, ignoring everyone else (consistent; the last row serves later steps)."""
+        rows = self._rows.get(agent)
+        if rows is not None:
+            return rows
+        moves, n = self.moves, self.n
+        track = self.tracks[agent]
+        h = [UNREACHABLE] * n
+        g = track[-1]
+        if moves[g]:
+            h[g] = 0
+            queue = deque([g])
+            while queue:
+                u = queue.popleft()
+                du = h[u] + 1
+                for x in moves[u]:
+                    if h[x] == UNREACHABLE:
+                        h[x] = du
+                        queue.append(x)
+        table = [h]
+        if len(track) > 1:
+            # h_k(v) = 0 on g(k), else 1 + min over moves of h_{k+1}: the earliest meeting
+            # with the track; vectorised, as tracks can be long on big maps.
+            nbr = np.arange(n, dtype=np.int64)[:, None].repeat(5, axis=1)
+            for v, mv in enumerate(moves):
+                nbr[v, : len(mv)] = mv
+            arr = np.array(h, dtype=np.int64)
+            for k in range(len(track) - 2, -1, -1):
+                arr = np.minimum(arr[nbr].min(axis=1) + 1, UNREACHABLE)
+                if moves[track[k]]:
+                    arr[track[k]] = 0
+                table.append(arr.tolist())
+        table.reverse()
+        self._rows[agent] = table
+        return table
+
+    def obstacle_keys(self, horizon: int) -> tuple[frozenset[int], frozenset[int]]:
+        """Encoded moving obstacles up to at least ``horizon`` steps (cached)."""
+        if not self._bv and not self._be:
+            return self._obs[1], self._obs[2]
+        span, vk, ek = self._obs
+        if horizon > span:
+            span = max(horizon, 2 * span, 16)
+            n = self.n
+            vkeys: set[int] = set()
+            ekeys: set[int] = set()
+            for k in range(span + 1):
+                if self._bv:
+                    for v in self._bv[min(k, len(self._bv) - 1)]:
+                        vkeys.add(k * n + v)
+                if self._be:
+                    for u, v in self._be[min(k, len(self._be) - 1)]:
+                        ekeys.add((k * n + u) * n + v)
+            vk, ek = frozenset(vkeys), frozenset(ekeys)
+            self._obs = (span, vk, ek)
+        return vk, ek
+
+    def plan(
+        self,
+        agent: int,
+        constraints: Iterable[Constraint],
+        w: float,
+        occupancy: Occupancy | None,
+        deadline: float | None = None,
+    ) -> FocalPlan:
+        """Focal search for ``agent`` under ``constraints``, avoiding ``occupancy``."""
+        n = self.n
+        track = self.tracks[agent]
+        cons = list(constraints)
+        horizon = max(len(track) - 1, self.obs_horizon)
+        for c in cons:
+            horizon = max(horizon, c.k + 1)
+        if occupancy is not None:
+            horizon = max(horizon, occupancy.horizon + 1)
+        S = horizon + 1
+        vforb: AbstractSet[int]
+        eforb: AbstractSet[int]
+        vforb, eforb = self.obstacle_keys(S)
+        if cons:
+            vset, eset = set(vforb), set(eforb)
+            for c in cons:
+                if c.u >= 0:
+                    eset.add((c.k * n + c.u) * n + c.v)
+                else:
+                    vset.add(c.k * n + c.v)
+            vforb, eforb = vset, eset
+        return focal_search(
+            start=self.starts[agent],
+            n_vertices=n,
+            moves=self.moves,
+            heuristic=self.rows(agent),
+            track=track,
+            horizon=S,
+            vertex_forbidden=vforb,
+            edge_forbidden=eforb,
+            w=w,
+            occupancy=occupancy,
+            agent=agent,
+            deadline=deadline,
+        )
+
+
+def _track_goals(
+    track: Sequence[int],
+    n: int,
+    horizon: int,
+    moves: Sequence[Sequence[int]],
+    vertex_forbidden: AbstractSet[int],
+    edge_forbidden: AbstractSet[int],
+) -> tuple[list[int], int]:
+    """Where the goal test can succeed (as in :mod:`filmplan.mapf.astar`).
+
+    ``goal_at[k]`` for ``k < T``: ``g[k]`` if following the track from ``k`` breaks
+    nothing, else -1; ``final_from``: first ``k >= T`` from which staying on ``g[T]``
+    forever breaks nothing (:data:`UNREACHABLE` if never).
+    """
+    last = len(track) - 1
+    g_last = track[last]
+    busy = -1
+    wait = g_last * n + g_last
+    for k in range(horizon, -1, -1):
+        if k * n + g_last in vertex_forbidden or k * n * n + wait in edge_forbidden:
+            busy = k
+            break
+    if busy >= horizon or not moves[g_last]:
+        final_from = UNREACHABLE
+    else:
+        final_from = max(last, busy + 1)
+    goal_at = [-1] * last
+    ok = final_from == last
+    for k in range(last - 1, -1, -1):
+        a, b = track[k], track[k + 1]
+        ok = (
+            ok
+            and b in moves[a]
+            and k * n + a not in vertex_forbidden
+            and (k * n + a) * n + b not in edge_forbidden
+        )
+        if ok:
+            goal_at[k] = a
+    return goal_at, final_from
+
+
+def _join_time(path: Sequence[int], track: Sequence[int]) -> int:
+    end = max(len(path), len(track)) - 1
+    k = end
+    while k > 0:
+        p = path[k - 1] if k - 1 < len(path) else path[-1]
+        g = track[k - 1] if k - 1 < len(track) else track[-1]
+        if p != g:
+            break
+        k -= 1
+    return k
+
+
+def focal_search(
+    *,
+    start: int,
+    n_vertices: int,
+    moves: Sequence[Sequence[int]],
+    heuristic: Sequence[Sequence[int]],
+    track: Sequence[int],
+    horizon: int,
+    vertex_forbidden: AbstractSet[int],
+    edge_forbidden: AbstractSet[int],
+    w: float,
+    occupancy: Occupancy | None = None,
+    agent: int = 0,
+    deadline: float | None = None,
+) -> FocalPlan:
+    """A path of join time at most ``w * f_min`` with few conflicts (focal search).
+
+    FOCAL holds the open states with ``f = k + h <= w * f_min`` and is expanded by
+    fewest conflicts with ``occupancy``, then lowest ``f``, then the deeper state, then
+    the smaller vertex, so the answer is the same on every run. A state reached again
+    with a lower ``(k, conflicts)`` is updated (reopened if closed).
+
+    Parameters
+    ----------
+    start, n_vertices, moves, heuristic, track, horizon, vertex_forbidden, edge_forbidden
+        As for :func:`~filmplan.mapf.astar.space_time_astar` (``track`` required).
+    w : float
+        Suboptimality factor, ``>= 1``.
+    occupancy : Occupancy, optional
+        The other agents' paths (``agent``'s own bit is ignored). Its horizon must be
+        below ``horizon``.
+    agent : int
+        The agent searched for, to skip its own entries in ``occupancy``.
+    deadline : float, optional
+        ``time.perf_counter()`` value [s] after which the search gives up.
+
+    Returns
+    -------
+    FocalPlan
+
+    Examples
+    --------
+    >>> moves = [(0, 1), (1, 0, 2), (2, 1)]
+    >>> p = focal_search(start=0, n_vertices=3, moves=moves, heuristic=[[2, 1, 0]],
+    ...     track=[2], horizon=2, vertex_forbidden={1 * 3 + 1}, edge_forbidden=set(), w=1.0)
+    >>> p.path, p.cost, p.lower_bound
+    ((0, 0, 1, 2), 3, 3)
+    """
+    n = n_vertices
+    S = horizon
+    if S <= len(track) - 1:
+        raise ValueError(f"horizon {S} must exceed the goal track end {len(track) - 1}")
+    if not w >= 1.0:
+        raise ValueError(f"w must be >= 1, got {w}")
+    vforb = vertex_forbidden
+    eforb = edge_forbidden
+    use_eforb = bool(eforb)
+    rows = list(heuristic[: S + 1])
+    rows.extend([heuristic[-1]] * (S + 1 - len(rows)))
+    goal_at, final_from = _track_goals(track, n, S, moves, vforb, eforb)
+    last, g_last = len(track) - 1, track[-1]
+
+    h0 = rows[0][start]
+    if start in vforb or not moves[start] or h0 >= UNREACHABLE or final_from >= UNREACHABLE:
+        return FocalPlan(
+            path=(), cost=None, lower_bound=0, conflicts=0, expanded=0, status="no_path"
+        )
+
+    if occupancy is not None and (occupancy.vertex or occupancy.swap):
+        occ_v: dict[int, int] = occupancy.vertex
+        occ_e: dict[int, int] = occupancy.swap
+        H = occupancy.horizon
+        if H >= S:
+            raise ValueError(f"occupancy horizon {H} must be below the search horizon {S}")
+    else:
+        occ_v, occ_e, H = {}, {}, 0
+    use_occ_e = bool(occ_e)
+    notme = ~(1 << agent)
+    span = _SPAN
+
+    # best[key]: k * span + conflicts of the live entry of ``key``.
+    best: dict[int, int] = {start: 0}
+    parent: dict[int, int] = {start: -1}
+    closed: set[int] = set()
+    # Live open entries per f value: f_min is the smallest with a positive count.
+    fcount: dict[int, int] = {h0: 1}
+    live = 1
+    fmin = h0
+    bound = math.floor(w * fmin + 1e-9)
+    focal: list[tuple[int, int, int, int]] = [(0, h0, 0, start)]
+    aside: list[tuple[int, int, int, int]] = []
+    pop, push = heapq.heappop, heapq.heappush
+    expanded = 0
+    goal_key = -1
+    goal_c = 0
+    while live:
+        if fcount.get(fmin, 0) == 0:
+            fmin += 1
+            while fcount.get(fmin, 0) == 0:
+                fmin += 1
+            nb = math.floor(w * fmin + 1e-9)
+            if nb > bound:
+                bound = nb
+                while aside and aside[0][0] <= bound:
+                    f, negk, v, c = pop(aside)
+                    push(focal, (c, f, negk, v))
+        c, f, negk, v = pop(focal)
+        k = -negk
+        key = (k if k < S else S) * n + v
+        if best[key] != k * span + c or key in closed:
+            continue
+        closed.add(key)
+        fcount[f] -= 1
+        live -= 1
+        if k < last:
+            if goal_at[k] == v:
+                goal_key, goal_c = key, c
+                break
+        elif v == g_last and k >= final_from:
+            goal_key, goal_c = key, c
+            break
+        expanded += 1
+        if deadline is not None and expanded % _CLOCK_EVERY == 0:
+            if time.perf_counter() > deadline:
+                return FocalPlan(
+                    path=(),
+                    cost=None,
+                    lower_bound=fmin,
+                    conflicts=0,
+                    expanded=expanded,
+                    status="time_limit",
+                )
+        k1 = k + 1
+        ck = k if k < S else S
+        ck1 = k1 if k1 < S else S
+        base = ck1 * n
+        hrow = rows[ck1]
+        ebase = (ck * n + v) * n
+        obase = (k1 if k1 < H else H) * n
+        sbase = (k * n + v) * n if k < H else -1
+        gk = k1 * span
+        for x in moves[v]:
+            nkey = base + x
+            if nkey in vforb:
+                continue
+            if use_eforb and ebase + x in eforb:  # waits too: an actor may sweep over v
+                continue
+            hx = hrow[x]
+            if hx >= UNREACHABLE:
+                continue
+            nc = c
+            m = occ_v.get(obase + x)
+            if m:
+                m &= notme
+                if m:
+                    nc += m.bit_count()
+            if use_occ_e and sbase >= 0 and x != v:
+                m = occ_e.get(sbase + x)
+                if m:
+                    m &= notme
+                    if m:
+                        nc += m.bit_count()
+            score = gk + nc
+            prev = best.get(nkey)
+            nf = k1 + hx
+            if prev is not None:
+                if prev <= score:
+                    continue
+                if nkey in closed:
+                    closed.discard(nkey)
+                else:
+                    # The old entry goes stale; it no longer counts towards f_min.
+                    fcount[prev // span + hx] -= 1
+                    live -= 1
+            best[nkey] = score
+            parent[nkey] = key
+            fcount[nf] = fcount.get(nf, 0) + 1
+            live += 1
+            if nf <= bound:
+                push(focal, (nc, nf, -k1, x))
+            else:
+                push(aside, (nf, -k1, x, nc))
+    if goal_key < 0:
+        return FocalPlan(
+            path=(), cost=None, lower_bound=fmin, conflicts=0, expanded=expanded, status="no_path"
+        )
+    rev = []
+    key = goal_key
+    while key >= 0:
+        rev.append(key % n)
+        key = parent[key]
+    rev.reverse()
+    goal_k = len(rev) - 1
+    rev.extend(track[goal_k + 1 :])
+    path = tuple(rev)
+    return FocalPlan(
+        path=path,
+        cost=_join_time(path, track),
+        lower_bound=fmin,
+        conflicts=goal_c,
+        expanded=expanded,
+        status="found",
+    )
