@@ -10,20 +10,30 @@ centres at constant speed within each step, and its camera yaw points at its act
 
 from __future__ import annotations
 
+import logging
 import math
 import time as _time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from filmplan.assign import Assignment, assign_ilp, assign_ring_greedy
 from filmplan.grid import UNREACHABLE
-from filmplan.mapf import GridEnvironment, solve_cbs
+from filmplan.mapf import (
+    GridEnvironment,
+    MAPFResult,
+    SearchStats,
+    solve_cbs,
+    solve_lacam,
+    solve_prioritized,
+)
 from filmplan.obstacles import actor_blocks
-from filmplan.scene import Scene
+from filmplan.scene import PlannerSettings, Scene
 from filmplan.viewpoints import make_viewpoints, ring_viewpoints, viewpoint_tracks
 
 __all__ = ["Replan", "Execution", "run_online", "sample"]
+
+logger = logging.getLogger(__name__)
 
 #: Sample period of plan.json [s] (10 Hz, spec/plan.md).
 SAMPLE_DT = 0.1
@@ -147,6 +157,41 @@ def _goal_tracks(
     return [g for g in goals if g is not None], demoted
 
 
+#: LaCAM's budget in the loop (configurations tried); counted, so deterministic.
+LACAM_NODE_LIMIT = 200_000
+
+
+def _routes(env: GridEnvironment, pl: PlannerSettings) -> MAPFResult:
+    """Collision-free routes: optimal CBS within its node budget; past it LaCAM (complete,
+    fast, not optimal); should LaCAM fail too, prioritized planning's safe fallback.
+
+    The result's ``status`` says which: ``optimal``, ``fallback_lacam`` or
+    ``fallback_prioritized``, with ``fallback_from`` the CBS outcome; its ``stats`` add up
+    every search that ran.
+    """
+    best = solve_cbs(env, node_limit=pl.cbs_node_limit, time_limit=pl.cbs_time_limit)
+    if best.status == "optimal":
+        return best
+    tried = [best]
+    lacam = solve_lacam(env, node_limit=LACAM_NODE_LIMIT, time_limit=pl.cbs_time_limit)
+    tried.append(lacam)
+    if lacam.status == "solved":
+        chosen = replace(lacam, status="fallback_lacam")
+    else:
+        safe = solve_prioritized(env, safe=True)
+        tried.append(safe)
+        chosen = replace(safe, status="fallback_prioritized")
+    total = SearchStats(
+        nodes_expanded=sum(r.stats.nodes_expanded for r in tried),
+        nodes_generated=sum(r.stats.nodes_generated for r in tried),
+        low_level_calls=sum(r.stats.low_level_calls for r in tried),
+        low_level_expansions=sum(r.stats.low_level_expansions for r in tried),
+        runtime_s=sum(r.stats.runtime_s for r in tried),
+    )
+    logger.info("routes: CBS %s; %s", best.status, chosen.status)
+    return replace(chosen, stats=total, fallback_from=best.status)
+
+
 def run_online(scene: Scene) -> Execution:
     """Run the receding-horizon loop over the whole shot.
 
@@ -198,9 +243,7 @@ def run_online(scene: Scene) -> Execution:
         env = GridEnvironment(
             grid, cur, goals, passable=passable, blocked_vertices=blocked_v, blocked_edges=blocked_e
         )
-        result = solve_cbs(
-            env, node_limit=pl.cbs_node_limit, time_limit=pl.cbs_time_limit, fallback=True
-        )
+        result = _routes(env, pl)
         t_rt = _time.perf_counter()
         steps = min(R, K - k0)
         for d in range(m):

@@ -1,5 +1,7 @@
 """LaCAM and PIBT: validity, completeness, infeasibility, budgets and determinism.
 
+Static worlds and time-augmented ones (moving obstacles, goal tracks) alike.
+
 Every plan is checked by the independent validator. Completeness is checked against
 CBS (when CBS solves an instance LaCAM must too, at no lower cost) and against a
 breadth-first search over joint configurations (it shares no code with the planners):
@@ -15,8 +17,9 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from test_mapf_properties import brute_force_soc
+from test_mapf_properties import random_instance as moving_instance
 
-from filmplan.errors import SceneError
 from filmplan.grid import Grid
 from filmplan.mapf.cbs import solve_cbs
 from filmplan.mapf.env import GridEnvironment
@@ -176,15 +179,167 @@ def test_budgets_are_statuses():
         solve_pibt(env, max_steps=-1)
 
 
-def test_moving_goals_and_obstacles_are_refused():
-    grid = Grid.from_rows(["...."])
-    tracks = GridEnvironment(grid, starts=[0], goals=[[1, 2]])
-    actors = GridEnvironment(grid, starts=[0], goals=[[3]], blocked_vertices=[{2}, set()])
+# ---------------------------------------------------------------- moving obstacles, goal tracks
+def solve_moving(grid, starts, goals, bv=(), be=(), solver=None, **kw):
+    """Solve with moving parts and check the plan against the oracle."""
+    env = GridEnvironment(grid, starts, goals, blocked_vertices=bv, blocked_edges=be)
+    r = (solver or solve_lacam)(env, **kw)
+    if r.status == "solved":
+        check_moving_solved(grid, env, r, bv, be)
+    return env, r
+
+
+def check_moving_solved(grid, env, r, bv, be) -> None:
+    assert r.status == "solved"
+    errors = validate_paths(
+        grid, env.starts, env.goals, r.paths, blocked_vertices=bv, blocked_edges=be
+    )
+    assert errors == []
+    assert list(r.costs) == join_times(env.goals, r.paths)
+    assert r.soc == sum(r.costs) >= r.lower_bound
+    for p, track in zip(r.paths, env.goals, strict=True):
+        assert p[-1] == track[-1]
+        assert len(p) == 1 or p[-1] != p[-2]  # trailing waits cut
+
+
+#: A corridor with three side pockets, and an actor walking it west to east, then gone.
+POCKETS = Grid.from_rows(["@@@.@@@", ".......", "@.@@@.@"])
+WALK = [POCKETS.vertex(i, 1) for i in range(7)]
+WALK_BV = [frozenset({v}) for v in WALK] + [frozenset()]
+WALK_BE = [frozenset({(a, b)}) for a, b in itertools.pairwise(WALK)] + [frozenset()]
+
+
+def test_agents_step_into_pockets_to_let_an_actor_pass():
+    starts = [POCKETS.vertex(5, 1), POCKETS.vertex(4, 1)]
+    goals = [[POCKETS.vertex(1, 1)], [POCKETS.vertex(2, 1)]]
+    env, r = solve_moving(POCKETS, starts, goals, WALK_BV, WALK_BE)
+    assert r.status == "solved" and r.soc >= 20  # 20: brute force (test_mapf_properties)
+    assert r.lower_bound == 6
+    corridor = set(WALK)
+    assert all(any(v not in corridor for v in p) for p in r.paths)  # both step aside
+    # Without the actor's edges it may be crossed; the vertices alone still push aside.
+    _, plain = solve_moving(POCKETS, starts, goals, WALK_BV)
+    assert plain.status == "solved"
+    for solver in (solve_pibt,):
+        _, p = solve_moving(POCKETS, starts, goals, WALK_BV, WALK_BE, solver=solver)
+        assert p.status in ("solved", "failed")
+
+
+def test_an_agent_whose_wait_is_blocked_must_move():
+    grid = Grid.from_rows(["..."])
+    bv, be = [frozenset()], [frozenset({(1, 1)}), frozenset()]
     for solver in (solve_lacam, solve_pibt):
-        with pytest.raises(SceneError, match="supports static goals and no moving obstacles"):
-            solver(tracks)
-        with pytest.raises(SceneError, match="blocked_vertices or blocked_edges"):
-            solver(actors)
+        _, r = solve_moving(grid, [1], [[1]], bv, be, solver=solver)
+        assert r.status == "solved" and r.paths[0][1] != 1 and r.costs == (2,)
+    # Both neighbours taken by agents that must stay too: no legal step at all.
+    stuck = [frozenset({(0, 0), (1, 1), (2, 2)}), frozenset()]
+    _, r = solve_moving(grid, [0, 1, 2], [[0], [1], [2]], bv, stuck)
+    assert r.status == "infeasible" and "explored" in r.message
+
+
+def test_waiting_for_an_actor_to_clear_the_way():
+    # The only cell between start and goal is occupied for the first three steps.
+    grid = Grid.from_rows(["..."])
+    bv = [frozenset({1})] * 4 + [frozenset()]
+    for solver in (solve_lacam, solve_pibt):
+        _, r = solve_moving(grid, [0], [[2]], bv, solver=solver)
+        assert r.status == "solved" and r.paths[0] == (0, 0, 0, 0, 1, 2) and r.soc == 5
+
+
+def test_goal_tracks_are_followed_to_their_end():
+    corridor = Grid.from_rows(["......"])
+    _, r = solve_moving(corridor, [0], [[3, 4, 5]])
+    assert r.status == "solved" and r.soc == 5 and r.paths[0] == (0, 1, 2, 3, 4, 5)
+    # A goal coming the other way is met, then followed (optimum 4, test_mapf_properties).
+    line = Grid.from_rows(["........"])
+    _, r = solve_moving(line, [0], [[7, 6, 5, 4, 3, 2, 1]])
+    assert r.status == "solved" and r.soc >= 4 and r.paths[0][-1] == 1
+    # The goal configuration is reached before the tracks end; the search must go on.
+    open2 = Grid.from_rows(["......", "......"])
+    _, r = solve_moving(open2, [10, 6], [[10, 10, 9, 9, 8, 8, 10], [6]])
+    assert r.status == "solved" and r.soc >= 6
+    _, p = solve_moving(open2, [10, 6], [[10, 10, 9, 9, 8, 8, 10], [6]], solver=solve_pibt)
+    assert p.status == "solved"
+
+
+def test_moving_worlds_without_a_plan_are_infeasible():
+    grid = Grid.from_rows(["...."])
+    for solver in (solve_lacam, solve_pibt):
+        _, r = solve_moving(grid, [0], [[3]], [frozenset({0})], solver=solver)
+        assert (r.status, r.message) == ("infeasible", "agent 0 starts on a moving obstacle")
+        assert r.lower_bound is None
+        _, r = solve_moving(grid, [0], [[3]], [frozenset(), frozenset({3})], solver=solver)
+        assert r.message == "the final goal of agent 0 is blocked forever"
+        _, r = solve_moving(grid, [0], [[3]], (), [frozenset({(3, 3)})], solver=solver)
+        assert r.message == "the final goal of agent 0 is blocked forever"
+    # A wall that rises at step 1 and stays: the agent alone is already doomed.
+    for solver in (solve_lacam, solve_pibt):
+        _, r = solve_moving(grid, [0], [[3]], [frozenset(), frozenset({1})], solver=solver)
+        assert (r.status, r.message) == ("infeasible", "agent 0 cannot reach its goal even alone")
+    # Each agent alone is fine, but the side pocket closes at step 1, before either can
+    # use it to let the other pass: every (configuration, step) is explored.
+    pocket = Grid.from_rows(["@.@", "..."])
+    closing = [frozenset(), frozenset({1})]
+    _, r = solve_moving(pocket, [3, 5], [[5], [3]], closing)
+    assert r.status == "infeasible" and "explored" in r.message
+    assert r.paths == () and r.lower_bound is None
+    assert r.stats.nodes_generated > 1
+    _, p = solve_moving(pocket, [3, 5], [[5], [3]], closing, solver=solve_pibt, max_steps=30)
+    assert p.status == "failed" and p.failed_agents
+    # Closing at step 2 is still too early; at step 3 there is just time (CBS: 7).
+    _, r = solve_moving(pocket, [3, 5], [[5], [3]], [frozenset()] * 2 + [frozenset({1})])
+    assert r.status == "infeasible"
+    _, r = solve_moving(pocket, [3, 5], [[5], [3]], [frozenset()] * 3 + [frozenset({1})])
+    assert r.status == "solved" and r.soc >= 7 and r.paths[0][2] == 1
+
+
+def test_moving_worlds_are_deterministic():
+    starts = [POCKETS.vertex(5, 1), POCKETS.vertex(4, 1), POCKETS.vertex(0, 1)]
+    goals = [[POCKETS.vertex(1, 1)], [POCKETS.vertex(3, 0), POCKETS.vertex(2, 1)], [WALK[6]]]
+    env = GridEnvironment(POCKETS, starts, goals, blocked_vertices=WALK_BV[1:])
+    a, b = solve_lacam(env, seed=5), solve_lacam(env, seed=5)
+    assert a.status == "solved" and a.paths == b.paths
+    assert a.stats.nodes_expanded == b.stats.nodes_expanded
+    check_moving_solved(POCKETS, env, a, WALK_BV[1:], ())
+
+
+def test_pibt_steps_respect_the_obstacles_of_their_step():
+    grid = Grid.from_rows(["...", "..."])
+    env = GridEnvironment(
+        grid,
+        starts=[0],
+        goals=[[2]],
+        blocked_vertices=[frozenset(), frozenset({1}), frozenset()],
+        blocked_edges=[frozenset(), frozenset({(0, 3)})],
+    )
+    stepper = PIBTStepper(env, [2], distance_tables(env, [2]))
+    assert set(stepper.legal(0)[0]) == {0, 3}  # 1 is covered at step 1
+    assert set(stepper.legal(1)[0]) == {0, 1}  # 0 -> 3 blocked from step 1
+    assert stepper.legal(7) is stepper.legal(2)  # the last entries hold forever
+    assert stepper.step([0], [0], k=0) in ([0], [3])
+    assert stepper.step([0], [0], [(0, 1)], k=0) is None  # a fixed illegal move fails
+
+
+def test_moves_into_dead_ends_are_never_proposed():
+    # A pocket (1, 1) under (1, 0): its exit is covered from step 2 to 5 and waiting in
+    # it is forbidden from step 3 to 4, so being in it at step 1, 2 or 3 dooms an agent.
+    grid = Grid.from_rows(["....", "@.@@"])
+    bv = [frozenset()] * 2 + [frozenset({1})] * 4 + [frozenset()]
+    be = [frozenset()] * 3 + [frozenset({(5, 5)}), frozenset()]
+    env = GridEnvironment(grid, starts=[1], goals=[[3]], blocked_vertices=bv, blocked_edges=be)
+    stepper = PIBTStepper(env, [3], distance_tables(env, [3]))
+    assert [set(stepper.dead(0, k)) for k in range(6)] == [set(), {5}, {5}, {5}, set(), set()]
+    assert stepper.moves(0, 1, 0) == (1, 2, 0)  # not into the pocket
+    assert stepper.moves(0, 1, 9) == stepper.candidates[1]  # everything is free again
+    # Parking in the pocket: only after the exit has been reopened (CBS: 7).
+    _, r = solve_moving(grid, [1], [[5]], bv, be)
+    assert r.status == "solved" and r.soc == 7 and r.paths[0][-2:] == (1, 5)
+    # Who must move chooses first: agent 1 (low priority) is run over unless it moves.
+    bv = [frozenset(), frozenset({2}), frozenset()]
+    two = GridEnvironment(grid, starts=[1, 2], goals=[[0], [2]], blocked_vertices=bv)
+    for solver in (solve_pibt, solve_lacam):
+        r = solver(two)
+        check_moving_solved(grid, two, r, bv, ())
 
 
 def test_passable_mask_and_empty_obstacle_sequences_are_respected():
@@ -296,3 +451,45 @@ def test_one_pibt_step_never_clashes_and_keeps_the_fixed_moves(seed, strict):
     # The stepper resets its occupancy arrays: the same call gives the same answer.
     again = PIBTStepper(env, goal_v, distance_tables(env, goal_v), seed=seed)
     assert again.step(starts, order, fixed, strict=strict) == q
+
+
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**32 - 1))
+def test_lacam_solves_whatever_cbs_solves_with_moving_parts(seed):
+    inst = moving_instance(seed, max_side=5, max_agents=4)
+    if inst is None:
+        return
+    grid, starts, goals, bv, be = inst
+    env = GridEnvironment(grid, starts, goals, blocked_vertices=bv, blocked_edges=be)
+    r = solve_lacam(env, time_limit=10)
+    assert r.status in ("solved", "infeasible")
+    if r.status == "solved":
+        check_moving_solved(grid, env, r, bv, be)
+    cbs = solve_cbs(env, node_limit=200, time_limit=None)
+    if cbs.status == "optimal":
+        assert r.status == "solved" and r.soc >= cbs.soc
+    p = solve_pibt(env, max_steps=60)
+    if p.status == "solved":
+        check_moving_solved(grid, env, p, bv, be)
+        assert cbs.status != "optimal" or p.soc >= cbs.soc
+    again = solve_lacam(env, time_limit=10)
+    assert again.paths == r.paths and again.status == r.status
+
+
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**32 - 1))
+def test_lacam_is_complete_in_time_on_tiny_moving_worlds(seed):
+    inst = moving_instance(seed, max_side=4, max_agents=3)
+    if inst is None:
+        return
+    grid, starts, goals, bv, be = inst
+    if len(starts) == 3 and grid.n_vertices > 12:
+        starts, goals = starts[:2], goals[:2]
+    env = GridEnvironment(grid, starts, goals, blocked_vertices=bv, blocked_edges=be)
+    r = solve_lacam(env, time_limit=None)
+    brute = brute_force_soc(grid, starts, goals, bv, be)
+    if brute is None:
+        assert r.status == "infeasible"
+    else:
+        check_moving_solved(grid, env, r, bv, be)
+        assert r.soc >= brute

@@ -17,8 +17,18 @@ path is then compared with the cheapest path, by LaCAM*'s edge cost, through eve
 configuration step the search has seen (one Dijkstra run at the end, no more search),
 and the cheaper by sum of join times is returned.
 
-Only static goals and no moving obstacles (the search has no time dimension): goal
-tracks or ``blocked_vertices`` / ``blocked_edges`` raise :class:`~filmplan.errors.SceneError`.
+Moving obstacles and goal tracks make the search *time-augmented*: a node is a
+configuration at a step ``k``, capped at the world's horizon ``K`` (the step from which
+obstacles no longer change and every goal track has ended; ``K = 0`` in a static
+world), and the explored table is keyed by ``(configuration, min(k, K))`` — two nodes
+with the same key have the same futures. PIBT and the constraint tree only propose
+moves legal from ``k`` to ``k + 1``. The goal is every agent on the last vertex of its
+track at a step ``>= K``. Completeness carries over to this graph: ``"infeasible"``
+means every reachable ``(configuration, k <= K)`` was explored (moves into states from
+which an agent *alone* can no longer reach its goal are never proposed; no plan uses
+them, see :class:`~filmplan.mapf.pibt.PIBTStepper`). Before ``K`` moves are
+not reversible, so the refinement's graph links nodes one way only (both ways from
+``K`` on).
 
 References
 ----------
@@ -40,10 +50,11 @@ from filmplan.mapf.env import Environment, MAPFResult, SearchStats
 from filmplan.mapf.pibt import (
     PIBTStepper,
     _RecursionLimit,
-    check_static,
     distance_tables,
     initial_priorities,
     paths_from_configs,
+    read_world,
+    track_lower_bound,
     update_priorities,
 )
 
@@ -62,25 +73,28 @@ class _High:
     ``(0, -1, -1, None)``.
     """
 
-    __slots__ = ("config", "parent", "order", "priorities", "tree", "links", "at_goal")
+    __slots__ = ("config", "k", "parent", "order", "priorities", "tree", "links", "at_goal")
 
     def __init__(
         self,
         config: tuple[int, ...],
+        k: int,
         parent: _High | None,
         order: list[int],
         priorities: list[float],
         at_goal: int,
     ) -> None:
         self.config = config
+        #: Step [steps], capped at the world's horizon.
+        self.k = k
         self.parent = parent
         self.order = order
         self.priorities = priorities
         self.tree: deque[tuple] = deque([(0, -1, -1, None)])
-        #: Configurations found one step away, by ``id`` in the order found (moves are
-        #: reversible, so links go both ways).
+        #: Nodes found one step later, by ``id`` in the order found (from the horizon
+        #: on moves are reversible and links go both ways).
         self.links: dict[int, _High] = {}
-        #: Bit ``a`` set when agent ``a`` is on its goal (for the refinement's costs).
+        #: Bit ``a`` set when agent ``a`` is on its track (for the refinement's costs).
         self.at_goal = at_goal
 
 
@@ -140,8 +154,7 @@ def solve_lacam(
     Parameters
     ----------
     env : Environment
-        The world and the agents; goals static (tracks of one vertex), no moving
-        obstacles.
+        The world and the agents, with goal tracks and moving obstacles if any.
     time_limit : float or None
         Wall-clock budget [s]; None for none.
     node_limit : int or None
@@ -151,29 +164,30 @@ def solve_lacam(
         Seed of the random tie-breaking (PIBT candidates, constraint-tree children).
     refine : bool
         Once the goal configuration is reached, also search the graph of
-        configurations met so far (every step PIBT found between two of them, both
-        directions) for the path with least LaCAM* edge cost (agents not resting on
-        their goal), and return it when its sum of join times is smaller than the
-        depth-first path's (skipped if the time limit passes meanwhile). The
-        depth-first search itself is unchanged.
+        configurations met so far (every step PIBT found between two of them) for the
+        path with least LaCAM* edge cost (agents not on their goal track), and return
+        it when its sum of join times is smaller than the depth-first path's (skipped
+        if the time limit passes meanwhile). The depth-first search itself is
+        unchanged.
 
     Returns
     -------
     MAPFResult
-        ``status`` ``"solved"`` (valid paths, each cut at its join time; not optimal),
+        ``status`` ``"solved"`` (valid paths ending on the last track vertex, each cut
+        after its last move, so at its join time for a static goal; not optimal),
         ``"time_limit"``, ``"node_limit"`` or ``"infeasible"`` (every reachable
-        configuration explored, or a goal unreachable even alone), the last three with
-        no paths. ``soc`` is the sum of join times, ``lower_bound`` the sum of
-        single-agent distances (None if a goal is unreachable). Stats:
+        configuration explored at every step up to the horizon, a goal unreachable even
+        alone, a start covered at step 0 or a final goal blocked forever), the last
+        three with no paths. ``soc`` is the sum of join times, ``lower_bound`` the sum of
+        single-agent bounds (distances; ``env.heuristic`` for a track; None if a goal is
+        unreachable). Stats:
         ``nodes_expanded`` counts expansions (one constraint taken off a node's tree
         and one configuration asked of PIBT), ``nodes_generated`` the distinct
-        configurations reached, ``low_level_calls`` the PIBT calls and
+        ``(configuration, capped step)`` nodes reached, ``low_level_calls`` the PIBT calls and
         ``low_level_expansions`` the constraint-tree nodes created.
 
     Raises
     ------
-    SceneError
-        If the environment has goal tracks or moving obstacles.
     ValueError
         If a limit is negative.
 
@@ -195,7 +209,8 @@ def solve_lacam(
         raise ValueError(f"node_limit must be >= 0 or None, got {node_limit}")
     t0 = time.perf_counter()
     deadline = None if time_limit is None else t0 + time_limit
-    starts, goals = check_static(env, "lacam")
+    world = read_world(env)
+    starts, goals, horizon = world.starts, world.finals, world.horizon
     n = len(starts)
     dist = distance_tables(env, goals)
     counts = {"expanded": 0, "generated": 0, "calls": 0, "low": 0}
@@ -215,11 +230,11 @@ def solve_lacam(
             return MAPFResult.without_paths(
                 status=status, solver="lacam", stats=stats, lower_bound=lower_bound, message=message
             )
-        paths, costs = paths_from_configs(_backtrack(node, None), goals)
+        paths, costs = paths_from_configs(_backtrack(node, None), world.tracks)
         if refine and node is not root:
             parents = _shortest_tree(root, node, n, deadline)
             if parents is not None:
-                rpaths, rcosts = paths_from_configs(_backtrack(node, parents), goals)
+                rpaths, rcosts = paths_from_configs(_backtrack(node, parents), world.tracks)
                 if sum(rcosts) < sum(costs):  # type: ignore[arg-type]
                     paths, costs = rpaths, rcosts
         soc = sum(c for c in costs if c is not None)
@@ -240,25 +255,39 @@ def solve_lacam(
         return finish(
             "infeasible", None, None, f"agent {unreachable[0]} cannot reach its goal even alone"
         )
-    lower_bound = sum(dist[a][starts[a]] for a in range(n))
+    lower_bound = track_lower_bound(env, world, dist)
+    trapped = world.trapped()
+    if trapped:
+        return finish("infeasible", None, None, trapped)
 
     stepper = PIBTStepper(env, goals, dist, seed=seed)
-    cands = stepper.candidates
+    doomed = [a for a in range(n) if starts[a] in stepper.dead(a, 0)]
+    if doomed:
+        return finish(
+            "infeasible", None, None, f"agent {doomed[0]} cannot reach its goal even alone"
+        )
+    # Steer by the stepper's distances (they see obstacles that stay for good).
+    dist = stepper.dist
+    moves_of = stepper.moves
     shuffled = stepper.shuffled
     goal_config = tuple(goals)
+    # Track vertex of every agent at each capped step, for the refinement's costs.
+    on_track = [tuple(world.goal(a, k) for a in range(n)) for k in range(horizon + 1)]
 
-    def mask(config: tuple[int, ...]) -> int:
+    def mask(config: tuple[int, ...], k: int) -> int:
         if not refine:
             return 0
-        return sum(1 << a for a in range(n) if config[a] == goal_config[a])
+        target = on_track[k]
+        return sum(1 << a for a in range(n) if config[a] == target[a])
 
     priorities = initial_priorities(starts, dist, env.n_vertices)
     order = sorted(range(n), key=priorities.__getitem__, reverse=True)
-    root = _High(tuple(starts), None, order, priorities, mask(starts))
+    root = _High(tuple(starts), 0, None, order, priorities, mask(starts, 0))
     counts["generated"] = 1
-    if root.config == goal_config:
+    if root.config == goal_config and horizon == 0:
         return finish("solved", root, lower_bound, "every agent starts on its goal")
-    explored: dict[tuple[int, ...], _High] = {root.config: root}
+    # A static world (K = 0) keys by configuration alone, as plain LaCAM does.
+    explored: dict[object, _High] = {root.config if horizon == 0 else (root.config, 0): root}
     stack = [root]
     fixed: list[tuple[int, int]] = []
 
@@ -279,13 +308,15 @@ def solve_lacam(
             counts["expanded"] += 1
             low = node.tree.popleft()
             depth = low[0]
+            k = node.k
             if depth < n:
-                # Lazily add the next agent's moves to the constraint tree.
+                # Lazily add the next agent's legal moves to the constraint tree.
                 i = node.order[depth]
                 d1 = depth + 1
-                for u in shuffled(cands[node.config[i]]):
+                moves = moves_of(i, node.config[i], k)
+                for u in shuffled(moves):
                     node.tree.append((d1, i, u, low))
-                counts["low"] += len(cands[node.config[i]])
+                counts["low"] += len(moves)
             fixed.clear()
             c = low
             while c[0] > 0:
@@ -293,23 +324,29 @@ def solve_lacam(
                 c = c[3]
             fixed.reverse()
             counts["calls"] += 1
-            q = stepper.step(node.config, node.order, fixed, strict=True)
+            q = stepper.step(node.config, node.order, fixed, strict=True, k=k)
             if q is None:
                 continue
-            key = tuple(q)
+            config = tuple(q)
+            k1 = k + 1 if k < horizon else horizon
+            key = config if horizon == 0 else (config, k1)
             old = explored.get(key)
             if old is not None:
                 if refine and old is not node:
                     node.links[id(old)] = old
-                    old.links[id(node)] = node
+                    if k == horizon:  # both on the horizon: the move can be undone
+                        old.links[id(node)] = node
                 continue
             prio = node.priorities.copy()
-            new = _High(key, node, update_priorities(prio, key, dist), prio, mask(key))
+            new = _High(
+                config, k1, node, update_priorities(prio, config, dist), prio, mask(config, k1)
+            )
             counts["generated"] += 1
             if refine:
                 node.links[id(new)] = new
-                new.links[id(node)] = node
-            if key == goal_config:
+                if k == horizon:
+                    new.links[id(node)] = node
+            if config == goal_config and k1 == horizon:
                 return finish(
                     "solved", new, lower_bound, f"solved with {counts['generated']} configurations"
                 )

@@ -15,8 +15,12 @@ Priorities (Okumura et al. 2022): an agent's priority grows by one each step it 
 away from its goal and drops to its fractional part (the initial tie-breaker, its
 distance to its goal over the number of vertices) when it is on it.
 
-Only static goals and worlds without moving obstacles are supported (see
-:func:`check_static`): PIBT and LaCAM search over configurations, not over time.
+Moving obstacles and goal tracks (see :func:`read_world`): a step from ``k`` to
+``k + 1`` only proposes moves legal then (target not blocked at ``k + 1``, move or
+wait not blocked from ``k``); an agent left with no legal move fails the step. Agents
+are steered by the distance to the *last* vertex of their goal track, and they are done
+when every agent is on it at a step from which nothing changes any more (the world's
+*horizon* ``K``: obstacles static and every track ended).
 
 References
 ----------
@@ -31,15 +35,22 @@ import sys
 import time
 from collections import deque
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
-from filmplan.errors import SceneError
 from filmplan.grid import UNREACHABLE
 from filmplan.mapf.env import Environment, MAPFResult, SearchStats
 from filmplan.mapf.validate import join_times
 
-__all__ = ["PIBTStepper", "solve_pibt", "check_static", "distance_tables", "paths_from_configs"]
+__all__ = [
+    "PIBTStepper",
+    "World",
+    "solve_pibt",
+    "read_world",
+    "distance_tables",
+    "paths_from_configs",
+]
 
 logger = logging.getLogger(__name__)
 
@@ -47,50 +58,109 @@ logger = logging.getLogger(__name__)
 _RANDOM_BLOCK = 1 << 14
 
 
-def check_static(env: Environment, solver: str) -> tuple[tuple[int, ...], tuple[int, ...]]:
-    """Starts and (static) goals of ``env``, or a SceneError if it has moving parts.
+@dataclass(frozen=True, slots=True, kw_only=True)
+class World:
+    """What PIBT and LaCAM read of an environment.
+
+    Attributes
+    ----------
+    starts : tuple of int
+        Start vertex of each agent.
+    tracks : tuple of tuple of int
+        Goal track of each agent (one vertex per step; the last one held forever).
+    finals : tuple of int
+        Last vertex of each track.
+    blocked_vertices : tuple of frozenset of int
+        Vertices no agent may be on at step ``k`` (last entry held forever).
+    blocked_edges : tuple of frozenset of tuple of int
+        Moves ``(u, v)`` no agent may make from ``k`` to ``k + 1``, both directions
+        listed, waits ``(v, v)`` included (last entry held forever).
+    horizon : int
+        ``K`` [steps]: from step ``K`` on the obstacles no longer change and every
+        track has ended, so ``(configuration, k)`` and ``(configuration, K)`` have the
+        same futures for every ``k >= K``.
+    """
+
+    starts: tuple[int, ...]
+    tracks: tuple[tuple[int, ...], ...]
+    finals: tuple[int, ...]
+    blocked_vertices: tuple[frozenset[int], ...]
+    blocked_edges: tuple[frozenset[tuple[int, int]], ...]
+    horizon: int
+
+    @property
+    def moving(self) -> bool:
+        """Whether some step has a blocked vertex or edge."""
+        return any(self.blocked_vertices) or any(self.blocked_edges)
+
+    def vertices_blocked_at(self, k: int) -> frozenset[int]:
+        """Blocked vertices at step ``k`` [steps]."""
+        bv = self.blocked_vertices
+        return bv[min(k, len(bv) - 1)] if bv else frozenset()
+
+    def edges_blocked_at(self, k: int) -> frozenset[tuple[int, int]]:
+        """Blocked moves (waits included) from step ``k`` to ``k + 1`` [steps]."""
+        be = self.blocked_edges
+        return be[min(k, len(be) - 1)] if be else frozenset()
+
+    def goal(self, agent: int, k: int) -> int:
+        """Track vertex of ``agent`` at step ``k`` [steps]."""
+        track = self.tracks[agent]
+        return track[k] if k < len(track) else track[-1]
+
+    def trapped(self) -> str | None:
+        """Why no plan can exist at all, judged from single agents; None if none seen.
+
+        A start covered at step 0, or a last track vertex that is blocked (or whose
+        wait is blocked) forever, rules out every plan.
+        """
+        first = self.vertices_blocked_at(0)
+        last_v = self.vertices_blocked_at(self.horizon)
+        last_e = self.edges_blocked_at(self.horizon)
+        for a, s in enumerate(self.starts):
+            if s in first:
+                return f"agent {a} starts on a moving obstacle"
+        for a, g in enumerate(self.finals):
+            if g in last_v or (g, g) in last_e:
+                return f"the final goal of agent {a} is blocked forever"
+        return None
+
+
+def read_world(env: Environment) -> World:
+    """Starts, goal tracks and moving obstacles of ``env``.
 
     Parameters
     ----------
     env : Environment
-        The world; goal tracks must have length 1 and there must be no moving
-        obstacles.
-    solver : str
-        Name used in the error message.
+        The world. Goal tracks are read from its ``goals`` attribute when it has one
+        (:class:`~filmplan.mapf.env.GridEnvironment`), else ``env.goal(a, 0)`` is taken
+        as a static goal.
 
     Returns
     -------
-    starts, goals : tuple of int
-        Start and goal vertex of each agent.
-
-    Raises
-    ------
-    SceneError
-        If an agent's goal track has more than one vertex, or the environment has
-        moving obstacles (``blocked_vertices`` / ``blocked_edges``).
+    World
     """
     n = env.n_agents
     tracks = getattr(env, "goals", None)
     if tracks is not None:
-        for a, track in enumerate(tracks):
-            if len(track) != 1:
-                raise SceneError(
-                    f"{solver} supports static goals and no moving obstacles: "
-                    f"agent {a} has a goal track of {len(track)} vertices"
-                )
-        goals = tuple(int(t[0]) for t in tracks)
+        tracks = tuple(tuple(int(v) for v in t) for t in tracks)
     else:
-        goals = tuple(int(env.goal(a, 0)) for a in range(n))
-    # The Environment protocol exposes no moving obstacles; GridEnvironment keeps them
-    # in ``_bv`` / ``_be`` (one set per step). They are only looked at here, to refuse
-    # worlds where some step has one; all-empty sequences are a static world.
-    if any(getattr(env, "_bv", ())) or any(getattr(env, "_be", ())):
-        raise SceneError(
-            f"{solver} supports static goals and no moving obstacles: "
-            "the environment has blocked_vertices or blocked_edges"
-        )
-    starts = tuple(int(env.start(a)) for a in range(n))
-    return starts, goals
+        tracks = tuple((int(env.goal(a, 0)),) for a in range(n))
+    # The Environment protocol exposes no moving obstacles. GridEnvironment keeps them
+    # in ``_bv`` (vertex sets) and ``_be`` (edge sets, already holding both directions
+    # and waits), one frozenset per step with the last one held forever; they are read
+    # here and nowhere else, so a change there needs a change here only.
+    bv = tuple(frozenset(s) for s in getattr(env, "_bv", ()))
+    be = tuple(frozenset(s) for s in getattr(env, "_be", ()))
+    horizon = max(len(bv) - 1, len(be) - 1, *(len(t) - 1 for t in tracks), 0)
+    return World(
+        starts=tuple(int(env.start(a)) for a in range(n)),
+        tracks=tracks,
+        finals=tuple(t[-1] for t in tracks),
+        blocked_vertices=bv,
+        blocked_edges=be,
+        horizon=horizon,
+    )
 
 
 def distance_tables(env: Environment, goals: Sequence[int]) -> list[list[int]]:
@@ -122,24 +192,41 @@ def distance_tables(env: Environment, goals: Sequence[int]) -> list[list[int]]:
 
 
 def paths_from_configs(
-    configs: Sequence[Sequence[int]], goals: Sequence[int]
+    configs: Sequence[Sequence[int]], tracks: Sequence[Sequence[int]]
 ) -> tuple[tuple[tuple[int, ...], ...], tuple[int | None, ...]]:
-    """Per-agent paths from a sequence of configurations, cut after each join time.
+    """Per-agent paths from a sequence of configurations, trailing waits cut.
+
+    Parameters
+    ----------
+    configs : sequence of sequence of int
+        Vertex of every agent at steps ``0, 1, ...``.
+    tracks : sequence of sequence of int
+        Goal track of each agent.
 
     Returns
     -------
     paths : tuple of tuple of int
-        Agent ``a``'s vertices ``configs[0][a] .. configs[c_a][a]`` with ``c_a`` its
-        join time, or the whole column if it does not end on its goal.
+        Agent ``a``'s column ``configs[0][a] .. configs[m][a]`` with ``m`` the last
+        step it moves (it holds that vertex afterwards): for a static goal the path
+        ends at its join time. The whole column for an agent not on its goal at the
+        end.
     costs : tuple of (int or None)
-        Join times [steps] (:func:`~filmplan.mapf.validate.join_times`), None for
-        agents not on their goal at the end.
+        Join times [steps] (:func:`~filmplan.mapf.validate.join_times`) of the whole
+        columns, None for agents not on their goal at the end.
     """
-    n = len(goals)
+    n = len(tracks)
     full = [tuple(c[a] for c in configs) for a in range(n)]
-    costs = join_times([[g] for g in goals], full)
-    paths = tuple(p if c is None else p[: c + 1] for p, c in zip(full, costs, strict=True))
-    return paths, tuple(costs)
+    costs = join_times(tracks, full)
+    paths = []
+    for p, c in zip(full, costs, strict=True):
+        if c is None:
+            paths.append(p)
+            continue
+        m = len(p) - 1
+        while m > 0 and p[m - 1] == p[m]:
+            m -= 1
+        paths.append(p[: m + 1])
+    return tuple(paths), tuple(costs)
 
 
 class PIBTStepper:
@@ -148,16 +235,42 @@ class PIBTStepper:
     Parameters
     ----------
     env : Environment
-        The world (its ``neighbours``); vertices are ``0 .. n_vertices - 1``.
+        The world (its ``neighbours`` and moving obstacles, see :func:`read_world`);
+        vertices are ``0 .. n_vertices - 1``.
     goals : sequence of int
-        Static goal vertex of each agent.
+        Goal vertex of each agent (the last vertex of its track).
     dist : list of list of int
         ``dist[a][v]``: distance [steps] from ``v`` to agent ``a``'s goal.
     seed : int
         Seed of the random tie-breaker between equally close candidates.
+
+    Notes
+    -----
+    With moving obstacles the stepper also works out, for each goal alone, which
+    ``(v, k)`` can still reach it and stay there (backwards from the last obstacle
+    entry), and proposes only moves into such states: any joint plan keeps every agent
+    in one, so nothing a plan needs is cut, and agents are not led into dead ends that
+    the search would otherwise have to exhaust. It then steers by :attr:`dist`, the
+    distance to the goal once the obstacles are static (the distance of ``dist`` plus
+    ``n_vertices`` where that is infinite).
     """
 
-    __slots__ = ("_cands", "_dist", "_n", "_occ_now", "_occ_nxt", "_rng", "_rand", "_ri")
+    __slots__ = (
+        "_cands",
+        "_dist",
+        "_n",
+        "_occ_now",
+        "_occ_nxt",
+        "_rng",
+        "_rand",
+        "_ri",
+        "_world",
+        "_obs_last",
+        "_layers",
+        "_goals",
+        "_dead",
+        "_dead_next",
+    )
 
     def __init__(
         self, env: Environment, goals: Sequence[int], dist: list[list[int]], *, seed: int = 0
@@ -173,11 +286,135 @@ class PIBTStepper:
         self._rng = np.random.default_rng(seed)
         self._rand: list[float] = []
         self._ri = 0
+        world = read_world(env)
+        self._world = world if world.moving else None
+        # Legal moves change only up to the last obstacle entry (tracks do not matter).
+        self._obs_last = max(len(world.blocked_vertices) - 1, len(world.blocked_edges) - 1, 0)
+        self._layers: dict[int, list[tuple[int, ...]]] = {}
+        self._goals = tuple(goals)
+        #: Per goal vertex, per step 0 .. last obstacle entry: vertices dead at that step.
+        self._dead: dict[int, list[frozenset[int]]] = {}
+        #: Per capped step k: each agent's dead set at step k + 1.
+        self._dead_next: dict[int, list[frozenset[int]]] = {}
+        if self._world is not None:
+            self._dist = self._liveness(self._world, dist)
+
+    def _liveness(self, world: World, dist: list[list[int]]) -> list[list[int]]:
+        """Fill the dead-state tables; return the steering distances."""
+        cands, nv, last = self._cands, len(self._cands), self._obs_last
+        width = max(len(c) for c in cands)
+        nbr = np.array([c + (c[0],) * (width - len(c)) for c in cands], dtype=np.int64)
+        free = np.zeros(nv, dtype=bool)
+        free[[v for v, c in enumerate(cands) if len(c) > 1 or v in self._goals]] = True
+        # Per step k < last: which candidate moves are legal, which vertices are covered.
+        masks = []
+        for k in range(last):
+            ok = ~np.isin(nbr, list(world.vertices_blocked_at(k + 1)))
+            for u, w in world.edges_blocked_at(k):
+                ok[u] &= nbr[u] != w
+            covered = np.zeros(nv, dtype=bool)
+            covered[list(world.vertices_blocked_at(k))] = True
+            masks.append((ok, ~covered & free))
+        final_open = free.copy()
+        final_open[list(world.vertices_blocked_at(last))] = False
+        steer: dict[int, list[int]] = {}
+        out = []
+        for a, g in enumerate(self._goals):
+            if g in steer:
+                out.append(steer[g])
+                continue
+            # Static from the last entry on: plain BFS over the moves legal then (blocked
+            # moves are symmetric, so a legal move's reverse is legal too).
+            layer = self.legal(last)
+            perm = [UNREACHABLE] * nv
+            if layer is cands:  # nothing blocked for good: the caller's distances
+                perm = list(dist[a])
+            elif g not in world.vertices_blocked_at(last):
+                perm[g] = 0
+                queue = deque([g])
+                while queue:
+                    u = queue.popleft()
+                    du = perm[u] + 1
+                    for w in layer[u]:
+                        if perm[w] == UNREACHABLE:
+                            perm[w] = du
+                            queue.append(w)
+            # Dead states beyond the covered vertices (no legal move leads into those).
+            alive = np.array(perm) < UNREACHABLE
+            dead: list[frozenset[int]] = [frozenset()] * (last + 1)
+            dead[last] = frozenset(np.flatnonzero(final_open & ~alive).tolist())
+            for k in range(last - 1, -1, -1):
+                ok, open_now = masks[k]
+                alive = open_now & (ok & alive[nbr]).any(axis=1)
+                dead[k] = frozenset(np.flatnonzero(open_now & ~alive).tolist())
+            self._dead[g] = dead
+            row = [
+                p if p < UNREACHABLE else min(nv + d, UNREACHABLE)
+                for p, d in zip(perm, dist[a], strict=True)
+            ]
+            steer[g] = row
+            out.append(row)
+        return out
+
+    @property
+    def dist(self) -> list[list[int]]:
+        """Distances [steps] the stepper steers by (``dist[a][v]``)."""
+        return self._dist
+
+    def dead(self, agent: int, k: int) -> frozenset[int]:
+        """Vertices, not covered by an obstacle at step ``k`` [steps], from which
+        ``agent`` alone can no longer reach its goal and stay there (empty in a static
+        world)."""
+        if self._world is None:
+            return frozenset()
+        return self._dead[self._goals[agent]][min(k, self._obs_last)]
+
+    def moves(self, agent: int, v: int, k: int) -> tuple[int, ...]:
+        """Moves ``agent`` may make from ``v`` at step ``k`` to step ``k + 1`` [steps]:
+        legal, and into a state from which it can still reach its goal; the wait first
+        when it is one of them (:attr:`candidates` ``[v]`` in a static world)."""
+        if self._world is None:
+            return self._cands[v]
+        kc = min(k, self._obs_last)
+        mine = self.legal(kc)[v]
+        dead = self._dead[self._goals[agent]][min(kc + 1, self._obs_last)]
+        if dead and not dead.isdisjoint(mine):
+            mine = tuple(u for u in mine if u not in dead)
+        return mine
 
     @property
     def candidates(self) -> list[tuple[int, ...]]:
-        """Moves of each vertex, the wait (the vertex itself) first."""
+        """Moves of each vertex, the wait (the vertex itself) first, ignoring moving
+        obstacles."""
         return self._cands
+
+    @property
+    def moving(self) -> bool:
+        """Whether moving obstacles restrict some step."""
+        return self._world is not None
+
+    def legal(self, k: int) -> list[tuple[int, ...]]:
+        """Moves of each vertex legal from step ``k`` to ``k + 1`` [steps], the wait
+        first when it is legal (:attr:`candidates` in a static world)."""
+        world = self._world
+        if world is None:
+            return self._cands
+        k = min(k, self._obs_last)
+        layer = self._layers.get(k)
+        if layer is None:
+            cands = self._cands
+            bv = world.vertices_blocked_at(k + 1)
+            be = world.edges_blocked_at(k)
+            # Only vertices next to a blocked vertex or at the source of a blocked move
+            # lose moves; every other row is shared with the static table.
+            touched = {u for u, _ in be}
+            for v in bv:
+                touched.update(cands[v])
+            layer = list(cands)
+            for v in touched:
+                layer[v] = tuple(u for u in cands[v] if u not in bv and (v, u) not in be)
+            self._layers[k] = layer
+        return layer
 
     def random(self) -> float:
         """Next tie-breaker in ``[0, 1)`` from the seeded stream."""
@@ -200,6 +437,7 @@ class PIBTStepper:
         fixed: Sequence[tuple[int, int]] = (),
         *,
         strict: bool = True,
+        k: int = 0,
     ) -> list[int] | None:
         """Next configuration from ``q_from``, or None if none respects ``fixed``.
 
@@ -215,21 +453,48 @@ class PIBTStepper:
         strict : bool
             True (LaCAM): give up when an agent of ``order`` cannot be placed, which
             can only happen when a fixed agent takes its vertex. False (plain PIBT,
-            nothing fixed): such an agent stays; with nothing fixed that is always safe.
+            nothing fixed): such an agent stays; with nothing fixed that is always safe
+            in a static world.
+        k : int
+            Step [steps] of ``q_from``: only moves legal from ``k`` to ``k + 1`` are
+            proposed, and an agent that must stay where staying is not legal (or a
+            fixed move that is not legal) makes the step fail, strict or not.
 
         Returns
         -------
         list of int or None
-            Next vertex of each agent: no two agents on one vertex, no two swapping.
+            Next vertex of each agent: no two agents on one vertex, no two swapping,
+            no agent on a moving obstacle or along a blocked move.
         """
-        occ_now, occ_nxt, cands, dist = self._occ_now, self._occ_nxt, self._cands, self._dist
+        occ_now, occ_nxt, dist = self._occ_now, self._occ_nxt, self._dist
+        moving = self._world is not None
+        cands = self._cands
         n = self._n
+        dead_next: list[frozenset[int]] = []
+        if moving:
+            kc = min(k, self._obs_last)
+            cands = self.legal(kc)
+            cached = self._dead_next.get(kc)
+            if cached is None:
+                nxt = min(kc + 1, self._obs_last)
+                cached = [self._dead[g][nxt] for g in self._goals]
+                self._dead_next[kc] = cached
+            dead_next = cached
+
+        def moves(i: int, vi: int) -> tuple[int, ...]:
+            mine = cands[vi]
+            if moving:
+                dead = dead_next[i]
+                if dead and not dead.isdisjoint(mine):
+                    return tuple(u for u in mine if u not in dead)
+            return mine
+
         q_to = [-1] * n
         for i, v in enumerate(q_from):
             occ_now[v] = i
         ok = True
         for i, v in fixed:
-            if occ_nxt[v] != -1:
+            if occ_nxt[v] != -1 or (moving and v not in moves(i, q_from[i])):
                 ok = False
                 break
             j = occ_now[v]
@@ -240,12 +505,15 @@ class PIBTStepper:
             occ_nxt[v] = i
 
         rand = self.random
+        # Set when an agent had to stay where a moving obstacle forbids staying.
+        stuck = [False]
 
         def push(i: int) -> bool:
             # Candidates by distance to goal, ties broken at random (Okumura et al. 2022).
             vi = q_from[i]
             di = dist[i]
-            keyed = sorted((di[u] + rand(), u) for u in cands[vi])
+            mine = moves(i, vi) if moving else cands[vi]
+            keyed = sorted((di[u] + rand(), u) for u in mine)
             for _, u in keyed:
                 if occ_nxt[u] != -1:
                     continue
@@ -260,17 +528,30 @@ class PIBTStepper:
                     continue  # j could not leave u and took it back
                 return True
             # Nothing worked: stay. Safe unless a fixed agent takes this vertex, which
-            # the caller (strict) or the parent (u reserved before the push) handles.
+            # the caller (strict) or the parent (u reserved before the push) handles,
+            # or a moving obstacle forbids the wait, which fails the whole step.
             occ_nxt[vi] = i
             q_to[i] = vi
+            if moving and (not mine or mine[0] != vi):
+                stuck[0] = True
             return False
 
+        if ok and moving:
+            # Agents that may not wait (an obstacle is coming) choose first, before the
+            # others take their ways out; the order inside one step is PIBT's own.
+            urgent = [i for i in order if q_to[i] == -1 and moves(i, q_from[i])[:1] != (q_from[i],)]
+            if urgent:
+                first = set(urgent)
+                order = [*urgent, *(i for i in order if i not in first)]
         if ok:
             for i in order:
                 if q_to[i] == -1:
                     vi = q_from[i]
                     taken = occ_nxt[vi]
                     if not push(i) and strict and taken != -1:
+                        ok = False
+                        break
+                    if stuck[0]:
                         ok = False
                         break
         # Reset the occupancy arrays for the next call.
@@ -281,7 +562,7 @@ class PIBTStepper:
                 occ_nxt[v] = -1
         if not ok:
             return None
-        if strict and fixed:
+        if (strict and fixed) or moving:
             # A failed stay may have overwritten a fixed agent's reservation; catch it.
             if len(set(q_to)) != n:
                 return None
@@ -324,6 +605,15 @@ def initial_priorities(
     return [dist[i][v] / (n_vertices + 1) for i, v in enumerate(starts)]
 
 
+def track_lower_bound(env: Environment, world: World, dist: list[list[int]]) -> int:
+    """Sum over agents of a lower bound [steps] on the join time alone: the distance
+    to the goal for a static goal, ``env.heuristic(a, start, 0)`` for a track."""
+    return sum(
+        dist[a][s] if len(world.tracks[a]) == 1 else int(env.heuristic(a, s, 0))
+        for a, s in enumerate(world.starts)
+    )
+
+
 def solve_pibt(
     env: Environment,
     *,
@@ -336,11 +626,13 @@ def solve_pibt(
     Parameters
     ----------
     env : Environment
-        The world and the agents; goals static, no moving obstacles.
+        The world and the agents; goal tracks and moving obstacles allowed.
     time_limit : float or None
         Wall-clock budget [s]; None for none.
     max_steps : int or None
-        Most steps [steps] to simulate; default ``max(1000, 4 * n_vertices)``.
+        Most steps [steps] to simulate; default ``max(1000, 4 * n_vertices)`` plus
+        the world's horizon (the step after which obstacles and goal tracks no longer
+        change).
     seed : int
         Seed of the random tie-breaker; same seed, same paths.
 
@@ -348,17 +640,19 @@ def solve_pibt(
     -------
     MAPFResult
         ``status`` ``"solved"`` when every agent is on its goal at the last step;
-        ``"failed"`` when ``max_steps`` ran out first and ``"time_limit"`` when the
-        clock did: then the paths are still collision-free (every agent followed to
-        the last step) and the agents off their goal are ``failed_agents``;
-        ``"infeasible"`` (no paths) when some goal cannot be reached even alone.
+        ``"failed"`` when ``max_steps`` ran out first, or a moving obstacle left
+        some agent no legal move, and ``"time_limit"`` when the clock did: then the
+        paths are collision-free up to the last step (every agent followed to it; an
+        obstacle may still run over an agent held there later) and the agents off
+        their goal are ``failed_agents``; ``"infeasible"`` (no paths) when some goal
+        cannot be reached even alone, a start is covered at step 0 or a final goal is
+        blocked forever. Done means every agent on its last track vertex at a step
+        from which nothing changes any more; costs are join times with the tracks.
         ``stats.nodes_expanded`` counts steps; ``lower_bound`` is the sum of
         single-agent distances.
 
     Raises
     ------
-    SceneError
-        If the environment has goal tracks or moving obstacles.
     ValueError
         If a limit is negative.
 
@@ -380,12 +674,13 @@ def solve_pibt(
     if max_steps is not None and max_steps < 0:
         raise ValueError(f"max_steps must be >= 0 or None, got {max_steps}")
     t0 = time.perf_counter()
-    starts, goals = check_static(env, "pibt")
+    world = read_world(env)
+    starts, goals, horizon = world.starts, world.finals, world.horizon
     n = len(starts)
     dist = distance_tables(env, goals)
     unreachable = [a for a in range(n) if dist[a][starts[a]] >= UNREACHABLE]
-    lower_bound = None if unreachable else sum(dist[a][starts[a]] for a in range(n))
-    limit = max(1000, 4 * env.n_vertices) if max_steps is None else max_steps
+    lower_bound = None if unreachable else track_lower_bound(env, world, dist)
+    limit = max(1000, 4 * env.n_vertices) + horizon if max_steps is None else max_steps
     deadline = None if time_limit is None else t0 + time_limit
 
     def stats(steps: int) -> SearchStats:
@@ -397,15 +692,26 @@ def solve_pibt(
             runtime_s=time.perf_counter() - t0,
         )
 
-    if unreachable:
+    trapped = world.trapped()
+    if unreachable or trapped:
         return MAPFResult.without_paths(
             status="infeasible",
             solver="pibt",
             stats=stats(0),
             lower_bound=None,
-            message=f"agent {unreachable[0]} cannot reach its goal even alone",
+            message=trapped or f"agent {unreachable[0]} cannot reach its goal even alone",
         )
     stepper = PIBTStepper(env, goals, dist, seed=seed)
+    doomed = [a for a in range(n) if starts[a] in stepper.dead(a, 0)]
+    if doomed:
+        return MAPFResult.without_paths(
+            status="infeasible",
+            solver="pibt",
+            stats=stats(0),
+            lower_bound=None,
+            message=f"agent {doomed[0]} cannot reach its goal even alone",
+        )
+    dist = stepper.dist
     priorities = initial_priorities(starts, dist, env.n_vertices)
     order = sorted(range(n), key=priorities.__getitem__, reverse=True)
     configs: list[list[int]] = [list(starts)]
@@ -414,7 +720,8 @@ def solve_pibt(
     with _RecursionLimit(4 * n + 200):
         while True:
             q = configs[-1]
-            if q == goal_list:
+            k = len(configs) - 1
+            if q == goal_list and k >= horizon:
                 status = "solved"
                 break
             if len(configs) - 1 >= limit:
@@ -422,13 +729,13 @@ def solve_pibt(
             if deadline is not None and time.perf_counter() > deadline:
                 status = "time_limit"
                 break
-            nxt = stepper.step(q, order, strict=False)
-            if nxt is None:  # cannot happen with nothing fixed; stay safe regardless
+            nxt = stepper.step(q, order, strict=False, k=k)
+            if nxt is None:  # only a moving obstacle can leave an agent no legal move
                 break
             configs.append(nxt)
             order = update_priorities(priorities, nxt, dist)
     steps = len(configs) - 1
-    paths, costs = paths_from_configs(configs, goals)
+    paths, costs = paths_from_configs(configs, world.tracks)
     failed = tuple(a for a, c in enumerate(costs) if c is None)
     if failed:
         # Keep every agent to the last step so the partial plan stays collision-free.

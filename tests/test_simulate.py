@@ -1,0 +1,65 @@
+"""The online loop's pieces: route fallbacks, goal tracks, execution and sampling."""
+
+import numpy as np
+
+from filmplan.grid import Grid
+from filmplan.mapf import GridEnvironment, solve_cbs, validate_paths
+from filmplan.pipeline import plan
+from filmplan.scene import PlannerSettings, parse_scene
+from filmplan.simulate import SAMPLE_DT, _routes, run_online, sample
+
+
+def _swap_env():
+    # Two agents swap ends of a corridor with one side pocket: CBS needs several nodes.
+    g = Grid.from_rows([".....", "@@.@@"])
+    return g, GridEnvironment(g, [0, 4], [[4], [0]])
+
+
+def test_routes_optimal_within_budget():
+    g, env = _swap_env()
+    r = _routes(env, PlannerSettings(cbs_node_limit=1000))
+    assert r.status == "optimal" and r.fallback_from is None
+    assert r.soc == solve_cbs(env, node_limit=1000).soc
+
+
+def test_routes_fall_back_to_lacam_past_the_node_budget():
+    g, env = _swap_env()
+    r = _routes(env, PlannerSettings(cbs_node_limit=1))
+    assert r.status == "fallback_lacam" and r.fallback_from == "node_limit"
+    assert validate_paths(g, env.starts, env.goals, r.paths) == []
+    assert r.stats.nodes_expanded >= 1
+
+
+def test_run_online_and_sample(scene_dict):
+    scene = parse_scene(scene_dict)
+    ex = run_online(scene)
+    K = scene.time.total_steps
+    assert ex.routes.shape == (2, K + 1) and len(ex.replans) == 3  # t = 0, 2, 4 of a 6 s shot
+    # Consecutive cells are equal or 4-adjacent: one cell per step at most.
+    for d in range(2):
+        cells = [scene.grid.cell(int(v)) for v in ex.routes[d]]
+        assert all(abs(a[0] - b[0]) + abs(a[1] - b[1]) <= 1 for a, b in zip(cells, cells[1:], strict=False))
+    lo, hi = scene.drones.altitude
+    assert ((ex.altitude >= lo - 1e-9) & (ex.altitude <= hi + 1e-9)).all()
+    times, drones, actors = sample(scene, ex)
+    assert times[0] == 0.0 and times[-1] == scene.time.duration
+    assert np.allclose(np.diff(times), SAMPLE_DT)
+    assert drones.shape == (2, times.size, 5) and actors.shape == (1, times.size, 3)
+    # Speeds between samples stay within max_speed (3D, with the climb).
+    v = np.linalg.norm(np.diff(drones[:, :, 1:4], axis=1), axis=2) / SAMPLE_DT
+    assert v.max() <= scene.drones.max_speed + 1e-6
+
+
+def test_yaw_points_at_the_filmed_actor(scene_dict):
+    scene = parse_scene(scene_dict)
+    p = plan(scene)
+    targets = p.execution.targets
+    step = np.minimum(np.floor(p.times / scene.time.dt + 1e-9).astype(int), targets.shape[1] - 1)
+    for d in range(p.drones.shape[0]):
+        for k in range(p.times.size):
+            a = targets[d, step[k]]
+            if a < 0:
+                continue
+            rel = p.actors[a, k, 1:3] - p.drones[d, k, 1:3]
+            if np.hypot(*rel) > 1e-9:
+                assert abs(np.angle(np.exp(1j * (np.arctan2(rel[1], rel[0]) - p.drones[d, k, 4])))) < 1e-9
