@@ -46,7 +46,7 @@ def coverage_mask(grid: Grid, camera: Camera, drones: np.ndarray, actors: np.nda
             (~covered)
             & (dist >= camera.min_range)
             & (dist <= camera.max_range)
-            & (off <= half + 1e-12)
+            & (off <= half + 1e-9)
         )
         for a, k in zip(*np.nonzero(cand), strict=True):
             if grid.line_of_sight((d[k, 1], d[k, 2]), (actors[a, k, 1], actors[a, k, 2])):

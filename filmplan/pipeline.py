@@ -20,6 +20,9 @@ from filmplan.metrics import (
     percentiles,
 )
 from filmplan.scene import Scene, load_scene
+
+#: Decimals kept in the samples (1 um, 1 urad): what plan.json holds.
+DIGITS = 6
 from filmplan.simulate import Execution, run_online, sample
 
 __all__ = ["Plan", "plan"]
@@ -116,6 +119,9 @@ def plan(scene: Scene | str | Path) -> Plan:
     start = _time.perf_counter()
     ex = run_online(scene)
     times, drones, actors = sample(scene, ex)
+    # Metrics are computed on exactly the numbers plan.json holds (rounded like it), so an
+    # actor right on the edge of a field of view counts the same for every reader.
+    drones, actors = np.round(drones, DIGITS) + 0.0, np.round(actors, DIGITS) + 0.0
     wall = _time.perf_counter() - start
     return Plan(
         scene=scene,

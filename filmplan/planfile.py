@@ -15,18 +15,17 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from filmplan.pipeline import Plan
+from filmplan.pipeline import DIGITS, Plan
 
 __all__ = ["FORMAT", "TIMING_KEYS", "plan_to_dict", "write_json_atomic", "write_plan", "read_plan"]
 
 FORMAT = "filmplan.plan/1"
 #: Keys that hold wall-clock figures (the only things two runs of one scene may differ in).
 TIMING_KEYS = frozenset({"planning_time_s", "solve_time_s", "runtime_s", "timing"})
-_DIGITS = 6
 
 
 def _r(x: float) -> float:
-    return round(float(x), _DIGITS) + 0.0  # + 0.0 folds -0.0 into 0.0
+    return round(float(x), DIGITS) + 0.0  # + 0.0 folds -0.0 into 0.0
 
 
 def _clean(obj: Any) -> Any:

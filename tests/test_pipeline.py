@@ -6,7 +6,7 @@ from pathlib import Path
 
 import plancheck
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from filmplan.errors import InfeasibleError
@@ -95,6 +95,8 @@ def test_more_drones_use_spare_viewpoints_with_separation():
     actor_speed=st.sampled_from([0.5, 1.0, 2.5]),
     seed=st.integers(0, 10_000),
 )
+# An actor exactly on the edge of the field of view: metrics must use the written numbers.
+@example(drones=1, actors=2, density=0.0, actor_speed=1.0, seed=81)
 def test_random_small_worlds_give_valid_plans(drones, actors, density, actor_speed, seed):
     try:
         sc = random_scene(drones, actors, density, size=12, seed=seed, actor_speed=actor_speed)
