@@ -20,12 +20,12 @@ from filmplan.metrics import (
     percentiles,
 )
 from filmplan.scene import Scene, load_scene
+from filmplan.simulate import Execution, run_online, sample
+
+__all__ = ["Plan", "plan", "DIGITS"]
 
 #: Decimals kept in the samples (1 um, 1 urad): what plan.json holds.
 DIGITS = 6
-from filmplan.simulate import Execution, run_online, sample
-
-__all__ = ["Plan", "plan"]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
