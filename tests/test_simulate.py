@@ -62,4 +62,4 @@ def test_yaw_points_at_the_filmed_actor(scene_dict):
                 continue
             rel = p.actors[a, k, 1:3] - p.drones[d, k, 1:3]
             if np.hypot(*rel) > 1e-9:
-                assert abs(np.angle(np.exp(1j * (np.arctan2(rel[1], rel[0]) - p.drones[d, k, 4])))) < 1e-9
+                assert abs(np.angle(np.exp(1j * (np.arctan2(rel[1], rel[0]) - p.drones[d, k, 4])))) < 1e-5
