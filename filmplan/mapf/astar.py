@@ -154,6 +154,7 @@ def space_time_astar(
     cat_vertex: Mapping[int, int] | None = None,
     cat_edge: Mapping[int, int] | None = None,
     deadline: float | None = None,
+    min_join: int = 0,
 ) -> AgentPlan:
     """Cheapest path (by join time) of one agent through a space-time graph.
 
@@ -189,6 +190,10 @@ def space_time_astar(
         traverse a move key in the opposite direction.
     deadline : float, optional
         ``time.perf_counter()`` value [s] after which the search gives up.
+    min_join : int
+        Earliest step [steps] at which the goal test may succeed (a length constraint
+        of target reasoning); the returned cost is that step, which may exceed the
+        path's join time if it waits on its goal. Below ``horizon``; 0: none.
 
     Returns
     -------
@@ -209,6 +214,8 @@ def space_time_astar(
     S = horizon
     if track is not None and S <= len(track) - 1:
         raise ValueError(f"horizon {S} must exceed the goal track end {len(track) - 1}")
+    if min_join and S <= min_join:
+        raise ValueError(f"horizon {S} must exceed min_join {min_join}")
     vforb = vertex_forbidden
     eforb = edge_forbidden
     cat_v = cat_vertex if cat_vertex else _EMPTY
@@ -240,6 +247,8 @@ def space_time_astar(
     parent: dict[int, int] = {start: -1}
     heap: list[tuple[int, int, int, int]] = [(h0, 0, 0, start)]
     pop, push = heapq.heappop, heapq.heappush
+    # Bound methods: one attribute look-up per search instead of one per move.
+    bget, cget, eget = best.get, cat_v.get, cat_e.get
     expanded = 0
     goal_key = -1
     goal_k = 0
@@ -255,6 +264,8 @@ def space_time_astar(
             if busy.get(v, -1) < k:
                 goal_key, goal_k = key, k
                 break
+        elif k < min_join:
+            pass
         elif k < last:
             if goal_at[k] == v:
                 goal_key, goal_k = key, k
@@ -282,11 +293,11 @@ def space_time_astar(
             hw = hrow[w]
             if hw >= UNREACHABLE:
                 continue
-            nc = c + cat_v.get(nkey, 0)
+            nc = c + cget(nkey, 0)
             if use_cat_e and w != v:
-                nc += cat_e.get(ebase + w, 0)
+                nc += eget(ebase + w, 0)
             score = gk + nc
-            prev = best.get(nkey)
+            prev = bget(nkey)
             if prev is not None and prev <= score:
                 continue
             best[nkey] = score

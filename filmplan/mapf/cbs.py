@@ -11,45 +11,84 @@ Budgets: ``node_limit`` counts high-level expansions and is the deterministic bu
 safety net. Running out of either returns a status, never raises, and with
 ``fallback=True`` returns collision-free paths from prioritized planning.
 
+Improvements (each a switch of :func:`solve_cbs`, all keeping the optimum), after
+CBSH2-RTC (Li, Harabor, Stuckey, Koenig 2021): conflicts classified with MDDs
+(:mod:`~filmplan.mapf.mdd`) and cardinal ones split first; the admissible CG / DG / WDG
+heuristics (:mod:`~filmplan.mapf.heuristics`) with the open list on ``f = soc + h``;
+bypassing; target reasoning (:mod:`~filmplan.mapf.reasoning`); disjoint splitting.
+Not implemented: rectangle and corridor reasoning.
+
 References
 ----------
 Sharon, Stern, Felner, Sturtevant, "Conflict-based search for optimal multi-agent
 pathfinding", Artificial Intelligence 219 (2015) 40-66.
 Boyarski, Felner, Stern, Sharon, Tolpin, Betzalel, Shimony, "ICBS: Improved
 conflict-based search algorithm for multi-agent pathfinding", IJCAI 2015 (cardinal
-conflicts).
+conflicts, bypass).
+Li, Felner, Boyarski, Ma, Koenig, "Improved heuristics for multi-agent path finding
+with conflict-based search", IJCAI 2019 (DG, WDG).
+Li, Harabor, Stuckey, Felner, Ma, Koenig, "Disjoint splitting for multi-agent path
+finding with conflict-based search", ICAPS 2019.
+Li, Harabor, Stuckey, Koenig, "Pairwise symmetry reasoning for multi-agent path finding
+search", Artificial Intelligence 301 (2021) (CBSH2-RTC, target reasoning).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import heapq
+import itertools
 import logging
 import time
 from collections.abc import Sequence
+from typing import Any
 
 from filmplan.mapf.astar import AgentPlan
 from filmplan.mapf.env import (
     Conflict,
     Constraint,
     Environment,
+    LengthConstraint,
     MAPFResult,
+    PositiveConstraint,
     SearchStats,
 )
+from filmplan.mapf.heuristics import HEURISTICS, INFEASIBLE, min_vertex_cover, pair_delta
+from filmplan.mapf.mdd import MDD, mdds_dependent
 from filmplan.mapf.prioritized import solve_prioritized
+from filmplan.mapf.reasoning import target_split
 
 __all__ = ["solve_cbs", "choose_conflict", "candidate_conflicts"]
 
 logger = logging.getLogger(__name__)
 
+#: Values of ``solve_cbs(conflict_selection=...)``.
+CONFLICT_SELECTIONS = ("mdd", "lookahead", "earliest")
 #: Cost rise that stands for "this child has no path" when ranking conflicts.
 _NO_PATH = 1 << 30
 
 
 class _Node:
-    """A constraint-tree node; the constraints of an agent are found up the parent chain."""
+    """A constraint-tree node; the constraints of an agent are found up the parent chain.
 
-    __slots__ = ("paths", "costs", "soc", "conflicts", "constraint", "parent")
+    ``f`` is the node's proven lower bound (``soc`` plus the high-level heuristic, never
+    below the parent's); ``mdds`` caches the MDD of each agent for its current cost,
+    shared by copy with children whose agent did not change.
+    """
+
+    __slots__ = (
+        "paths",
+        "costs",
+        "soc",
+        "conflicts",
+        "constraint",
+        "parent",
+        "f",
+        "h_done",
+        "mdds",
+        "_cmap",
+        "_sets",
+    )
 
     def __init__(
         self,
@@ -65,17 +104,68 @@ class _Node:
         self.conflicts = conflicts
         self.constraint = constraint
         self.parent = parent
+        self.f: int = self.soc if parent is None else max(self.soc, parent.f)
+        self.h_done = False
+        self.mdds: dict[int, MDD] = {}
+        self._cmap: dict[int, list[Constraint]] | None = None
+        self._sets: dict[int, frozenset[Constraint]] = {}
 
     def constraints_of(self, agent: int) -> list[Constraint]:
-        """Every constraint on ``agent`` from the root to this node."""
-        out = []
-        node: _Node | None = self
-        while node is not None:
-            c = node.constraint
-            if c is not None and c.agent == agent:
-                out.append(c)
-            node = node.parent
-        return out
+        """Every constraint on ``agent`` from the root to this node, with the negative
+        ones implied by other agents' positive constraints (one walk up the chain per
+        node, kept)."""
+        cmap = self._cmap
+        if cmap is None:
+            cmap = {}
+            positives: list[PositiveConstraint] = []
+            node: _Node | None = self
+            while node is not None:
+                c = node.constraint
+                if c is not None:
+                    cmap.setdefault(c.agent, []).append(c)
+                    if isinstance(c, PositiveConstraint):
+                        positives.append(c)
+                node = node.parent
+            if positives:
+                cmap[-1] = positives  # type: ignore[assignment]
+            self._cmap = cmap
+        own = cmap.get(agent, [])
+        positives = cmap.get(-1)  # type: ignore[assignment]
+        if not positives:
+            return own
+        full = cmap.get(-2 - agent)
+        if full is None:
+            full = own + [x for p in positives if p.agent != agent for x in _implied(p, agent)]
+            cmap[-2 - agent] = full
+        return full
+
+    def constraint_set(self, agent: int) -> frozenset[Constraint]:
+        """:meth:`constraints_of` as a set (kept): a key of the pair-weight cache."""
+        got = self._sets.get(agent)
+        if got is None:
+            got = self._sets[agent] = frozenset(self.constraints_of(agent))
+        return got
+
+
+def _implied(p: PositiveConstraint, agent: int) -> list[Constraint]:
+    """Negative constraints on ``agent`` implied by another agent's positive one."""
+    if p.u < 0:
+        return [Constraint(agent=agent, k=p.k, v=p.v)]
+    return [
+        Constraint(agent=agent, k=p.k, v=p.u, u=p.v),
+        Constraint(agent=agent, k=p.k, v=p.u),
+        Constraint(agent=agent, k=p.k + 1, v=p.v),
+    ]
+
+
+def _violates(path: Sequence[int], p: PositiveConstraint) -> bool:
+    """Whether another agent on ``path`` breaks what ``p`` implies for it."""
+    last = len(path) - 1
+    here = path[p.k if p.k < last else last]
+    if p.u < 0:
+        return here == p.v
+    there = path[p.k + 1 if p.k + 1 < last else last]
+    return here == p.u or there == p.v or (here == p.v and there == p.u)
 
 
 def _conflict_order(c: Conflict) -> tuple[int, bool, int, int, int, int]:
@@ -118,13 +208,26 @@ def solve_cbs(
     fallback: bool = False,
     conflict_avoidance: bool = True,
     cardinal_lookahead: int = 8,
+    conflict_selection: str = "mdd",
+    heuristic: str = "wdg",
+    bypass: bool = True,
+    wdg_node_budget: int = 4,
+    target_reasoning: bool = True,
+    disjoint_splitting: bool = True,
 ) -> MAPFResult:
     """Optimal paths (minimum sum of join times) by conflict-based search.
+
+    The defaults are CBSH2-style (Li et al. 2021): conflicts prioritised by MDDs, the
+    WDG heuristic, bypassing, target reasoning and disjoint splitting (no rectangle or
+    corridor reasoning). Every combination of switches returns the same optimal sum of
+    costs; they change how many nodes it takes.
 
     Parameters
     ----------
     env : Environment
         The world and the agents (e.g. :class:`~filmplan.mapf.env.GridEnvironment`).
+        ``conflict_selection="mdd"`` and the heuristics need its ``mdd`` method (the
+        grid has it); without it they fall back to ``"lookahead"`` and ``"none"``.
     time_limit : float or None
         Wall-clock budget [s]; None for none. The run stops with status
         ``"time_limit"`` when it passes, also inside a low-level search.
@@ -140,24 +243,50 @@ def solve_cbs(
         Break ties in the low level towards fewer conflicts with the other agents'
         current paths (fewer high-level nodes, same optimum).
     cardinal_lookahead : int
-        Prefer cardinal conflicts (both children cost more, Boyarski et al. 2015) by
-        trying the children of up to this many earliest conflicts: the first cardinal
-        one is split, else the one whose children cost most (semi-cardinal before
-        non-cardinal, then earliest). 1 splits the earliest conflict untried. Any
-        choice keeps the optimum; this one usually needs far fewer nodes.
+        With ``conflict_selection="lookahead"`` only: try the children of up to this
+        many earliest conflicts; the first cardinal one (both children cost more,
+        Boyarski et al. 2015) is split, else the one whose children cost most
+        (semi-cardinal before non-cardinal, then earliest). 1 splits the earliest
+        conflict untried.
+    conflict_selection : {"mdd", "lookahead", "earliest"}
+        ``"mdd"``: classify every conflict of a node with the agents' MDDs
+        (:mod:`filmplan.mapf.mdd`) and split a cardinal one, else a semi-cardinal
+        one, else a non-cardinal one, earliest first within a class. ``"lookahead"``:
+        the trial splits above. ``"earliest"``: the earliest conflict.
+    heuristic : {"none", "cg", "dg", "wdg"}
+        Admissible high-level heuristic (:mod:`filmplan.mapf.heuristics`): the open
+        list is ordered by ``f = soc + h``, computed lazily when a node is first taken
+        off it. ``"cg"`` and ``"dg"`` classify conflicts with MDDs whatever
+        ``conflict_selection`` is.
+    bypass : bool
+        Boyarski et al. (2015): when a child of a non-cardinal split keeps its agent's
+        cost and has fewer conflicts, adopt its path in the node instead of branching.
+    wdg_node_budget : int
+        High-level expansions of the two-agent CBS behind each WDG edge weight.
+    target_reasoning : bool
+        Split target conflicts (an agent runs over another's parked goal) with a length
+        constraint and a hold-off constraint (:mod:`filmplan.mapf.reasoning`). Sound only
+        for static goals, so it is used only for agents whose goal track has length 1;
+        needs the environment's ``goals`` (the grid has them).
+    disjoint_splitting : bool
+        Li et al. (2019): split a conflict of agents ``x`` and ``y`` into "``x`` is at
+        the vertex (makes the move) then, and every other agent is not" and "``x`` is
+        not", so no solution lies in both children (with ``conflict_selection``
+        ``"mdd"`` or ``"earliest"``; ``x`` is the agent whose MDD is narrow there, else
+        the lower one). Target conflicts keep their target split.
 
     Returns
     -------
     MAPFResult
         ``status`` ``"optimal"`` with optimal paths, else ``"time_limit"``,
         ``"node_limit"`` or ``"infeasible"`` with no paths (or
-        ``"fallback_prioritized"``); ``lower_bound`` is the cost of the best node left
-        open (None when infeasible).
+        ``"fallback_prioritized"``); ``lower_bound`` is the lowest ``f`` left open
+        (None when infeasible).
 
     Raises
     ------
     ValueError
-        If a limit is negative.
+        If a limit is negative or a switch value is unknown.
 
     Examples
     --------
@@ -175,9 +304,23 @@ def solve_cbs(
         raise ValueError(f"time_limit must be >= 0 s or None, got {time_limit}")
     if node_limit is not None and node_limit < 0:
         raise ValueError(f"node_limit must be >= 0 or None, got {node_limit}")
+    if conflict_selection not in CONFLICT_SELECTIONS:
+        raise ValueError(
+            f"conflict_selection must be one of {CONFLICT_SELECTIONS}, got {conflict_selection!r}"
+        )
+    if heuristic not in HEURISTICS:
+        raise ValueError(f"heuristic must be one of {HEURISTICS}, got {heuristic!r}")
+    if wdg_node_budget < 1:
+        raise ValueError(f"wdg_node_budget must be >= 1, got {wdg_node_budget}")
+    has_mdd = callable(getattr(env, "mdd", None))
+    if not has_mdd:
+        if conflict_selection == "mdd":
+            conflict_selection = "lookahead"
+        heuristic = "none"
     t0 = time.perf_counter()
     deadline = None if time_limit is None else t0 + time_limit
     counts = {"expanded": 0, "generated": 0, "calls": 0, "low": 0}
+    pair_cache: dict[tuple, int] = {}
 
     def finish(
         status: str, node: _Node | None, lower_bound: int | None, message: str
@@ -210,6 +353,93 @@ def solve_cbs(
             return result
         return _with_fallback(env, result)
 
+    def mdd_of(node: _Node, a: int) -> MDD:
+        m = node.mdds.get(a)
+        if m is None:
+            m = env.mdd(a, node.constraints_of(a), node.costs[a])  # type: ignore[attr-defined]
+            node.mdds[a] = m
+        return m
+
+    def kind(node: _Node, c: Conflict) -> int:
+        """2 cardinal, 1 semi-cardinal, 0 non-cardinal."""
+        return _narrow(mdd_of(node, c.a), c) + _narrow(mdd_of(node, c.b), c)
+
+    def h_value(node: _Node) -> int | None:
+        """The node's heuristic [steps]; None when a pair cannot be solved at all."""
+        pairs: dict[tuple[int, int], int] = {}
+        for c in node.conflicts:
+            key = (c.a, c.b)
+            if pairs.get(key, 0) < 2:
+                pairs[key] = max(pairs.get(key, 0), kind(node, c))
+        edges: dict[tuple[int, int], int] = {}
+        for (a, b), best in pairs.items():
+            if heuristic == "cg":
+                if best == 2:
+                    edges[(a, b)] = 1
+                continue
+            pkey = (a, b, node.constraint_set(a), node.constraint_set(b))
+            w = pair_cache.get(pkey)
+            if w is None:
+                if best == 2:
+                    w = 1
+                else:
+                    w = int(mdds_dependent(mdd_of(node, a), mdd_of(node, b)))
+                if w and heuristic == "wdg":
+                    delta, calls, low = pair_delta(
+                        env,
+                        a,
+                        b,
+                        node.constraints_of(a),
+                        node.constraints_of(b),
+                        node.paths[a],
+                        node.paths[b],
+                        node.costs[a],
+                        node.costs[b],
+                        node_budget=wdg_node_budget,
+                        deadline=deadline,
+                    )
+                    counts["calls"] += calls
+                    counts["low"] += low
+                    w = max(w, delta)
+                pair_cache[pkey] = w
+            if w >= INFEASIBLE:
+                return None
+            if w:
+                edges[(a, b)] = w
+        return min_vertex_cover(edges)
+
+    def plan_child(node: _Node, constraint: Constraint) -> AgentPlan:
+        a = constraint.agent
+        plan = env.plan(
+            a,
+            [constraint, *node.constraints_of(a)],
+            avoid=node.paths if conflict_avoidance else None,
+            deadline=deadline,
+        )
+        counts["calls"] += 1
+        counts["low"] += plan.expanded
+        return plan
+
+    def child_conflicts(node: _Node, a: int, path: tuple[int, ...]) -> list[Conflict]:
+        kept = [c for c in node.conflicts if c.a != a and c.b != a]
+        kept.extend(env.conflicts_with(a, path, node.paths))
+        return kept
+
+    def many_conflicts(node: _Node, changes: list[tuple[int, AgentPlan]]) -> list[Conflict]:
+        moved = {a for a, _ in changes}
+        new_paths = list(node.paths)
+        for a, plan in changes:
+            new_paths[a] = plan.path
+        paths_now = tuple(new_paths)
+        kept = [c for c in node.conflicts if c.a not in moved and c.b not in moved]
+        done: set[int] = set()
+        for a in sorted(moved):
+            for c in env.conflicts_with(a, paths_now[a], paths_now):
+                if (c.b if c.a == a else c.a) not in done:
+                    kept.append(c)
+            done.add(a)
+        return kept
+
     # Root: each agent alone, ties broken away from the paths planned before it.
     paths: list[tuple[int, ...]] = []
     costs: list[int] = []
@@ -228,62 +458,196 @@ def solve_cbs(
     root_paths = tuple(paths)
     root = _Node(root_paths, tuple(costs), tuple(_all_conflicts(env, root_paths)), None, None)
     counts["generated"] = 1
-    heap: list[tuple[int, int, int, _Node]] = [(root.soc, len(root.conflicts), 0, root)]
+    heap: list[tuple[int, int, int, _Node]] = [(root.f, len(root.conflicts), 0, root)]
+    use_kinds = conflict_selection == "mdd"
+    tracks = getattr(env, "goals", None) if target_reasoning else None
+
+    def split(node: _Node, conflict: Conflict) -> tuple:
+        if tracks is not None:
+            pair = target_split(conflict, node.costs, tracks)
+            if pair is not None:
+                return pair
+        return env.split(conflict)
+
+    tick = itertools.count(1)
 
     while heap:
-        soc, _, _, node = heapq.heappop(heap)
+        f, _, _, node = heapq.heappop(heap)
         if not node.conflicts:
             # Every node taken off the open list counts as expanded, the solution too
             # (libMultiRobotPlanning's convention): a conflict-free root is 1, not 0.
             counts["expanded"] += 1
-            return finish("optimal", node, soc, f"optimal sum of costs {soc}")
+            return finish("optimal", node, node.soc, f"optimal sum of costs {node.soc}")
         if node_limit is not None and counts["expanded"] >= node_limit:
-            return finish("node_limit", None, soc, f"node limit {node_limit} reached, bound {soc}")
+            return finish("node_limit", None, f, f"node limit {node_limit} reached, bound {f}")
         if deadline is not None and time.perf_counter() > deadline:
-            return finish(
-                "time_limit", None, soc, f"time limit {time_limit} s reached, bound {soc}"
-            )
-        counts["expanded"] += 1
-        chosen: list[tuple[Constraint, AgentPlan]] = []
-        best_gain = (-1, -1)
-        for conflict in candidate_conflicts(node.conflicts, cardinal_lookahead):
-            children = []
-            for constraint in env.split(conflict):
-                a = constraint.agent
-                plan = env.plan(
-                    a,
-                    [constraint, *node.constraints_of(a)],
-                    avoid=node.paths if conflict_avoidance else None,
-                    deadline=deadline,
-                )
-                counts["calls"] += 1
-                counts["low"] += plan.expanded
-                if plan.status == "time_limit":
-                    return finish(
-                        "time_limit", None, soc, f"time limit {time_limit} s reached, bound {soc}"
-                    )
-                children.append((constraint, plan))
-            # Cost increase of each child; a child without a path counts as infinite.
-            rises = sorted(
-                _NO_PATH if p.cost is None else p.cost - node.costs[c.agent] for c, p in children
-            )
-            gain = (rises[0], rises[-1])
-            if gain > best_gain:
-                best_gain, chosen = gain, children
-            if gain[0] > 0:
-                break
-        for constraint, plan in chosen:
-            if plan.cost is None:
+            return finish("time_limit", None, f, f"time limit {time_limit} s reached, bound {f}")
+        if heuristic != "none" and not node.h_done:
+            node.h_done = True
+            h = h_value(node)
+            if h is None:
                 continue
-            a = constraint.agent
-            child_paths = node.paths[:a] + (plan.path,) + node.paths[a + 1 :]
-            child_costs = node.costs[:a] + (plan.cost,) + node.costs[a + 1 :]
-            kept = [c for c in node.conflicts if c.a != a and c.b != a]
-            kept.extend(env.conflicts_with(a, plan.path, node.paths))
-            child = _Node(child_paths, child_costs, tuple(kept), constraint, node)
+            if node.soc + h > f:
+                node.f = node.soc + h
+                heapq.heappush(heap, (node.f, len(node.conflicts), next(tick), node))
+                continue
+        counts["expanded"] += 1
+        while True:
+            children: list[tuple[Any, list[tuple[int, AgentPlan]]]] = []
+            cardinal = False
+            if conflict_selection == "lookahead":
+                best_gain = (-1, -1)
+                for conflict in candidate_conflicts(node.conflicts, cardinal_lookahead):
+                    tried: list[tuple[Any, list[tuple[int, AgentPlan]]]] = []
+                    for constraint in split(node, conflict):
+                        plan = plan_child(node, constraint)
+                        if plan.status == "time_limit":
+                            return finish(
+                                "time_limit",
+                                None,
+                                f,
+                                f"time limit {time_limit} s reached, bound {f}",
+                            )
+                        tried.append((constraint, [(constraint.agent, plan)]))
+                    # Cost increase of each child; a child without a path counts as infinite.
+                    rises = sorted(
+                        _NO_PATH if p.cost is None else p.cost - node.costs[c.agent]
+                        for c, [(_, p)] in tried
+                    )
+                    gain = (rises[0], rises[-1])
+                    if gain > best_gain:
+                        best_gain, children = gain, tried
+                    if gain[0] > 0:
+                        break
+                cardinal = best_gain[0] > 0
+            else:
+                if use_kinds:
+                    conflict = min(
+                        node.conflicts, key=lambda c: (-kind(node, c), *_conflict_order(c))
+                    )
+                    cardinal = kind(node, conflict) == 2
+                else:
+                    conflict = choose_conflict(node.conflicts)
+                pair = split(node, conflict)
+                if disjoint_splitting and not isinstance(pair[0], LengthConstraint):
+                    pos = _positive(conflict, pair, node, kind if use_kinds else None)
+                    neg = pair[0] if pair[0].agent == pos.agent else pair[1]
+                    plan = plan_child(node, neg)
+                    if plan.status == "time_limit":
+                        return finish(
+                            "time_limit", None, f, f"time limit {time_limit} s reached, bound {f}"
+                        )
+                    children.append((neg, [(neg.agent, plan)]))
+                    changes = []
+                    for y, p in enumerate(node.paths):
+                        if y != pos.agent and _violates(p, pos):
+                            plan = env.plan(
+                                y,
+                                [*_implied(pos, y), *node.constraints_of(y)],
+                                avoid=node.paths if conflict_avoidance else None,
+                                deadline=deadline,
+                            )
+                            counts["calls"] += 1
+                            counts["low"] += plan.expanded
+                            if plan.status == "time_limit":
+                                return finish(
+                                    "time_limit",
+                                    None,
+                                    f,
+                                    f"time limit {time_limit} s reached, bound {f}",
+                                )
+                            changes.append((y, plan))
+                            if plan.cost is None:
+                                break
+                    children.append((pos, changes))
+                else:
+                    for constraint in pair:
+                        plan = plan_child(node, constraint)
+                        if plan.status == "time_limit":
+                            return finish(
+                                "time_limit",
+                                None,
+                                f,
+                                f"time limit {time_limit} s reached, bound {f}",
+                            )
+                        children.append((constraint, [(constraint.agent, plan)]))
+            made: list[tuple[Constraint, list[tuple[int, AgentPlan]], list[Conflict]]] = []
+            adopted = False
+            for constraint, changes in children:
+                if any(plan.cost is None for _, plan in changes):
+                    continue
+                if len(changes) != 1:
+                    made.append((constraint, changes, many_conflicts(node, changes)))
+                    continue
+                a, plan = changes[0]
+                kept = child_conflicts(node, a, plan.path)
+                if (
+                    bypass
+                    and not cardinal
+                    and plan.cost == node.costs[a]
+                    and len(kept) < len(node.conflicts)
+                ):
+                    # Same cost, same constraints (the child's are stricter): the node
+                    # keeps its bound, its MDDs and its place in the tree.
+                    twin = _Node(
+                        node.paths[:a] + (plan.path,) + node.paths[a + 1 :],
+                        node.costs,
+                        tuple(kept),
+                        node.constraint,
+                        node.parent,
+                    )
+                    twin.f, twin.h_done, twin.mdds = node.f, True, node.mdds
+                    twin._cmap, twin._sets = node._cmap, node._sets
+                    node = twin
+                    adopted = True
+                    break
+                made.append((constraint, changes, kept))
+            if not adopted:
+                break
+            if not node.conflicts:
+                counts["generated"] += 1
+                heapq.heappush(heap, (node.f, 0, next(tick), node))
+                break
+        else:  # pragma: no cover - the loop always breaks
+            made = []
+        if adopted:
+            continue
+        for constraint, changes, kept in made:
+            new_paths, new_costs = list(node.paths), list(node.costs)
+            for a, plan in changes:
+                new_paths[a] = plan.path
+                new_costs[a] = plan.cost  # type: ignore[assignment]
+            child = _Node(tuple(new_paths), tuple(new_costs), tuple(kept), constraint, node)
+            if has_mdd:
+                moved = {a for a, _ in changes}
+                child.mdds = {b: m for b, m in node.mdds.items() if b not in moved}
             counts["generated"] += 1
-            heapq.heappush(heap, (child.soc, len(child.conflicts), counts["generated"], child))
+            heapq.heappush(heap, (child.f, len(child.conflicts), next(tick), child))
     return finish("infeasible", None, None, "every branch of the constraint tree is infeasible")
+
+
+def _positive(conflict: Conflict, pair: tuple, node: _Node, kind: object) -> PositiveConstraint:
+    """The positive constraint of a disjoint split: for the agent narrow at the
+    conflict when exactly one is (``kind`` given), else for ``conflict.a``."""
+    x = conflict.a
+    if callable(kind) and kind(node, conflict) == 1:
+        mdd = node.mdds.get(conflict.b)
+        if mdd is not None and _narrow(mdd, conflict):
+            x = conflict.b
+    c = pair[0] if pair[0].agent == x else pair[1]
+    # The negative constraint of ``x`` names where it is (moves): prescribe exactly that.
+    return PositiveConstraint(agent=x, k=c.k, v=c.v, u=c.u)
+
+
+def _narrow(m: MDD, c: Conflict) -> int:
+    """1 if every path of ``m`` passes the conflict's vertex (or move), else 0."""
+    if not m.levels:
+        return 0
+    if m.width(c.k) != 1:
+        return 0
+    if c.is_edge and m.width(c.k + 1) != 1:
+        return 0
+    return 1
 
 
 def _with_fallback(env: Environment, failed: MAPFResult) -> MAPFResult:

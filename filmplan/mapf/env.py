@@ -28,9 +28,13 @@ import numpy as np
 from filmplan.errors import SceneError
 from filmplan.grid import UNREACHABLE, Grid
 from filmplan.mapf.astar import AgentPlan, space_time_astar
+from filmplan.mapf.mdd import MDD, build_mdd
 
 __all__ = [
     "Constraint",
+    "LengthConstraint",
+    "HoldOffConstraint",
+    "PositiveConstraint",
     "Conflict",
     "SearchStats",
     "MAPFResult",
@@ -73,6 +77,56 @@ class Constraint:
     @property
     def is_edge(self) -> bool:
         """Whether this forbids a move rather than a vertex."""
+        return self.u >= 0
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class LengthConstraint:
+    """Target reasoning's constraint: ``agent`` is not done by step ``k``.
+
+    Its cost must exceed ``k`` [steps]: the low level accepts the goal only from step
+    ``k + 1`` on and counts that step as the cost, as CBSH2 does. A path it returns may
+    then join earlier (waiting on its goal) than the cost it is counted at; that only
+    over-counts paths the other child of the target split holds at their true cost, so
+    CBS stays optimal, and in the solution node every cost is the true join time
+    (each cost is at least the join time, and their sum is the proven optimum).
+
+    Li et al., "New techniques for pairwise symmetry breaking in multi-agent path
+    finding", ICAPS 2020.
+    """
+
+    agent: int
+    k: int
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class HoldOffConstraint:
+    """``agent`` is not at vertex ``v`` at any step from ``k`` [steps] on."""
+
+    agent: int
+    k: int
+    v: int
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class PositiveConstraint:
+    """Disjoint splitting's constraint: ``agent`` *is* at ``v`` at step ``k`` [steps]
+    (``u = -1``), or moves ``u -> v`` from step ``k`` to ``k + 1``.
+
+    The low level forbids the agent every other vertex at that step (both steps for a
+    move). For the *other* agents it implies negative constraints; the solver that
+    uses it adds those itself (Li, Harabor, Stuckey, Felner, Ma, Koenig, "Disjoint
+    splitting for multi-agent path finding with conflict-based search", ICAPS 2019).
+    """
+
+    agent: int
+    k: int
+    v: int
+    u: int = -1
+
+    @property
+    def is_edge(self) -> bool:
+        """Whether this prescribes a move rather than a vertex."""
         return self.u >= 0
 
 
@@ -408,6 +462,9 @@ class GridEnvironment:
         "_cat_source",
         "_cat_span",
         "_cat_full",
+        "_cat_size",
+        "_free",
+        "_layers",
     )
 
     def __init__(
@@ -459,6 +516,8 @@ class GridEnvironment:
             else:
                 moves.append(())
         self._moves = tuple(moves)
+        self._free = tuple(v for v in range(n) if moves[v])
+        self._layers: dict[int, frozenset[int]] = {}
         nbr5 = np.arange(n, dtype=np.int64)[:, None].repeat(5, axis=1)
         for v, mv in enumerate(moves):
             nbr5[v, : len(mv)] = mv
@@ -484,11 +543,12 @@ class GridEnvironment:
         self._zero_rows = [[0] * n]
         self._cat_source: object = None
         self._cat_span = -1
-        self._cat_full: tuple[Counter[int], Counter[int], list[_PathKeys | None]] = (
-            Counter(),
-            Counter(),
+        self._cat_full: tuple[dict[int, int], dict[int, int], list[_PathKeys | None]] = (
+            {},
+            {},
             [],
         )
+        self._cat_size = 0
         self._path_cache: dict[tuple[int, ...], _PathKeys] = {}
 
     # ------------------------------------------------------------------ input checks
@@ -601,6 +661,78 @@ class GridEnvironment:
         """
         if mode not in PLAN_MODES:
             raise ValueError(f"mode must be one of {PLAN_MODES}, got {mode!r}")
+        track, S, vforb, eforb, min_join = self._search_inputs(
+            agent, constraints, avoid, reserved, mode
+        )
+        own: _PathKeys | None = None
+        if avoid is not None:
+            cat_v, cat_e, own = self._conflict_table(agent, avoid, S)
+        else:
+            cat_v, cat_e = {}, {}
+        if own is not None:
+            for key in own.vertices:
+                cat_v[key] -= 1
+            for key in own.swaps:
+                cat_e[key] -= 1
+
+        if mode == "park":
+            rows = self._zero_rows
+        else:
+            rows = self._heuristic_rows(agent, mode)
+        try:
+            return space_time_astar(
+                start=self._starts[agent],
+                n_vertices=self._n,
+                moves=self._moves,
+                heuristic=rows,
+                track=track,
+                horizon=S,
+                vertex_forbidden=vforb,
+                edge_forbidden=eforb,
+                cat_vertex=cat_v,
+                cat_edge=cat_e,
+                deadline=deadline,
+                min_join=min_join,
+            )
+        finally:
+            if own is not None:
+                for key in own.vertices:
+                    cat_v[key] += 1
+                for key in own.swaps:
+                    cat_e[key] += 1
+
+    def mdd(self, agent: int, constraints: Iterable[Constraint], cost: int) -> MDD:
+        """Every path of ``agent`` of join time ``cost`` [steps] under ``constraints``.
+
+        ``cost`` must be the agent's optimal join time under these constraints (as in
+        every CBS node); see :mod:`filmplan.mapf.mdd`. Respects moving obstacles and
+        the goal track.
+        """
+        track, S, vforb, eforb, _ = self._search_inputs(agent, constraints, None, (), "goal")
+        if track is None:  # pragma: no cover - mode "goal" always has a track
+            raise ValueError("no goal track")
+        return build_mdd(
+            start=self._starts[agent],
+            n_vertices=self._n,
+            moves=self._moves,
+            heuristic=self._heuristic_rows(agent, "goal"),
+            track=track,
+            horizon=S,
+            vertex_forbidden=vforb,
+            edge_forbidden=eforb,
+            cost=cost,
+        )
+
+    def _search_inputs(
+        self,
+        agent: int,
+        constraints: Iterable[Constraint],
+        avoid: Sequence[Sequence[int] | None] | None,
+        reserved: Sequence[Sequence[int]],
+        mode: str,
+    ) -> tuple[tuple[int, ...] | None, int, AbstractSet[int], AbstractSet[int], int]:
+        """Track, static horizon, encoded forbidden keys and earliest join time [steps]
+        of one low-level search."""
         n = self._n
         if mode == "goal":
             track: tuple[int, ...] | None = self._tracks[agent]
@@ -613,7 +745,8 @@ class GridEnvironment:
         cons = list(constraints)
         horizon = max(last, self._obs_horizon)
         for c in cons:
-            horizon = max(horizon, c.k + 1)
+            # A prescribed move also pins step k + 1, which must stay below S.
+            horizon = max(horizon, c.k + 2 if isinstance(c, PositiveConstraint) else c.k + 1)
         for p in reserved:
             horizon = max(horizon, len(p))
         if avoid is not None:
@@ -625,36 +758,31 @@ class GridEnvironment:
         vforb: AbstractSet[int]
         eforb: AbstractSet[int]
         vforb, eforb = self._obstacle_keys(S)
+        min_join = 0
         if cons or reserved:
             vset, eset = set(vforb), set(eforb)
             for c in cons:
-                if c.u >= 0:
-                    eset.add((c.k * n + c.u) * n + c.v)
+                if isinstance(c, Constraint):
+                    if c.u >= 0:
+                        eset.add((c.k * n + c.u) * n + c.v)
+                    else:
+                        vset.add(c.k * n + c.v)
+                elif isinstance(c, HoldOffConstraint):
+                    # Forbidden on the capped layer S too, which means forever.
+                    vset.update(k * n + c.v for k in range(c.k, S + 1))
+                elif isinstance(c, LengthConstraint):
+                    min_join = max(min_join, c.k + 1)
+                elif isinstance(c, PositiveConstraint):
+                    pins = ((c.k, c.u), (c.k + 1, c.v)) if c.u >= 0 else ((c.k, c.v),)
+                    for k, keep in pins:
+                        vset |= self._layer_keys(k)
+                        vset.discard(k * n + keep)
                 else:
-                    vset.add(c.k * n + c.v)
+                    raise TypeError(f"unknown constraint {c!r}")
             for p in reserved:
                 _reserve(p, n, S, vset, eset)
             vforb, eforb = vset, eset
-
-        cat_v, cat_e = self._conflict_table(agent, avoid, S) if avoid is not None else ({}, {})
-
-        if mode == "park":
-            rows = self._zero_rows
-        else:
-            rows = self._heuristic_rows(agent, mode)
-        return space_time_astar(
-            start=self._starts[agent],
-            n_vertices=n,
-            moves=self._moves,
-            heuristic=rows,
-            track=track,
-            horizon=S,
-            vertex_forbidden=vforb,
-            edge_forbidden=eforb,
-            cat_vertex=cat_v,
-            cat_edge=cat_e,
-            deadline=deadline,
-        )
+        return track, S, vforb, eforb, min_join
 
     def conflicts(
         self, a: int, path_a: Sequence[int], b: int, path_b: Sequence[int]
@@ -754,30 +882,69 @@ class GridEnvironment:
 
     def _table(
         self, paths: Sequence[Sequence[int] | None], horizon: int
-    ) -> tuple[Counter[int], Counter[int], list[_PathKeys | None]]:
+    ) -> tuple[dict[int, int], dict[int, int], list[_PathKeys | None]]:
         """Occupancy counts of all ``paths`` by vertex key and by swap key.
 
         Kept for the last tuple of paths asked for: CBS asks for both children of a
-        node, and for their conflicts, with the same tuple.
+        node, and for their conflicts, with the same tuple. A new tuple of as many
+        paths is counted *incrementally* from the kept one: only the paths that are not
+        the same objects are taken out and put in (consecutive CBS nodes share most of
+        their paths), so the counts may hold zeros.
         """
         if paths is self._cat_source and self._cat_span >= horizon:
             return self._cat_full
+        old = self._cat_source
+        if (
+            isinstance(paths, tuple)
+            and isinstance(old, tuple)
+            and len(old) == len(paths)
+            and self._cat_span >= horizon
+        ):
+            full_v, full_e, parts = self._cat_full
+            span = self._cat_span
+            for b, p in enumerate(paths):
+                q = old[b]
+                if p is q:
+                    continue
+                part = parts[b]
+                if part is not None:
+                    for key in part.vertices:
+                        full_v[key] -= 1
+                    for key in part.swaps:
+                        full_e[key] -= 1
+                part = self._path_keys(p, span) if p else None
+                parts[b] = part
+                if part is not None:
+                    get = full_v.get
+                    for key in part.vertices:
+                        full_v[key] = get(key, 0) + 1
+                    get = full_e.get
+                    for key in part.swaps:
+                        full_e[key] = get(key, 0) + 1
+            # Zeros pile up as paths come and go; count afresh when they dominate.
+            if len(full_v) < 2 * self._cat_size + 1024:
+                self._cat_source = paths
+                return self._cat_full
         parts = [self._path_keys(p, horizon) if p else None for p in paths]
-        full_v: Counter[int] = Counter()
-        full_e: Counter[int] = Counter()
+        cv: Counter[int] = Counter()
+        ce: Counter[int] = Counter()
         for part in parts:
             if part is not None:
-                full_v.update(part.vertices)
-                full_e.update(part.swaps)
+                cv.update(part.vertices)
+                ce.update(part.swaps)
+        full_v, full_e = dict(cv), dict(ce)
         if isinstance(paths, tuple):
             self._cat_source, self._cat_span = paths, horizon
             self._cat_full = (full_v, full_e, parts)
+            self._cat_size = len(full_v)
         return full_v, full_e, parts
 
     def _conflict_table(
         self, agent: int, avoid: Sequence[Sequence[int] | None], horizon: int
-    ) -> tuple[dict[int, int], dict[int, int]]:
-        """Conflict-avoidance table of every path in ``avoid`` but ``agent``'s own."""
+    ) -> tuple[dict[int, int], dict[int, int], _PathKeys | None]:
+        """Conflict-avoidance table of every path in ``avoid``, and the part of ``agent``'s
+        own path in it (None if it is not counted). The caller takes the own part out
+        for its search and puts it back after (:meth:`plan`), which avoids a copy."""
         if not isinstance(avoid, tuple):
             # The root's growing list: count the others directly.
             cat_v: Counter[int] = Counter()
@@ -787,17 +954,10 @@ class GridEnvironment:
                     part = self._path_keys(p, horizon)
                     cat_v.update(part.vertices)
                     cat_e.update(part.swaps)
-            return cat_v, cat_e
+            return cat_v, cat_e, None
         full_v, full_e, parts = self._table(avoid, horizon)
         own = parts[agent] if agent < len(parts) else None
-        if own is None:
-            return full_v, full_e
-        mine_v, mine_e = dict(full_v), dict(full_e)
-        for key in own.vertices:
-            mine_v[key] -= 1
-        for key in own.swaps:
-            mine_e[key] -= 1
-        return mine_v, mine_e
+        return full_v, full_e, own
 
     def _path_keys(self, path: Sequence[int], horizon: int) -> _PathKeys:
         """Encoded keys of ``path`` up to at least ``horizon`` steps (cached per path).
@@ -826,6 +986,18 @@ class GridEnvironment:
         )
         self._path_cache[key] = entry
         return entry
+
+    def _layer_keys(self, k: int) -> frozenset[int]:
+        """Keys of every usable vertex at step ``k`` (cached): what a positive
+        constraint forbids at its step, but for its own vertex."""
+        keys = self._layers.get(k)
+        if keys is None:
+            if len(self._layers) >= 4096:
+                self._layers.clear()
+            base = k * self._n
+            keys = frozenset(base + w for w in self._free)
+            self._layers[k] = keys
+        return keys
 
     def _obstacle_keys(self, horizon: int) -> tuple[frozenset[int], frozenset[int]]:
         """Encoded moving obstacles up to ``horizon`` steps (cached, grown as needed).
