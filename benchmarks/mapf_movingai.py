@@ -51,7 +51,24 @@ REFERENCE = {
 #: Solver configurations: name -> (solver, switches for run_mapf).
 CONFIGS: dict[str, tuple[str, dict]] = {
     "cbs": ("cbs", {}),
-    "cbs-plain": ("cbs", {"conflict_avoidance": False, "cardinal_lookahead": False}),
+    # Each CBS improvement switched off alone, and all of them (the issue-2 search).
+    "cbs-no-wdg": ("cbs", {"heuristic": "none"}),
+    "cbs-cg": ("cbs", {"heuristic": "cg"}),
+    "cbs-dg": ("cbs", {"heuristic": "dg"}),
+    "cbs-no-bypass": ("cbs", {"bypass": False}),
+    "cbs-no-target": ("cbs", {"target_reasoning": False}),
+    "cbs-no-disjoint": ("cbs", {"disjoint_splitting": False}),
+    "cbs-lookahead": ("cbs", {"conflict_selection": "lookahead"}),
+    "cbs-plain": (
+        "cbs",
+        {
+            "conflict_selection": "earliest",
+            "heuristic": "none",
+            "bypass": False,
+            "target_reasoning": False,
+            "disjoint_splitting": False,
+        },
+    ),
     "prioritized": ("prioritized", {}),
     "ecbs": ("ecbs", {}),
     "eecbs": ("eecbs", {}),

@@ -3,7 +3,7 @@
 Usage::
 
     python benchmarks/profile_cbs.py --agents 60 --node-limit 3000 [--pyinstrument]
-        [--no-cardinal-lookahead]
+        [--plain]
 
 Prints the wall time, the high-level nodes and the low-level expansions per second;
 with ``--pyinstrument`` (``pip install pyinstrument``) also the call-tree profile.
@@ -17,6 +17,13 @@ from pathlib import Path
 
 from filmplan.mapf import run_mapf
 
+PLAIN = {
+    "conflict_selection": "earliest",
+    "heuristic": "none",
+    "bypass": False,
+    "target_reasoning": False,
+    "disjoint_splitting": False,
+}
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "movingai"
 
 
@@ -28,9 +35,10 @@ def main() -> None:
     ap.add_argument("--node-limit", type=int, default=3000)
     ap.add_argument("--pyinstrument", action="store_true")
     ap.add_argument(
-        "--no-cardinal-lookahead",
+        "--plain",
         action="store_true",
-        help="split the earliest conflict instead of looking for a cardinal one",
+        help="the issue-2 search: earliest conflict, no heuristic, no bypass, "
+        "no target reasoning, no disjoint splitting",
     )
     args = ap.parse_args()
     profiler = None
@@ -46,7 +54,7 @@ def main() -> None:
         args.agents,
         time_limit=600.0,
         node_limit=args.node_limit,
-        cardinal_lookahead=not args.no_cardinal_lookahead,
+        **(PLAIN if args.plain else {}),
     )
     wall = time.perf_counter() - t
     if profiler is not None:

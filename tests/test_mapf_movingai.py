@@ -106,7 +106,8 @@ def test_run_mapf_unsolved_reports_null_soc():
     ("kwargs", "match"),
     [
         ({"solver": "magic"}, "unknown solver 'magic'; choose from cbs, ecbs"),
-        ({"bypass": True}, "unknown solver switch 'bypass'"),
+        ({"rectangles": True}, "unknown solver switch 'rectangles'"),
+        ({"heuristic": "magic"}, "heuristic must be one of none, cg, dg, wdg, got 'magic'"),
         ({"w": 0.5}, "suboptimality factor w must be >= 1"),
         ({"time_limit": 0.0}, "time limit must be positive"),
     ],
@@ -153,13 +154,48 @@ def test_help_lists_solvers_and_switches():
     parser = argparse.ArgumentParser(prog="filmplan mapf")
     add_mapf_arguments(parser)
     text = parser.format_help()
-    assert "--no-conflict-avoidance" in text and "--no-cardinal-lookahead" in text
+    for flag in (
+        "--no-conflict-avoidance",
+        "--no-bypass",
+        "--no-target-reasoning",
+        "--no-disjoint-splitting",
+        "--conflict-selection",
+        "--cbs-heuristic",
+    ):
+        assert flag in text
     assert "eecbs" in text and "--node-limit" in text
-    args = parse([MAP, SCEN, "-k", "3", "--no-conflict-avoidance", "--no-cardinal-lookahead"])
-    assert args.conflict_avoidance is False and args.cardinal_lookahead is False
+    args = parse(
+        [
+            MAP,
+            SCEN,
+            "-k",
+            "3",
+            "--no-conflict-avoidance",
+            "--no-bypass",
+            "--cbs-heuristic",
+            "dg",
+            "--conflict-selection",
+            "earliest",
+        ]
+    )
+    assert args.conflict_avoidance is False and args.bypass is False
+    assert (args.heuristic, args.conflict_selection) == ("dg", "earliest")
+    assert args.target_reasoning is True and args.disjoint_splitting is True
     assert args.agents == 3 and args.solver == "cbs" and args.time_limit == 60.0
 
 
 def test_switches_off_give_the_same_optimum():
-    out = run_mapf(MAP, SCEN, 20, conflict_avoidance=False, cardinal_lookahead=False)
-    assert out["solved"] is True and out["soc"] == 474
+    for switches in (
+        {
+            "conflict_avoidance": False,
+            "bypass": False,
+            "target_reasoning": False,
+            "disjoint_splitting": False,
+            "conflict_selection": "earliest",
+            "heuristic": "none",
+        },
+        {"conflict_selection": "lookahead", "heuristic": "cg"},
+        {"heuristic": "dg", "disjoint_splitting": False},
+    ):
+        out = run_mapf(MAP, SCEN, 20, **switches)
+        assert out["solved"] is True and out["soc"] == 474, switches

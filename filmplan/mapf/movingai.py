@@ -38,6 +38,7 @@ __all__ = [
     "mapf_command",
     "SOLVERS",
     "CBS_SWITCHES",
+    "CBS_CHOICES",
 ]
 
 logger = logging.getLogger(__name__)
@@ -45,9 +46,18 @@ logger = logging.getLogger(__name__)
 #: Solver names of spec/mapf.md.
 SOLVERS = ("cbs", "ecbs", "eecbs", "lacam", "pibt", "prioritized")
 #: CBS improvement switches and their defaults (``--no-<name>`` on the command line).
-CBS_SWITCHES = {"conflict_avoidance": True, "cardinal_lookahead": True}
-#: Conflicts tried per expansion when ``cardinal_lookahead`` is on.
-LOOKAHEAD = 8
+CBS_SWITCHES = {
+    "conflict_avoidance": True,
+    "bypass": True,
+    "target_reasoning": True,
+    "disjoint_splitting": True,
+}
+#: CBS options with a choice of values (``--conflict-selection``, ``--cbs-heuristic``)
+#: and their defaults, the best combination measured (see docs/mapf.md).
+CBS_CHOICES = {
+    "conflict_selection": ("mdd", ("mdd", "lookahead", "earliest")),
+    "heuristic": ("wdg", ("none", "cg", "dg", "wdg")),
+}
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -173,10 +183,12 @@ def run_mapf(
         Budget of CBS high-level expansions (deterministic).
     paths_out : str or Path, optional
         Where to write the paths document (:func:`paths_document`) when solved.
-    **switches : bool
-        CBS improvements by name (:data:`CBS_SWITCHES`), all on by default:
-        ``conflict_avoidance`` (low-level tie-breaking) and ``cardinal_lookahead``
-        (prefer cardinal conflicts among the 8 earliest).
+    **switches : bool or str
+        CBS improvements by name, all on by default: the booleans of
+        :data:`CBS_SWITCHES` (``conflict_avoidance``, ``bypass`` — also used by
+        ecbs/eecbs —, ``target_reasoning``, ``disjoint_splitting``) and the choices of
+        :data:`CBS_CHOICES` (``conflict_selection``: mdd | lookahead | earliest;
+        ``heuristic``: none | cg | dg | wdg).
 
     Returns
     -------
@@ -193,9 +205,13 @@ def run_mapf(
     """
     if solver not in SOLVERS:
         raise SceneError(f"unknown solver {solver!r}; choose from {', '.join(SOLVERS)}")
-    unknown = sorted(set(switches) - set(CBS_SWITCHES))
+    known = [*CBS_SWITCHES, *CBS_CHOICES]
+    unknown = sorted(set(switches) - set(known))
     if unknown:
-        raise SceneError(f"unknown solver switch {unknown[0]!r}; known: {', '.join(CBS_SWITCHES)}")
+        raise SceneError(f"unknown solver switch {unknown[0]!r}; known: {', '.join(known)}")
+    for name, (_, values) in CBS_CHOICES.items():
+        if name in switches and switches[name] not in values:
+            raise SceneError(f"{name} must be one of {', '.join(values)}, got {switches[name]!r}")
     if not w >= 1.0:
         raise SceneError(f"suboptimality factor w must be >= 1, got {w}")
     if not time_limit > 0:
@@ -205,18 +221,14 @@ def run_mapf(
     grid = Grid.from_movingai(map_path)
     agents = read_scenario(scen_path, k)
     env = _environment(grid, agents, Path(scen_path))
-    options = {**CBS_SWITCHES, **switches}
+    options = {**CBS_SWITCHES, **{n: d for n, (d, _) in CBS_CHOICES.items()}, **switches}
     if solver == "cbs":
-        result = solve_cbs(
-            env,
-            time_limit=time_limit,
-            node_limit=node_limit,
-            conflict_avoidance=options["conflict_avoidance"],
-            cardinal_lookahead=LOOKAHEAD if options["cardinal_lookahead"] else 1,
-        )
+        result = solve_cbs(env, time_limit=time_limit, node_limit=node_limit, **options)
     elif solver in ("ecbs", "eecbs"):
         solve = solve_ecbs if solver == "ecbs" else solve_eecbs
-        result = solve(env, w=w, time_limit=time_limit, node_limit=node_limit)
+        result = solve(
+            env, w=w, time_limit=time_limit, node_limit=node_limit, bypass=options["bypass"]
+        )
     elif solver == "lacam":
         result = solve_lacam(env, time_limit=time_limit, node_limit=node_limit)
     elif solver == "pibt":
@@ -292,6 +304,15 @@ def add_mapf_arguments(parser: argparse.ArgumentParser) -> None:
             default=default,
             help=f"CBS switch: turn off {name.replace('_', ' ')}",
         )
+    for name, (default, values) in CBS_CHOICES.items():
+        flag = "cbs-heuristic" if name == "heuristic" else name.replace("_", "-")
+        parser.add_argument(
+            f"--{flag}",
+            dest=name,
+            choices=values,
+            default=default,
+            help=f"CBS {name.replace('_', ' ')} (default {default})",
+        )
 
 
 def mapf_command(args: argparse.Namespace) -> int:
@@ -307,7 +328,7 @@ def mapf_command(args: argparse.Namespace) -> int:
             time_limit=args.time_limit,
             node_limit=args.node_limit,
             paths_out=args.paths_out,
-            **{name: getattr(args, name) for name in CBS_SWITCHES},
+            **{name: getattr(args, name) for name in (*CBS_SWITCHES, *CBS_CHOICES)},
         )
     except FilmplanError as exc:
         sys.stderr.write(f"filmplan mapf: error: {exc}\n")
