@@ -208,6 +208,11 @@ def main() -> None:
     ap.add_argument("--time-limit", type=float, default=60.0, help="per instance [s]")
     ap.add_argument("--peer", action="store_true", help="also run cbs-mapf (if installed)")
     ap.add_argument("--out-dir", default="results/mapf")
+    ap.add_argument(
+        "--append",
+        action="store_true",
+        help="keep the rows already in OUT_DIR/<map>.csv (same k and solver: replaced)",
+    )
     args = ap.parse_args()
     rows = []
     for name in args.solvers:
@@ -226,24 +231,50 @@ def main() -> None:
                     f"peer k={k} solved={rows[-1]['solved']} runtime={rows[-1]['runtime_s']}",
                     file=sys.stderr,
                 )
-    text = table(rows)
-    notes = ratios(rows)
-    print(text + "\n".join(notes))
     out = Path(args.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     stem = Path(args.map).stem
+    cmd = "python benchmarks/mapf_movingai.py " + " ".join(sys.argv[1:])
+    commands = [cmd]
+    if args.append and (out / f"{stem}.csv").exists():
+        # Earlier runs stay; a (k, solver) measured again is replaced by the new row.
+        new = {(r["k"], r["solver"]) for r in rows}
+        old = [_typed(r) for r in csv.DictReader(open(out / f"{stem}.csv"))]
+        rows = [r for r in old if (r["k"], r["solver"]) not in new] + rows
+        commands = _commands(out / f"{stem}.md") + commands
+    order = list(dict.fromkeys(r["solver"] for r in rows))
+    rows.sort(key=lambda r: (order.index(r["solver"]), r["k"]))
+    text = table(rows)
+    notes = ratios(rows)
+    print(text + "\n".join(notes))
     with open(out / f"{stem}.csv", "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=FIELDS)
         writer.writeheader()
         writer.writerows(rows)
-    cmd = "python benchmarks/mapf_movingai.py " + " ".join(sys.argv[1:])
+    made = "".join(f"- `{c}`\n" for c in commands)
     (out / f"{stem}.md").write_text(
-        f"# {stem} / {Path(args.scen).stem}\n\nMade by `{cmd}` on the 2-core machine "
-        f"({args.time_limit:g} s per instance).\n\n{text}\n" + "".join(f"- {n}\n" for n in notes)
+        f"# {stem} / {Path(args.scen).stem}\n\nMade on the 2-core machine by\n\n{made}\n"
+        f"{text}\n" + "".join(f"- {n}\n" for n in notes)
     )
     from filmplan.plot import plot_mapf_benchmark
 
     plot_mapf_benchmark(rows, out / f"{stem}.png", title=f"{stem} / {Path(args.scen).stem}")
+
+
+def _typed(row: dict) -> dict:
+    """A CSV row back with numbers and booleans."""
+    out = dict(row)
+    out["k"] = int(row["k"])
+    out["solved"] = row["solved"] == "True"
+    out["runtime_s"] = float(row["runtime_s"])
+    return out
+
+
+def _commands(md: Path) -> list[str]:
+    """The commands listed in an earlier Markdown table."""
+    if not md.exists():
+        return []
+    return [ln[3:-1] for ln in md.read_text().splitlines() if ln.startswith("- `python ")]
 
 
 if __name__ == "__main__":

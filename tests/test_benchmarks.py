@@ -42,3 +42,18 @@ def test_table1_script_on_one_small_config(monkeypatch):
     text = t1.table(rows, 1, 4.0)
     assert len(rows) == 2 and rows[0]["runs"][0]["collisions"] == 0
     assert "| 2/2/5% | ilp |" in text and "| 2/2/5% | ring-greedy |" in text
+
+
+@pytest.mark.skipif(not DATA.exists(), reason="shared MovingAI data not present")
+def test_mapf_harness_appends_runs(tmp_path, monkeypatch):
+    bench = _load("mapf_movingai")
+    base = ["mapf_movingai.py", str(DATA / "random-32-32-10.map"),
+            str(DATA / "random-32-32-10-random-1.scen"), "--time-limit", "20", "--out-dir", str(tmp_path)]
+    monkeypatch.setattr(sys, "argv", [*base, "--ks", "5", "--solvers", "cbs"])
+    bench.main()
+    monkeypatch.setattr(sys, "argv", [*base, "--ks", "5", "8", "--solvers", "lacam", "--append"])
+    bench.main()
+    rows = list(csv.DictReader(open(tmp_path / "random-32-32-10.csv")))
+    assert [(r["k"], r["solver"]) for r in rows] == [("5", "cbs"), ("5", "lacam"), ("8", "lacam")]
+    md = (tmp_path / "random-32-32-10.md").read_text()
+    assert md.count("- `python benchmarks/mapf_movingai.py") == 2
