@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import re
 import subprocess
 import sys
 import tempfile
@@ -274,7 +275,7 @@ def _commands(md: Path) -> list[str]:
     """The commands listed in an earlier Markdown table."""
     if not md.exists():
         return []
-    return [ln[3:-1] for ln in md.read_text().splitlines() if ln.startswith("- `python ")]
+    return re.findall(r"`(python benchmarks/mapf_movingai\.py[^`]*)`", md.read_text())
 
 
 if __name__ == "__main__":
