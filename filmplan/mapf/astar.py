@@ -42,7 +42,7 @@ from dataclasses import dataclass
 
 from filmplan.grid import UNREACHABLE
 
-__all__ = ["AgentPlan", "space_time_astar", "vertex_key", "edge_key"]
+__all__ = ["AgentPlan", "space_time_astar", "track_goals", "vertex_key", "edge_key"]
 
 #: Multiplier that orders the pair (time, conflicts) of a state as one int.
 _CONFLICT_SPAN = 1 << 24
@@ -85,7 +85,7 @@ def edge_key(u: int, v: int, k: int, n: int, horizon: int) -> int:
     return ((k if k < horizon else horizon) * n + u) * n + v
 
 
-def _track_goals(
+def track_goals(
     track: Sequence[int],
     n: int,
     horizon: int,
@@ -232,7 +232,7 @@ def space_time_astar(
         goal_at: list[int] = []
         last, g_last, final_from = 0, -1, UNREACHABLE
     else:
-        goal_at, final_from = _track_goals(goals, n, S, moves, vforb, eforb)
+        goal_at, final_from = track_goals(goals, n, S, moves, vforb, eforb)
         last, g_last = len(goals) - 1, goals[-1]
         busy = _EMPTY
 

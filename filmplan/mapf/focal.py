@@ -40,6 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from filmplan.grid import UNREACHABLE
+from filmplan.mapf.astar import track_goals
 from filmplan.mapf.env import Constraint, Environment
 
 __all__ = ["FocalPlan", "FocalWorld", "Occupancy", "focal_search"]
@@ -361,47 +362,6 @@ class FocalWorld:
         )
 
 
-def _track_goals(
-    track: Sequence[int],
-    n: int,
-    horizon: int,
-    moves: Sequence[Sequence[int]],
-    vertex_forbidden: AbstractSet[int],
-    edge_forbidden: AbstractSet[int],
-) -> tuple[list[int], int]:
-    """Where the goal test can succeed (as in :mod:`filmplan.mapf.astar`).
-
-    ``goal_at[k]`` for ``k < T``: ``g[k]`` if following the track from ``k`` breaks
-    nothing, else -1; ``final_from``: first ``k >= T`` from which staying on ``g[T]``
-    forever breaks nothing (:data:`UNREACHABLE` if never).
-    """
-    last = len(track) - 1
-    g_last = track[last]
-    busy = -1
-    wait = g_last * n + g_last
-    for k in range(horizon, -1, -1):
-        if k * n + g_last in vertex_forbidden or k * n * n + wait in edge_forbidden:
-            busy = k
-            break
-    if busy >= horizon or not moves[g_last]:
-        final_from = UNREACHABLE
-    else:
-        final_from = max(last, busy + 1)
-    goal_at = [-1] * last
-    ok = final_from == last
-    for k in range(last - 1, -1, -1):
-        a, b = track[k], track[k + 1]
-        ok = (
-            ok
-            and b in moves[a]
-            and k * n + a not in vertex_forbidden
-            and (k * n + a) * n + b not in edge_forbidden
-        )
-        if ok:
-            goal_at[k] = a
-    return goal_at, final_from
-
-
 def _join_time(path: Sequence[int], track: Sequence[int]) -> int:
     end = max(len(path), len(track)) - 1
     k = end
@@ -473,7 +433,7 @@ def focal_search(
     use_eforb = bool(eforb)
     rows = list(heuristic[: S + 1])
     rows.extend([heuristic[-1]] * (S + 1 - len(rows)))
-    goal_at, final_from = _track_goals(track, n, S, moves, vforb, eforb)
+    goal_at, final_from = track_goals(track, n, S, moves, vforb, eforb)
     last, g_last = len(track) - 1, track[-1]
 
     h0 = rows[0][start]

@@ -33,7 +33,7 @@ from collections.abc import Set as AbstractSet
 from dataclasses import dataclass
 
 from filmplan.grid import UNREACHABLE
-from filmplan.mapf.astar import _track_goals
+from filmplan.mapf.astar import track_goals
 
 __all__ = ["MDD", "build_mdd", "mdds_dependent"]
 
@@ -98,7 +98,7 @@ def build_mdd(
     S = horizon
     tr = tuple(track)
     empty = MDD(cost=cost, levels=(), track=tr)
-    goal_at, final_from = _track_goals(tr, n, S, moves, vertex_forbidden, edge_forbidden)
+    goal_at, final_from = track_goals(tr, n, S, moves, vertex_forbidden, edge_forbidden)
     last = len(tr) - 1
     if cost < last:
         g = goal_at[cost]

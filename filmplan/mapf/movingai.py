@@ -161,7 +161,7 @@ def run_mapf(
     *,
     node_limit: int | None = None,
     paths_out: str | Path | None = None,
-    **switches: bool,
+    **switches: Any,
 ) -> dict[str, Any]:
     """Solve the first ``k`` agents of a MovingAI scenario; the JSON object of spec/mapf.md.
 
@@ -221,7 +221,11 @@ def run_mapf(
     grid = Grid.from_movingai(map_path)
     agents = read_scenario(scen_path, k)
     env = _environment(grid, agents, Path(scen_path))
-    options = {**CBS_SWITCHES, **{n: d for n, (d, _) in CBS_CHOICES.items()}, **switches}
+    options: dict[str, Any] = {
+        **CBS_SWITCHES,
+        **{n: d for n, (d, _) in CBS_CHOICES.items()},
+        **switches,
+    }
     if solver == "cbs":
         result = solve_cbs(env, time_limit=time_limit, node_limit=node_limit, **options)
     elif solver in ("ecbs", "eecbs"):
@@ -304,14 +308,14 @@ def add_mapf_arguments(parser: argparse.ArgumentParser) -> None:
             default=default,
             help=f"CBS switch: turn off {name.replace('_', ' ')}",
         )
-    for name, (default, values) in CBS_CHOICES.items():
+    for name, (choice, values) in CBS_CHOICES.items():
         flag = "cbs-heuristic" if name == "heuristic" else name.replace("_", "-")
         parser.add_argument(
             f"--{flag}",
             dest=name,
             choices=values,
-            default=default,
-            help=f"CBS {name.replace('_', ' ')} (default {default})",
+            default=choice,
+            help=f"CBS {name.replace('_', ' ')} (default {choice})",
         )
 
 
