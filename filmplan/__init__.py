@@ -45,6 +45,10 @@ _EXPORTS = {
     "run_online": "filmplan.simulate",
     "plan": "filmplan.pipeline",
     "Plan": "filmplan.pipeline",
+    # continuous trajectories
+    "PiecewisePolynomial": "filmplan.spline",
+    "crazyswarm_csv": "filmplan.export",
+    "read_crazyswarm_csv": "filmplan.export",
     # output
     "plan_to_dict": "filmplan.planfile",
     "write_plan": "filmplan.planfile",
