@@ -49,6 +49,9 @@ _EXPORTS = {
     "PiecewisePolynomial": "filmplan.spline",
     "crazyswarm_csv": "filmplan.export",
     "read_crazyswarm_csv": "filmplan.export",
+    "smooth_route": "filmplan.smooth",
+    "ObstacleWorld": "filmplan.collision",
+    "certify": "filmplan.collision",
     # output
     "plan_to_dict": "filmplan.planfile",
     "write_plan": "filmplan.planfile",
