@@ -40,6 +40,11 @@ def _summary(doc: dict) -> str:
             "n/a" if m["min_separation"] is None else f"{m['min_separation']:.2f}",
         ),
         ("collisions", str(m["collisions"])),
+        (
+            "FCL certificate",
+            f"{'ok' if m['certificate']['ok'] else 'VIOLATED'}, min obstacle "
+            f"clearance {m['certificate']['min_obstacle_clearance']:.2f} m",
+        ),
         ("route status", ", ".join(f"{k}: {v}" for k, v in m["route_status"].items())),
         (
             "planning time [s]",

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from filmplan.collision import ObstacleWorld, certify
 from filmplan.metrics import (
     collision_times,
     coverage_mask,
@@ -68,6 +69,9 @@ def _metrics(
     for rp in ex.replans:
         statuses[rp.mapf["status"]] = statuses.get(rp.mapf["status"], 0) + 1
     sep = min_separation(drones)
+    cert = certify(
+        ObstacleWorld.from_grid(scene.grid), drones[:, :, :4], scene.drones.radius, actors, radii
+    )
     return {
         "coverage": float(covered.mean()),
         "agents_total_cost": path_length(drones),
@@ -86,6 +90,13 @@ def _metrics(
         "nodes_generated": int(sum(rp.mapf["nodes_generated"] for rp in ex.replans)),
         "low_level_expansions": int(sum(rp.mapf["low_level_expansions"] for rp in ex.replans)),
         "route_status": dict(sorted(statuses.items())),
+        "certificate": {
+            "ok": cert.ok,
+            "violations": len(cert.violations),
+            "min_obstacle_clearance": cert.min_obstacle_clearance,
+            "min_actor_clearance": cert.min_actor_clearance,
+            "runtime_s": cert.runtime_s,
+        },
         "timing": {stage: percentiles(v) for stage, v in stages.items()},
     }
 

@@ -36,6 +36,8 @@ def test_spec_scenes_are_collision_free_and_metrics_recompute(spec_plan):
     assert spec_plan["metrics"]["collisions"] == 0
     assert plancheck.compare(spec_plan) == []
     assert plancheck.recompute(spec_plan)["collisions"] == 0
+    cert = spec_plan["metrics"]["certificate"]
+    assert cert["ok"] is True and cert["violations"] == 0 and cert["min_obstacle_clearance"] > 0
 
 
 def test_spec_scenes_cover_their_actors(spec_plan):
