@@ -1010,19 +1010,30 @@ class GridEnvironment:
             return self._obs_keys
         if horizon > self._obs_span:
             span = max(horizon, 2 * self._obs_span, 16)
-            n = self._n
-            vkeys: set[int] = set()
-            ekeys: set[int] = set()
-            for k in range(span + 1):
-                if self._bv:
-                    for v in self._bv[min(k, len(self._bv) - 1)]:
-                        vkeys.add(k * n + v)
-                if self._be:
-                    for u, v in self._be[min(k, len(self._be) - 1)]:
-                        ekeys.add((k * n + u) * n + v)
-            self._obs_keys = (frozenset(vkeys), frozenset(ekeys))
+            self._obs_keys = encode_obstacles(self._bv, self._be, self._n, span)
             self._obs_span = span
         return self._obs_keys
+
+
+def encode_obstacles(
+    blocked_vertices: Sequence[frozenset[int]],
+    blocked_edges: Sequence[frozenset[tuple[int, int]]],
+    n: int,
+    span: int,
+) -> tuple[frozenset[int], frozenset[int]]:
+    """Moving obstacles as integer keys for steps ``0 .. span``: vertex ``(v, k)`` as
+    ``k * n + v``, move ``u -> v`` from ``k`` as ``(k * n + u) * n + v`` (the encoding of
+    :mod:`filmplan.mapf.astar`); past the end of a sequence its last entry holds."""
+    vkeys: set[int] = set()
+    ekeys: set[int] = set()
+    for k in range(span + 1):
+        if blocked_vertices:
+            for v in blocked_vertices[min(k, len(blocked_vertices) - 1)]:
+                vkeys.add(k * n + v)
+        if blocked_edges:
+            for u, v in blocked_edges[min(k, len(blocked_edges) - 1)]:
+                ekeys.add((k * n + u) * n + v)
+    return frozenset(vkeys), frozenset(ekeys)
 
 
 def _reserve(path: Sequence[int], n: int, horizon: int, vforb: set[int], eforb: set[int]) -> None:

@@ -41,7 +41,7 @@ import numpy as np
 
 from filmplan.grid import UNREACHABLE
 from filmplan.mapf.astar import track_goals
-from filmplan.mapf.env import Constraint, Environment
+from filmplan.mapf.env import Constraint, Environment, encode_obstacles
 
 __all__ = ["FocalPlan", "FocalWorld", "Occupancy", "focal_search"]
 
@@ -303,17 +303,7 @@ class FocalWorld:
         span, vk, ek = self._obs
         if horizon > span:
             span = max(horizon, 2 * span, 16)
-            n = self.n
-            vkeys: set[int] = set()
-            ekeys: set[int] = set()
-            for k in range(span + 1):
-                if self._bv:
-                    for v in self._bv[min(k, len(self._bv) - 1)]:
-                        vkeys.add(k * n + v)
-                if self._be:
-                    for u, v in self._be[min(k, len(self._be) - 1)]:
-                        ekeys.add((k * n + u) * n + v)
-            vk, ek = frozenset(vkeys), frozenset(ekeys)
+            vk, ek = encode_obstacles(self._bv, self._be, self.n, span)
             self._obs = (span, vk, ek)
         return vk, ek
 
