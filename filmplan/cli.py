@@ -83,6 +83,11 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     if args.assignment:
         scene = replace(scene, planner=replace(scene.planner, assignment=args.assignment))
     doc = _plan_to_dir(scene, Path(args.out), not args.no_png)
+    if args.export_crazyswarm:
+        from filmplan.export import plan_to_crazyswarm
+
+        written = plan_to_crazyswarm(doc, args.export_crazyswarm)
+        print(f"wrote {len(written)} Crazyswarm trajectories to {args.export_crazyswarm}")
     print(_summary(doc))
     print(f"wrote {Path(args.out) / 'plan.json'}")
     return 0
@@ -136,6 +141,11 @@ def _parser() -> argparse.ArgumentParser:
         "--assignment", choices=["ilp", "ring-greedy"], help="override planner.assignment"
     )
     pp.add_argument("--no-png", action="store_true", help="write plan.json only")
+    pp.add_argument(
+        "--export-crazyswarm",
+        metavar="DIR",
+        help="also write one Crazyswarm / uav_trajectories CSV per drone into DIR",
+    )
     pp.set_defaults(func=_cmd_plan)
 
     pd = sub.add_parser("demo", help="plan the scene shipped with filmplan into results/demo/")

@@ -23,7 +23,13 @@ import numpy as np
 from filmplan.errors import SceneError
 from filmplan.spline import PiecewisePolynomial
 
-__all__ = ["CRAZYSWARM_DEGREE", "CRAZYSWARM_HEADER", "crazyswarm_csv", "read_crazyswarm_csv"]
+__all__ = [
+    "CRAZYSWARM_DEGREE",
+    "CRAZYSWARM_HEADER",
+    "crazyswarm_csv",
+    "plan_to_crazyswarm",
+    "read_crazyswarm_csv",
+]
 
 #: Polynomial degree of every piece in the format.
 CRAZYSWARM_DEGREE = 7
@@ -142,3 +148,33 @@ def read_crazyswarm_csv(path: str | Path) -> PiecewisePolynomial:
     breaks = np.concatenate([[0.0], np.cumsum(data[:, 0])])
     coeffs = data[:, 1:].reshape(len(rows), 4, CRAZYSWARM_DEGREE + 1)
     return PiecewisePolynomial(breaks=breaks, coeffs=coeffs)
+
+
+def plan_to_crazyswarm(plan: dict, out_dir: str | Path) -> list[Path]:
+    """One Crazyswarm CSV per drone of a plan document (``filmplan.plan/1``).
+
+    Each drone's trajectory is its ``samples`` (``[t, x, y, z, yaw]``) joined by straight
+    pieces — exactly what the plan flies until the continuous trajectory stage replaces it
+    — with yaw unwrapped so it never jumps by 2 pi between pieces.
+
+    Parameters
+    ----------
+    plan : dict
+        The plan document (e.g. read back from ``plan.json``).
+    out_dir : str or Path
+        Folder to write ``<drone id>.csv`` files into (created if missing).
+
+    Returns
+    -------
+    list of Path
+        The files written, in drone order.
+    """
+    out = Path(out_dir)
+    paths = []
+    for drone in plan["drones"]:
+        s = np.asarray(drone["samples"], dtype=float)
+        xyzw = s[:, 1:5].copy()
+        xyzw[:, 3] = np.unwrap(xyzw[:, 3])
+        spline = PiecewisePolynomial.linear(s[:, 0], xyzw)
+        paths.append(crazyswarm_csv(spline, out / f"{drone['id']}.csv"))
+    return paths

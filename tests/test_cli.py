@@ -188,3 +188,12 @@ def test_mapf_eecbs_200_agents_within_its_bound(capsys):
                  "--agents", "200", "--solver", "eecbs", "--w", "1.2", "--time-limit", "60"]) == 0
     res = json.loads(capsys.readouterr().out)
     assert res["solved"] and res["soc"] <= 1.2 * res["lower_bound"]
+
+
+def test_plan_exports_crazyswarm_trajectories(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["plan", str(HERE / "scenes" / "bottleneck.yaml"), "--out", str(out), "--no-png",
+                 "--export-crazyswarm", str(out / "cs")]) == 0
+    files = sorted(p.name for p in (out / "cs").iterdir())
+    assert files == ["d1.csv", "d2.csv", "d3.csv"]
+    assert (out / "cs" / "d1.csv").read_text().startswith("Duration,x^0,")

@@ -97,3 +97,23 @@ def test_read_errors(tmp_path):
     f.write_text(HEADER + "\n")
     with pytest.raises(SceneError, match="no pieces after the header"):
         read_crazyswarm_csv(f)
+
+
+def test_plan_to_crazyswarm_flies_the_plan_samples(tmp_path):
+    import math
+
+    from filmplan.export import plan_to_crazyswarm
+
+    t = np.round(np.arange(0, 2.01, 0.1), 9)
+    yaw = np.where(t < 1.0, math.pi - 0.05, -math.pi + 0.05)  # crosses the +-pi seam
+    samples = np.column_stack([t, 0.5 + t, 1.5 + 0 * t, 3.0 + 0.1 * t, yaw])
+    doc = {"drones": [{"id": "cam-a", "samples": samples.tolist()}]}
+    (path,) = plan_to_crazyswarm(doc, tmp_path / "cs")
+    assert path.name == "cam-a.csv"
+    back = read_crazyswarm_csv(path)
+    assert back.pieces == len(t) - 1
+    got = back(t)
+    np.testing.assert_allclose(got[:, :3], samples[:, 1:4], atol=1e-12)
+    # Yaw is unwrapped: the same heading, with no 2 pi jump between pieces.
+    np.testing.assert_allclose(np.angle(np.exp(1j * (got[:, 3] - yaw))), 0.0, atol=1e-12)
+    assert np.max(np.abs(np.diff(got[:, 3]))) < 0.2
