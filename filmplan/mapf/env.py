@@ -845,17 +845,7 @@ class GridEnvironment:
 
     def join_time(self, agent: int, path: Sequence[int]) -> int | None:
         """Join time [steps] of ``path`` with the agent's goal track; None if never."""
-        track = self._tracks[agent]
-        if not path:
-            return None
-        end = max(len(path), len(track)) - 1
-        pos = path[end] if end < len(path) else path[-1]
-        if pos != self.goal(agent, end):
-            return None
-        k = end
-        while k > 0 and (path[k - 1] if k - 1 < len(path) else path[-1]) == self.goal(agent, k - 1):
-            k -= 1
-        return k
+        return track_join_time(path, self._tracks[agent])
 
     # ------------------------------------------------------------------ caches
     def _heuristic_rows(self, agent: int, mode: str) -> list[list[int]]:
@@ -1013,6 +1003,22 @@ class GridEnvironment:
             self._obs_keys = encode_obstacles(self._bv, self._be, self._n, span)
             self._obs_span = span
         return self._obs_keys
+
+
+def track_join_time(path: Sequence[int], track: Sequence[int]) -> int | None:
+    """Join time [steps] of ``path`` with goal ``track`` (both held at their last vertex):
+    the first step from which the path is on the track for good; None if it never is."""
+    if not path:
+        return None
+    end = max(len(path), len(track)) - 1
+    k = end
+    while k >= 0:
+        p = path[k] if k < len(path) else path[-1]
+        g = track[k] if k < len(track) else track[-1]
+        if p != g:
+            break
+        k -= 1
+    return None if k == end else k + 1
 
 
 def encode_obstacles(

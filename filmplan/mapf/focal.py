@@ -41,7 +41,7 @@ import numpy as np
 
 from filmplan.grid import UNREACHABLE
 from filmplan.mapf.astar import track_goals
-from filmplan.mapf.env import Constraint, Environment, encode_obstacles
+from filmplan.mapf.env import Constraint, Environment, encode_obstacles, track_join_time
 
 __all__ = ["FocalPlan", "FocalWorld", "Occupancy", "focal_search"]
 
@@ -352,18 +352,6 @@ class FocalWorld:
         )
 
 
-def _join_time(path: Sequence[int], track: Sequence[int]) -> int:
-    end = max(len(path), len(track)) - 1
-    k = end
-    while k > 0:
-        p = path[k - 1] if k - 1 < len(path) else path[-1]
-        g = track[k - 1] if k - 1 < len(track) else track[-1]
-        if p != g:
-            break
-        k -= 1
-    return k
-
-
 def focal_search(
     *,
     start: int,
@@ -561,7 +549,7 @@ def focal_search(
     path = tuple(rev)
     return FocalPlan(
         path=path,
-        cost=_join_time(path, track),
+        cost=track_join_time(path, track),
         lower_bound=fmin,
         conflicts=goal_c,
         expanded=expanded,
