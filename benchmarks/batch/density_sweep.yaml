@@ -1,0 +1,20 @@
+# Coverage and tracking accuracy against obstacle density (the paper reports 100 %
+# tracking accuracy up to 15 % density and 78 % at 20 %). 6 densities x 2 methods x
+# 20 seeds = 240 runs.
+name: density-sweep
+description: >-
+  10 drones filming 10 actors on 32 x 32 maps, obstacle density 0 to 25 %, 20 s shots,
+  20 seeds per density.
+grid:
+  drones: 10
+  actors: 10
+  density: [0.0, 0.05, 0.10, 0.15, 0.20, 0.25]
+  size: 32
+seeds: {start: 0, count: 20}
+time:
+  duration: 20.0
+methods:
+  - name: ilp
+    planner: {assignment: ilp}
+  - name: ring-greedy
+    planner: {assignment: ring-greedy}
