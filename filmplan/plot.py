@@ -60,10 +60,14 @@ class _Track:
         yaw = float(np.interp(t, self.t, self.yaw)) if self.yaw is not None else 0.0
         return xy, yaw
 
-    def trace(self, t: float) -> np.ndarray:
-        """The sampled path up to time ``t`` [s], ending at the position at ``t``."""
+    def trace(self, t: float, since: float | None = None) -> np.ndarray:
+        """The sampled path up to time ``t`` [s], ending at the position at ``t``; from
+        time ``since`` [s] when given (then starting at the position at ``since``)."""
         keep = self.t < t
-        return np.vstack([self.xy[keep], self.at(t)[0]])
+        if since is None:
+            return np.vstack([self.xy[keep], self.at(t)[0]])
+        keep &= self.t > since
+        return np.vstack([self.at(since)[0], self.xy[keep], self.at(t)[0]])
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -184,8 +188,12 @@ def _legend_handles() -> list[Any]:
     ]
 
 
-def _draw(ax: Axes, p: _Plan, t: float, *, labels: bool = True) -> None:
-    """Draw plan ``p`` at time ``t`` [s] into ``ax``."""
+def _draw(ax: Axes, p: _Plan, t: float, *, labels: bool = True, trail: float | None = None) -> None:
+    """Draw plan ``p`` at time ``t`` [s] into ``ax``.
+
+    ``trail`` [s]: draw only the last ``trail`` seconds of each trace, and no start
+    markers (an animation frame); default the whole trace from the start.
+    """
     from matplotlib.collections import PatchCollection
     from matplotlib.patches import Circle, Rectangle, Wedge
 
@@ -214,10 +222,12 @@ def _draw(ax: Axes, p: _Plan, t: float, *, labels: bool = True) -> None:
     fig_w, fig_h = ax.get_figure(root=True).get_size_inches()  # type: ignore[union-attr]
     pt_per_m = 72.0 * min(box.width * fig_w / (w * s), box.height * fig_h / (h * s))
     star = float(np.clip(1.6 * s * pt_per_m, 7.0, 14.0))
+    since = None if trail is None else max(t - trail, 0.0)
     for a in p.actors:
-        tr = a.trace(t)
+        tr = a.trace(t, since)
         ax.plot(tr[:, 0], tr[:, 1], ls="--", lw=1.2, color=_ACTOR_TRACE, zorder=3)
-        ax.plot(*a.xy[0], ls="none", marker="^", ms=6, mfc="none", mec=_ACTOR_TRACE, zorder=4)
+        if trail is None:
+            ax.plot(*a.xy[0], ls="none", marker="^", ms=6, mfc="none", mec=_ACTOR_TRACE, zorder=4)
         xy, _ = a.at(t)
         ax.plot(*xy, ls="none", marker="*", ms=star, mfc=_ACTOR, mec="black", mew=0.7, zorder=6)
         if name_them:
@@ -248,9 +258,10 @@ def _draw(ax: Axes, p: _Plan, t: float, *, labels: bool = True) -> None:
                 zorder=2,
             )
         )
-        tr = d.trace(t)
+        tr = d.trace(t, since)
         ax.plot(tr[:, 0], tr[:, 1], ls="-", lw=1.5, color=c, zorder=3)
-        ax.plot(*d.xy[0], ls="none", marker="^", ms=6, mfc="none", mec=c, zorder=4)
+        if trail is None:
+            ax.plot(*d.xy[0], ls="none", marker="^", ms=6, mfc="none", mec=c, zorder=4)
         actor = p.assigned(d.id, t)
         if actor in positions:
             seg = np.vstack([pos, positions[actor]])
