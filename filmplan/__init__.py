@@ -59,6 +59,7 @@ _EXPORTS = {
     "plot_plan": "filmplan.plot",
     "plot_snapshots": "filmplan.plot",
     "plot_mapf_benchmark": "filmplan.plot",
+    "animate_plan": "filmplan.animate",
 }
 
 __all__ = sorted(_EXPORTS) + ["__version__"]

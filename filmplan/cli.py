@@ -1,4 +1,4 @@
-"""The ``filmplan`` command: ``plan``, ``demo``, ``generate`` and ``mapf``.
+"""The ``filmplan`` command: ``plan``, ``demo``, ``generate``, ``batch`` and ``mapf``.
 
 Bad input gets one line on standard error naming the file, the key and the rule, exit
 status 2, and nothing written.
@@ -83,6 +83,10 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     if args.assignment:
         scene = replace(scene, planner=replace(scene.planner, assignment=args.assignment))
     doc = _plan_to_dir(scene, Path(args.out), not args.no_png)
+    if args.gif:
+        from filmplan.animate import animate_plan
+
+        print(f"wrote {animate_plan(doc, Path(args.out) / 'shot.gif')}")
     if args.export_crazyswarm:
         from filmplan.export import plan_to_crazyswarm
 
@@ -127,6 +131,58 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _batch_command(args: argparse.Namespace) -> str:
+    """The ``filmplan batch`` command line, rebuilt from the parsed arguments."""
+    import shlex
+
+    parts = ["filmplan", "batch", args.config, "--out", args.out]
+    for flag, value in (
+        ("--workers", args.workers),
+        ("--scheduler", args.scheduler),
+        ("--limit", args.limit),
+    ):
+        if value is not None:
+            parts += [flag, str(value)]
+    parts += [f for f, on in (("--retry-failed", args.retry_failed),) if on]
+    return shlex.join(parts)
+
+
+def _cmd_batch(args: argparse.Namespace) -> int:
+    from filmplan.batch import load_config, run_batch
+    from filmplan.report import write_report
+
+    config = load_config(args.config)
+    for flag, value in (("--workers", args.workers), ("--limit", args.limit)):
+        if value is not None and value < 1:
+            raise FilmplanError(f"{flag} must be at least 1, got {value}")
+    out = Path(args.out)
+    if not args.report_only:
+        try:
+            res = run_batch(
+                config,
+                out,
+                workers=args.workers,
+                scheduler=args.scheduler,
+                limit=args.limit,
+                retry_failed=args.retry_failed,
+                progress=False if args.no_progress else None,
+            )
+        except KeyboardInterrupt:
+            print(
+                f"filmplan: interrupted; finished runs are kept in {out / 'runs.jsonl'}, "
+                "run the same command again to resume",
+                file=sys.stderr,
+            )
+            return 130
+        print(
+            f"{res.total} runs: {res.skipped} already stored, {res.ran} run now "
+            f"({res.failed} failed), {res.pending} missing; {res.wall_s:.1f} s"
+        )
+    written = write_report(config, out, command=_batch_command(args))
+    print(f"wrote {out}/: {', '.join(p.name for p in written)}")
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     from filmplan.mapf.movingai import add_mapf_arguments, mapf_command
 
@@ -141,6 +197,7 @@ def _parser() -> argparse.ArgumentParser:
         "--assignment", choices=["ilp", "ring-greedy"], help="override planner.assignment"
     )
     pp.add_argument("--no-png", action="store_true", help="write plan.json only")
+    pp.add_argument("--gif", action="store_true", help="also write DIR/shot.gif, the animated shot")
     pp.add_argument(
         "--export-crazyswarm",
         metavar="DIR",
@@ -161,6 +218,25 @@ def _parser() -> argparse.ArgumentParser:
     pg.add_argument("--seed", type=int, default=0)
     pg.add_argument("--out", default="-", help="scene file to write (default: standard output)")
     pg.set_defaults(func=_cmd_generate)
+
+    pb = sub.add_parser(
+        "batch", help="run random scenes x methods x seeds from a config, resumably, into OUT/"
+    )
+    pb.add_argument("config", help="batch config (YAML; see docs/batch.md)")
+    pb.add_argument("--out", required=True, help="output folder, e.g. results/NAME")
+    pb.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
+    pb.add_argument(
+        "--scheduler", metavar="ADDRESS", help="submit to this Dask distributed scheduler"
+    )
+    pb.add_argument("--limit", type=int, metavar="N", help="run at most N of the missing runs")
+    pb.add_argument(
+        "--retry-failed", action="store_true", help="run the runs stored as failed again"
+    )
+    pb.add_argument(
+        "--report-only", action="store_true", help="only rewrite the tables, summary and plots"
+    )
+    pb.add_argument("--no-progress", action="store_true", help="no progress bar")
+    pb.set_defaults(func=_cmd_batch)
 
     pm = sub.add_parser("mapf", help="run the path-finding core on a MovingAI instance")
     add_mapf_arguments(pm)

@@ -477,12 +477,16 @@ def _first_contact(
 
 
 def _drone_checks(
-    pos: np.ndarray, t: np.ndarray, radii: np.ndarray, margin: float
+    pos: np.ndarray, t: np.ndarray, radii: np.ndarray, margin: float, focus: int | None = None
 ) -> tuple[list[Violation], float]:
     m = len(pos)
     if m < 2:
         return [], math.inf
-    ii, jj = np.triu_indices(m, 1)
+    if focus is None:
+        ii, jj = np.triu_indices(m, 1)
+    else:
+        jj = np.array([j for j in range(m) if j != focus], dtype=np.int64)
+        ii = np.full(jj.size, focus, dtype=np.int64)
     rel = pos[ii] - pos[jj]  # (P, T, 3)
     d0, e = rel[:, :-1], rel[:, 1:] - rel[:, :-1]
     ee = np.einsum("pkc,pkc->pk", e, e)
@@ -587,6 +591,8 @@ def certify(
     *,
     actor_height: float = 2.0,
     margin: float = 0.0,
+    focus: int | None = None,
+    planar: bool = False,
 ) -> Certificate:
     """Certify sampled trajectories continuously between samples.
 
@@ -607,6 +613,15 @@ def certify(
         Height of the actor capsules above the ground [m].
     margin : float
         Extra gap required everywhere [m]; a gap below it is a violation.
+    focus : int, optional
+        Check only drone ``focus``: against the obstacles, the actors and every other
+        drone (the others are taken as already certified among themselves). The online
+        loop certifies one new trajectory against the accepted ones this way.
+    planar : bool
+        Check drones against drones and actors in the horizontal plane only (drone discs
+        and actor discs, whatever the altitudes: spec/plan.md's collision rule), so a
+        drone may not pass above another drone or an actor. Obstacles are columns
+        either way.
 
     Returns
     -------
@@ -636,14 +651,25 @@ def certify(
     aradii = _as_radii(actor_radii, n, "actor_radii")
     t = drones[0, :, 0] if m else np.zeros(0)
     pos = drones[:, :, 1:4]
+    if focus is not None and not (isinstance(focus, (int, np.integer)) and 0 <= focus < m):
+        raise SceneError(f"certify: focus must be a drone index in [0, {m}), got {focus!r}")
+    own = slice(None) if focus is None else slice(int(focus), int(focus) + 1)
+
+    def renumber(vs: list[Violation]) -> list[Violation]:
+        return vs if focus is None else [v._replace(drone=int(focus)) for v in vs]
 
     obstacle_v, min_obs, n_queries = (
-        _obstacle_checks(world, pos, t, radii, margin) if m else ([], math.inf, 0)
+        _obstacle_checks(world, pos[own], t, radii[own], margin) if m else ([], math.inf, 0)
     )
-    drone_v, min_sep = _drone_checks(pos, t, radii, margin)
+    flat = pos
+    if planar:
+        flat = pos.copy()
+        flat[..., 2] = 0.0  # on the actors' axes: the distance is the horizontal one
+    drone_v, min_sep = _drone_checks(flat, t, radii, margin, None if focus is None else int(focus))
     actor_v, min_act = _actor_checks(
-        pos, actors[:, :, :], t, radii, aradii, float(actor_height), margin
+        flat[own], actors[:, :, :], t, radii[own], aradii, float(actor_height), margin
     )
+    obstacle_v, actor_v = renumber(obstacle_v), renumber(actor_v)
     order = {"obstacle": 0, "drone": 1, "actor": 2}
     violations = tuple(
         sorted(obstacle_v + drone_v + actor_v, key=lambda v: (order[v.kind], v.drone, v.other, v.k))

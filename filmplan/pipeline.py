@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from filmplan.collision import ObstacleWorld, certify
+from filmplan.collision import Certificate, ObstacleWorld, certify
 from filmplan.metrics import (
     collision_times,
     coverage_mask,
@@ -22,6 +22,7 @@ from filmplan.metrics import (
 )
 from filmplan.scene import Scene, load_scene
 from filmplan.simulate import Execution, run_online, sample
+from filmplan.smooth import CERT_DT
 
 __all__ = ["Plan", "plan", "DIGITS"]
 
@@ -69,9 +70,7 @@ def _metrics(
     for rp in ex.replans:
         statuses[rp.mapf["status"]] = statuses.get(rp.mapf["status"], 0) + 1
     sep = min_separation(drones)
-    cert = certify(
-        ObstacleWorld.from_grid(scene.grid), drones[:, :, :4], scene.drones.radius, actors, radii
-    )
+    cert = _certificate(scene, ex, drones, actors, radii)
     return {
         "coverage": float(covered.mean()),
         "agents_total_cost": path_length(drones),
@@ -97,8 +96,76 @@ def _metrics(
             "min_actor_clearance": cert.min_actor_clearance,
             "runtime_s": cert.runtime_s,
         },
+        "dynamics": _dynamics(scene, ex, drones),
+        "trajectory_sources": _sources(ex),
         "timing": {stage: percentiles(v) for stage, v in stages.items()},
     }
+
+
+def _certificate(
+    scene: Scene, ex: Execution, drones: np.ndarray, actors: np.ndarray, radii: np.ndarray
+) -> Certificate:
+    """FCL certificate of what was flown, in the plane (spec/plan.md's collision rule).
+
+    Flown splines are sampled every ``CERT_DT`` and the chords between samples widened
+    by ``max_accel CERT_DT^2 / 4``, which bounds how far two splines whose acceleration
+    stays within the bound part from their chords (each by ``a h^2 / 8``): so the
+    certificate covers the continuous flight. Linear flight is certified on its samples,
+    which are its corners.
+    """
+    world = ObstacleWorld.from_grid(scene.grid)
+    r = scene.drones.radius
+    if ex.flights is None:
+        return certify(world, drones[:, :, :4], r, actors, radii, planar=True)
+    n = max(1, round(scene.time.duration / CERT_DT))
+    t = scene.time.duration * np.arange(n + 1) / n
+    pos = np.stack([np.column_stack([t, f(t)[:, :3]]) for f in ex.flights])
+    act = np.stack([np.column_stack([t, a.positions(t)]) for a in scene.actors])
+    margin = scene.drones.max_accel * CERT_DT**2 / 4.0
+    return certify(world, pos, r, act, radii, margin=margin, planar=True)
+
+
+def _dynamics(scene: Scene, ex: Execution, drones: np.ndarray) -> dict:
+    """Speed, acceleration and RMS jerk (3D norms) of what was flown.
+
+    From the splines on a dense grid (24 points a step) when they exist; for linear
+    flight from the samples by finite differences (corners make its acceleration
+    unbounded: the figure grows as the sample period shrinks).
+    """
+    if ex.flights is not None:
+        dt = scene.time.dt / 24
+        t = np.linspace(0.0, scene.time.duration, round(scene.time.duration / dt) + 1)
+        v = np.stack([f.derivative(1)(t)[:, :3] for f in ex.flights])
+        a = np.stack([f.derivative(2)(t)[:, :3] for f in ex.flights])
+        j = np.stack([f.derivative(3)(t)[:, :3] for f in ex.flights])
+        source = "splines"
+    else:
+        h = float(np.diff(drones[0, :, 0]).min()) if drones.shape[1] > 1 else 1.0
+        p = drones[:, :, 1:4]
+        v = np.diff(p, axis=1) / h
+        a = np.diff(p, 2, axis=1) / h**2
+        j = np.diff(p, 3, axis=1) / h**3
+        source = "samples"
+    speed, accel = np.linalg.norm(v, axis=-1), np.linalg.norm(a, axis=-1)
+    return {
+        "source": source,
+        "max_speed": float(speed.max()) if speed.size else 0.0,
+        "max_accel": float(accel.max()) if accel.size else 0.0,
+        "rms_jerk": float(np.sqrt(np.mean(np.sum(j * j, axis=-1)))) if j.size else 0.0,
+        "speed_violations": int((speed > scene.drones.max_speed + 1e-9).sum()),
+        "accel_violations": int((accel > scene.drones.max_accel + 1e-9).sum()),
+    }
+
+
+def _sources(ex: Execution) -> dict:
+    """Flights per source over all re-plans, and the uncertified ones (smoothing only)."""
+    out: dict[str, int] = {}
+    for rp in ex.replans:
+        for k, n in rp.trajectory.get("sources", {}).items():
+            out[k] = out.get(k, 0) + n
+        if rp.trajectory:
+            out["uncertified"] = out.get("uncertified", 0) + rp.trajectory["uncertified"]
+    return dict(sorted(out.items()))
 
 
 def plan(scene: Scene | str | Path) -> Plan:

@@ -235,6 +235,15 @@ class PlannerSettings:
         High-level CBS expansions per re-plan before the fallback is used (deterministic).
     cbs_time_limit : float
         Wall-clock safety limit per CBS call [s].
+    trajectory : str
+        ``"smooth"`` (OSQP splines, certified by FCL; see :mod:`filmplan.trajectory`) or
+        ``"linear"`` (straight flight between cell centres, the paper's model: not
+        dynamically feasible, kept for comparison).
+    refine : str
+        When the casadi/Ipopt refinement runs: ``"repair"`` (only for a drone whose QP
+        trajectory fails certification), ``"always"`` or ``"off"``.
+    max_yaw_rate : float
+        Bound on the camera's yaw rate [rad/s].
     """
 
     assignment: str = "ilp"
@@ -243,6 +252,9 @@ class PlannerSettings:
     quality_weight: float = 10.0
     cbs_node_limit: int = 2000
     cbs_time_limit: float = 20.0
+    trajectory: str = "smooth"
+    refine: str = "repair"
+    max_yaw_rate: float = 3.0
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -659,11 +671,22 @@ def _parse_planner(c: _Check, value: Any) -> PlannerSettings:
         "quality_weight",
         "cbs_node_limit",
         "cbs_time_limit",
+        "trajectory",
+        "refine",
+        "max_yaw_rate",
     }
     m = c.mapping(value, "planner", keys)
+    choices = {
+        "assignment": ("ilp", "ring-greedy"),
+        "trajectory": ("smooth", "linear"),
+        "refine": ("repair", "always", "off"),
+    }
+    for key, allowed in choices.items():
+        got = m.get(key, allowed[0])
+        if got not in allowed:
+            names = " or ".join(repr(a) for a in allowed)
+            raise c.fail(f"planner.{key}", f"must be {names}, got {got!r}")
     method = m.get("assignment", "ilp")
-    if method not in ("ilp", "ring-greedy"):
-        raise c.fail("planner.assignment", f"must be 'ilp' or 'ring-greedy', got {method!r}")
     return PlannerSettings(
         assignment=method,
         min_yaw_separation_deg=c.number(
@@ -684,6 +707,9 @@ def _parse_planner(c: _Check, value: Any) -> PlannerSettings:
         cbs_time_limit=c.number(
             m.get("cbs_time_limit", 20.0), "planner.cbs_time_limit", positive=True
         ),
+        trajectory=m.get("trajectory", "smooth"),
+        refine=m.get("refine", "repair"),
+        max_yaw_rate=c.number(m.get("max_yaw_rate", 3.0), "planner.max_yaw_rate", positive=True),
     )
 
 
@@ -733,5 +759,8 @@ def scene_to_dict(scene: Scene) -> dict:
             "quality_weight": p.quality_weight,
             "cbs_node_limit": p.cbs_node_limit,
             "cbs_time_limit": p.cbs_time_limit,
+            "trajectory": p.trajectory,
+            "refine": p.refine,
+            "max_yaw_rate": p.max_yaw_rate,
         },
     }

@@ -3,9 +3,14 @@
 Every ``time.replan_every`` seconds: predict the actors over ``time.horizon`` (their
 waypoints are known, as the paper assumes), regenerate the viewpoints, re-assign drones
 to viewpoints (actors may be swapped between drones), search collision-free routes from
-the drones' current cells with CBS, and execute the routes until the next re-plan.
-Until the continuous trajectory stage exists, a drone flies straight between cell
-centres at constant speed within each step, and its camera yaw points at its actor.
+the drones' current cells with CBS, turn the routes into certified, dynamically feasible
+flights (:class:`filmplan.smooth.FlightStage`, ``planner.trajectory: smooth``, the
+default) and fly them until the next re-plan, continuing from the state reached
+(position, velocity and acceleration are continuous across re-plans).
+
+``planner.trajectory: linear`` keeps the paper's model for comparison: a drone flies
+straight between cell centres at constant speed within each step (instant turns and
+stops: not dynamically feasible), and its camera yaw points at its actor.
 """
 
 from __future__ import annotations
@@ -18,7 +23,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from filmplan.assign import Assignment, assign_ilp, assign_ring_greedy
-from filmplan.grid import UNREACHABLE
+from filmplan.collision import ObstacleWorld
+from filmplan.grid import UNREACHABLE, Grid
 from filmplan.mapf import (
     GridEnvironment,
     MAPFResult,
@@ -29,6 +35,9 @@ from filmplan.mapf import (
 )
 from filmplan.obstacles import actor_blocks
 from filmplan.scene import PlannerSettings, Scene
+from filmplan.smooth import Flight, FlightStage, hover
+from filmplan.smooth.stage import BOX_MARGIN, BRAKE
+from filmplan.spline import PiecewisePolynomial
 from filmplan.viewpoints import make_viewpoints, ring_viewpoints, viewpoint_tracks
 
 __all__ = ["Replan", "Execution", "run_online", "sample"]
@@ -56,7 +65,12 @@ class Replan:
         ``nodes_generated``, ``low_level_expansions``, ``demoted`` (drones whose viewpoint
         track had to give way, see ``_goal_tracks``), ``runtime_s``.
     timing : dict
-        Seconds spent per stage: ``viewpoints``, ``assignment``, ``obstacles``, ``routes``.
+        Seconds spent per stage: ``viewpoints``, ``assignment``, ``obstacles``, ``routes``,
+        and with smoothing ``trajectory`` with its parts ``qp``, ``refine`` and ``fcl``.
+    trajectory : dict
+        With smoothing: ``sources`` (flights per source: ``qp``, ``qp_scp``, ``refined``,
+        ``held``), ``uncertified`` (flights that failed their re-check), ``qp_solves`` and
+        ``qp_status``; empty for linear flight.
     """
 
     t: float
@@ -64,6 +78,7 @@ class Replan:
     viewpoints: dict
     mapf: dict
     timing: dict
+    trajectory: dict
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -79,12 +94,18 @@ class Execution:
     targets : numpy.ndarray
         ``(m, K + 1)`` index of the actor each drone films at each step (-1: none).
     replans : tuple of Replan
+    flights : tuple of PiecewisePolynomial or None
+        With smoothing, what each drone flew: ``D = 4`` (x, y, z [m], yaw [rad]) over
+        ``[0, duration]``, C2 (the committed part of every re-plan's flight); None for
+        linear flight. ``routes`` and ``altitude`` then record the planned cells and the
+        flown altitude at the steps.
     """
 
     routes: np.ndarray
     altitude: np.ndarray
     targets: np.ndarray
     replans: tuple[Replan, ...]
+    flights: tuple[PiecewisePolynomial, ...] | None = None
 
 
 def _goal_tracks(
@@ -192,6 +213,61 @@ def _routes(env: GridEnvironment, pl: PlannerSettings) -> MAPFResult:
     return replace(chosen, stats=total, fallback_from=best.status)
 
 
+def _heading_cell(
+    grid: Grid, own: int, p: np.ndarray, v: np.ndarray, brake: float, reach: float
+) -> int | None:
+    """The free 4-neighbour of ``own`` a drone at ``p`` moving at ``v`` cannot avoid
+    entering: its stopping point at deceleration ``brake`` comes within ``reach`` of that
+    border (the corridor shrink); None if it can stop well inside its cell."""
+    stop = p + v * np.linalg.norm(v) / (2.0 * brake)
+    i, j = grid.cell(own)
+    s = grid.cell_size
+    best, excess = None, 0.0
+    for axis, (lo, hi) in enumerate(((i * s, (i + 1) * s), (j * s, (j + 1) * s))):
+        for sign, over in ((-1, lo + reach - stop[axis]), (1, stop[axis] - (hi - reach))):
+            if over > excess:
+                ni, nj = (i + sign, j) if axis == 0 else (i, j + sign)
+                if 0 <= ni < grid.width and 0 <= nj < grid.height and not grid.blocked[nj, ni]:
+                    best, excess = grid.vertex(ni, nj), over
+    return best
+
+
+def _start_cells(
+    grid: Grid,
+    passable: np.ndarray,
+    xy: np.ndarray,
+    velocity: np.ndarray,
+    brake: float,
+    reach: float,
+) -> list[int]:
+    """Distinct search starts for drones flying at ``xy`` with ``velocity`` ``(m, 2)``.
+
+    A drone that cannot stop inside its cell (its stopping point at deceleration
+    ``brake`` comes within ``reach`` of the cell's border) starts from the 4-neighbour it
+    is heading into, so the route does not ask it to turn back against its momentum; else from its
+    own cell. When an earlier drone has that cell: its own cell, then the nearest free
+    4-neighbour. The flight stage lets the reference run from the drone's position
+    through the start cell, one step behind the route.
+    """
+    taken: set[int] = set()
+    out = []
+    for (x, y), v in zip(xy, velocity, strict=True):
+        own = grid.vertex(*grid.cell_of(float(x), float(y)))
+        options = []
+        heading = _heading_cell(grid, own, np.array([x, y]), v, brake, reach)
+        if heading is not None and passable[heading]:
+            options.append(heading)
+        options.append(own)
+        options += sorted(
+            (v for v in grid.neighbours(own) if passable[v]),
+            key=lambda v: (math.dist(grid.center(v), (x, y)), v),
+        )
+        cell = next((v for v in options if v not in taken), own)
+        taken.add(cell)
+        out.append(cell)
+    return out
+
+
 def run_online(scene: Scene) -> Execution:
     """Run the receding-horizon loop over the whole shot.
 
@@ -203,7 +279,8 @@ def run_online(scene: Scene) -> Execution:
     Returns
     -------
     Execution
-        Routes, altitudes and filming targets per step, and every re-plan's record.
+        Routes, altitudes, filming targets per step, every re-plan's record and, with
+        smoothing, the flown trajectories.
     """
     grid, tm, dr, pl = scene.grid, scene.time, scene.drones, scene.planner
     m, K, H, R = dr.count, tm.total_steps, tm.horizon_steps, tm.replan_steps
@@ -216,6 +293,36 @@ def run_online(scene: Scene) -> Execution:
     targets = np.full((m, K + 1), -1, dtype=np.int64)
     previous: Assignment | None = None
     replans: list[Replan] = []
+    smooth = pl.trajectory == "smooth"
+    radii = np.array([a.radius for a in scene.actors])
+    if smooth:
+        stage = FlightStage(
+            grid=grid,
+            world=ObstacleWorld.from_grid(grid),
+            radius=dr.radius,
+            max_speed=dr.max_speed,
+            max_accel=dr.max_accel,
+            altitude=dr.altitude,
+            max_yaw_rate=pl.max_yaw_rate,
+            dt=tm.dt,
+            refine=pl.refine,
+        )
+        states = np.zeros((m, 3, 4))  # position, velocity, acceleration of x, y, z, yaw
+        states[:, 0, :2] = dr.starts
+        states[:, 0, 2] = altitude[:, 0]
+        a0 = np.array([a.position(0.0) for a in scene.actors])
+        for d in range(m):
+            near = a0[np.argmin(np.linalg.norm(a0 - dr.starts[d], axis=1))] - dr.starts[d]
+            states[d, 0, 3] = math.atan2(near[1], near[0])
+        flights = [
+            Flight(spline=hover(0.0, H * tm.dt, states[d, 0]), source="start") for d in range(m)
+        ]
+        flown: list[list[PiecewisePolynomial]] = [[] for _ in range(m)]
+
+    def actors_at(times: np.ndarray) -> np.ndarray:
+        flat = np.asarray(times, dtype=float).ravel()
+        return np.stack([a.positions(flat).reshape(np.shape(times) + (2,)) for a in scene.actors])
+
     # Paper: viewpoint quality looks 5 samples ahead, spaced by the re-plan period.
     n_future = max(1, round(tm.horizon / tm.replan_every))
     for k0 in range(0, K, R):
@@ -224,6 +331,15 @@ def run_online(scene: Scene) -> Execution:
         actor_xy = np.array([a.position(t0) for a in scene.actors])
         future_t = t0 + tm.replan_every * np.arange(1, n_future + 1)
         future_xy = np.stack([a.positions(future_t) for a in scene.actors])
+        if smooth:
+            routes[:, k0] = _start_cells(
+                grid,
+                passable,
+                states[:, 0, :2],
+                states[:, 1, :2],
+                BRAKE * dr.max_accel,
+                dr.radius + BOX_MARGIN,
+            )
         cur = [int(v) for v in routes[:, k0]]
         dist = np.stack([grid.distance_map(v) for v in cur])
         if pl.assignment == "ilp":
@@ -246,21 +362,65 @@ def run_online(scene: Scene) -> Execution:
         result = _routes(env, pl)
         t_rt = _time.perf_counter()
         steps = min(R, K - k0)
+        z_target = np.empty(m)
         for d in range(m):
-            path = result.paths[d]
-            for k in range(1, steps + 1):
-                routes[d, k0 + k] = path[min(k, len(path) - 1)]
             vp = assignment.viewpoint[d]
-            target_z = vp.position[2] if vp is not None else altitude[d, k0]
-            target_z = min(max(target_z, dr.altitude[0]), dr.altitude[1])
-            for k in range(k0, k0 + steps):
-                # Climb only with the speed the horizontal move leaves free (max_speed bound).
-                h = math.dist(grid.center(int(routes[d, k])), grid.center(int(routes[d, k + 1])))
-                room = math.sqrt(max((dr.max_speed * tm.dt) ** 2 - h * h, 0.0)) * 0.999
-                dz = min(max(target_z - altitude[d, k], -room), room)
-                altitude[d, k + 1] = altitude[d, k] + dz
+            z = vp.position[2] if vp is not None else altitude[d, k0]
+            z_target[d] = min(max(z, dr.altitude[0]), dr.altitude[1])
             actor = assignment.actor[d]
             targets[d, k0 : k0 + steps + 1] = -1 if actor is None else actor
+        trajectory: dict = {}
+        timing_extra: dict = {}
+        if smooth:
+            paths = [
+                [int(path[min(k, len(path) - 1)]) for k in range(H + 1)] for path in result.paths
+            ]
+            film = np.array(
+                [math.nan if vp is None else math.hypot(*vp.offset) for vp in assignment.viewpoint]
+            )
+            look = np.array([-1 if a is None else a for a in assignment.actor])
+            win = stage.window(
+                t0, H, paths, states, flights, z_target, look, film, actors_at, radii
+            )
+            flights = list(win.flights)
+            t_end = t0 + steps * tm.dt
+            step_t = t0 + tm.dt * np.arange(1, steps + 1)
+            for d in range(m):
+                part = flights[d].spline.window(t0, t_end)
+                flown[d].append(part)
+                states[d] = [part(t_end), part.derivative(1)(t_end), part.derivative(2)(t_end)]
+                altitude[d, k0 + 1 : k0 + steps + 1] = part(step_t)[:, 2]
+                for k in range(1, steps + 1):
+                    routes[d, k0 + k] = paths[d][k]
+            sources: dict[str, int] = {}
+            for f in flights:
+                sources[f.source] = sources.get(f.source, 0) + 1
+            trajectory = {
+                "sources": dict(sorted(sources.items())),
+                "uncertified": sum(not f.certified for f in flights),
+                "qp_solves": win.qp_solves,
+                "qp_status": dict(sorted(win.qp_status.items())),
+            }
+            timing_extra = {
+                "trajectory": win.timing["total"],
+                "qp": win.timing["qp"],
+                "refine": win.timing["refine"],
+                "fcl": win.timing["fcl"],
+            }
+        else:
+            for d in range(m):
+                path = result.paths[d]
+                for k in range(1, steps + 1):
+                    routes[d, k0 + k] = path[min(k, len(path) - 1)]
+                for k in range(k0, k0 + steps):
+                    # Climb only with the speed the horizontal move leaves free (max_speed).
+                    h = math.dist(
+                        grid.center(int(routes[d, k])), grid.center(int(routes[d, k + 1]))
+                    )
+                    room = math.sqrt(max((dr.max_speed * tm.dt) ** 2 - h * h, 0.0)) * 0.999
+                    dz = min(max(z_target[d] - altitude[d, k], -room), room)
+                    altitude[d, k + 1] = altitude[d, k] + dz
+        t_tr = _time.perf_counter()
         stats = result.stats
         replans.append(
             Replan(
@@ -288,16 +448,35 @@ def run_online(scene: Scene) -> Execution:
                     "assignment": t_as - t_vp,
                     "obstacles": t_ob - t_as,
                     "routes": t_rt - t_ob,
-                    "total": t_rt - clock,
+                    **timing_extra,
+                    "total": t_tr - clock,
                 },
+                trajectory=trajectory,
             )
         )
         previous = assignment
-    return Execution(routes=routes, altitude=altitude, targets=targets, replans=tuple(replans))
+    flown_tracks = None
+    if smooth:
+        flown_tracks = []
+        for parts in flown:
+            track = parts[0]
+            for part in parts[1:]:
+                track = track.concatenate(part)
+            flown_tracks.append(track)
+    return Execution(
+        routes=routes,
+        altitude=altitude,
+        targets=targets,
+        replans=tuple(replans),
+        flights=None if flown_tracks is None else tuple(flown_tracks),
+    )
 
 
 def sample(scene: Scene, ex: Execution) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Sample the executed shot at 10 Hz on one common time grid from 0 to ``duration``.
+
+    With smoothing the samples are the flown splines (yaw included); for linear flight,
+    straight lines between cell centres with the yaw at the filmed actor.
 
     Returns
     -------
@@ -320,6 +499,12 @@ def sample(scene: Scene, ex: Execution) -> tuple[np.ndarray, np.ndarray, np.ndar
     # A sample at a re-plan instant belongs to the new plan's target.
     step_of = np.minimum(np.floor(times / tm.dt + 1e-9).astype(int), ex.routes.shape[1] - 1)
     drones = np.zeros((ex.routes.shape[0], times.size, 5))
+    if ex.flights is not None:
+        for d, track in enumerate(ex.flights):
+            xyzw = track(times)
+            yaw = np.angle(np.exp(1j * xyzw[:, 3]))  # wrapped to (-pi, pi]
+            drones[d] = np.column_stack([times, xyzw[:, :3], yaw])
+        return times, drones, actors
     for d in range(ex.routes.shape[0]):
         xy = centers[ex.routes[d]]
         x, y = np.interp(times, step_t, xy[:, 0]), np.interp(times, step_t, xy[:, 1])

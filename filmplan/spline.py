@@ -12,6 +12,7 @@ trajectory holds its end point (and a derivative holds its end value).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -290,6 +291,53 @@ class PiecewisePolynomial:
         if not np.isfinite(dt):
             raise ValueError(f"dt must be finite, got {dt}")
         return replace(self, breaks=self.breaks + dt)
+
+    def window(self, t0: float, t1: float) -> PiecewisePolynomial:
+        """The trajectory restricted to ``[t0, t1]``.
+
+        Parameters
+        ----------
+        t0, t1 : float
+            ``self.t0 <= t0 < t1 <= self.t1`` [s] (to within 1e-9 s).
+
+        Returns
+        -------
+        PiecewisePolynomial
+            Equal to ``self`` on ``[t0, t1]``; a first piece cut inside is re-expanded
+            about ``t0`` (exact Taylor shift).
+
+        Raises
+        ------
+        ValueError
+            If the interval is empty or not inside ``[t0, t1]`` of ``self``.
+
+        Examples
+        --------
+        >>> pp = PiecewisePolynomial.linear([0.0, 2.0], [[0.0], [4.0]])
+        >>> w = pp.window(0.5, 1.5)
+        >>> w.t0, w.t1, w(1.0).tolist()
+        (0.5, 1.5, [2.0])
+        """
+        t0, t1 = float(t0), float(t1)
+        eps = 1e-9 * max(1.0, abs(self.t1))
+        if not (self.t0 - eps <= t0 < t1 <= self.t1 + eps):
+            raise ValueError(
+                f"window [{t0}, {t1}] must be a non-empty part of [{self.t0}, {self.t1}]"
+            )
+        k = int(np.searchsorted(self.breaks, t0 + eps, side="right")) - 1
+        j = int(np.searchsorted(self.breaks, t1 - eps, side="left"))
+        k = min(max(k, 0), self.pieces - 1)
+        coeffs = np.array(self.coeffs[k:j])
+        delta = t0 - self.breaks[k]
+        if abs(delta) > eps:
+            n = self.degree
+            shift = np.zeros((n + 1, n + 1))
+            for i in range(n + 1):
+                for r in range(i + 1):
+                    shift[r, i] = math.comb(i, r) * delta ** (i - r)
+            coeffs[0] = coeffs[0] @ shift.T
+        breaks = np.concatenate([[t0], self.breaks[k + 1 : j], [t1]])
+        return PiecewisePolynomial(breaks=breaks, coeffs=coeffs)
 
     def concatenate(self, other: PiecewisePolynomial) -> PiecewisePolynomial:
         """This trajectory followed by ``other``.

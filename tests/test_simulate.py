@@ -51,6 +51,8 @@ def test_run_online_and_sample(scene_dict):
 
 
 def test_yaw_points_at_the_filmed_actor(scene_dict):
+    # Linear flight (the paper's model) turns the camera exactly at its actor.
+    scene_dict["planner"] = {"trajectory": "linear"}
     scene = parse_scene(scene_dict)
     p = plan(scene)
     targets = p.execution.targets

@@ -1,9 +1,27 @@
 """The smoothing stage: grid routes -> flyable piecewise polynomials (issue 4).
 
-Only this subpackage imports osqp (and, later, casadi).
+Only this subpackage imports osqp and casadi.
 """
 
 from filmplan.smooth.corridors import safe_boxes
 from filmplan.smooth.qp import SmoothResult, SmoothWarm, smooth_route
+from filmplan.smooth.retime import retime
+from filmplan.smooth.stage import CERT_DT, Flight, FlightStage, Window, dynamics_ok, hover
+from filmplan.smooth.track import TrackingResult, TrackingWorkspace, track_reference
 
-__all__ = ["SmoothResult", "SmoothWarm", "safe_boxes", "smooth_route"]
+__all__ = [
+    "CERT_DT",
+    "Flight",
+    "FlightStage",
+    "SmoothResult",
+    "SmoothWarm",
+    "TrackingResult",
+    "TrackingWorkspace",
+    "Window",
+    "dynamics_ok",
+    "hover",
+    "retime",
+    "safe_boxes",
+    "smooth_route",
+    "track_reference",
+]

@@ -17,7 +17,7 @@ import numpy as np
 from filmplan.errors import SceneError
 from filmplan.grid import Grid
 
-__all__ = ["safe_boxes", "Box"]
+__all__ = ["Box", "free_box", "safe_boxes"]
 
 #: One corridor box ``(lo_xy, hi_xy)``: two read-only ``(2,)`` arrays [m].
 Box = tuple[np.ndarray, np.ndarray]
@@ -86,42 +86,71 @@ def safe_boxes(grid: Grid, route: Sequence[int], radius: float, *, max_grow: int
     if max_grow < 0:
         raise SceneError(f"max_grow must be >= 0, got {max_grow}")
     verts = _check_route(grid, route)
+    return [
+        free_box(grid, {a, b}, radius, max_grow=max_grow)
+        for a, b in zip(verts[:-1], verts[1:], strict=True)
+    ]
+
+
+def free_box(grid: Grid, cells: set[int], radius: float, *, max_grow: int = 2) -> Box:
+    """The free box grown from the bounding box of ``cells`` and shrunk by ``radius``.
+
+    Parameters
+    ----------
+    grid : Grid
+    cells : set of int
+        Vertices whose bounding box (in cells) must be free.
+    radius : float
+        Shrink [m].
+    max_grow : int
+        Most cells the box grows per side.
+
+    Returns
+    -------
+    (numpy.ndarray, numpy.ndarray)
+        ``(lo_xy, hi_xy)`` [m], read-only.
+
+    Raises
+    ------
+    SceneError
+        If the bounding box of ``cells`` holds a blocked cell.
+    """
     free = ~grid.blocked
     w, h, s = grid.width, grid.height, grid.cell_size
-    boxes: list[Box] = []
-    for a, b in zip(verts[:-1], verts[1:], strict=True):
-        (i0, j0), (i1, j1) = grid.cell(a), grid.cell(b)
-        lo_i, hi_i, lo_j, hi_j = min(i0, i1), max(i0, i1), min(j0, j1), max(j0, j1)
-        grown = [0, 0, 0, 0]
-        blocked_side = [False, False, False, False]
-        while not all(blocked_side):
-            for side in range(4):
-                if blocked_side[side] or grown[side] >= max_grow:
-                    blocked_side[side] = True
-                    continue
-                if side == 0:
-                    ok = lo_i - 1 >= 0 and free[lo_j : hi_j + 1, lo_i - 1].all()
-                elif side == 1:
-                    ok = hi_i + 1 < w and free[lo_j : hi_j + 1, hi_i + 1].all()
-                elif side == 2:
-                    ok = lo_j - 1 >= 0 and free[lo_j - 1, lo_i : hi_i + 1].all()
-                else:
-                    ok = hi_j + 1 < h and free[hi_j + 1, lo_i : hi_i + 1].all()
-                if not ok:
-                    blocked_side[side] = True
-                    continue
-                grown[side] += 1
-                if side == 0:
-                    lo_i -= 1
-                elif side == 1:
-                    hi_i += 1
-                elif side == 2:
-                    lo_j -= 1
-                else:
-                    hi_j += 1
-        lo = np.array([lo_i * s + radius, lo_j * s + radius])
-        hi = np.array([(hi_i + 1) * s - radius, (hi_j + 1) * s - radius])
-        lo.setflags(write=False)
-        hi.setflags(write=False)
-        boxes.append((lo, hi))
-    return boxes
+    ij = [grid.cell(int(v)) for v in cells]
+    lo_i, hi_i = min(i for i, _ in ij), max(i for i, _ in ij)
+    lo_j, hi_j = min(j for _, j in ij), max(j for _, j in ij)
+    if not free[lo_j : hi_j + 1, lo_i : hi_i + 1].all():
+        raise SceneError(f"the bounding box of cells {sorted(ij)} holds a blocked cell")
+    grown = [0, 0, 0, 0]
+    blocked_side = [False, False, False, False]
+    while not all(blocked_side):
+        for side in range(4):
+            if blocked_side[side] or grown[side] >= max_grow:
+                blocked_side[side] = True
+                continue
+            if side == 0:
+                ok = lo_i - 1 >= 0 and free[lo_j : hi_j + 1, lo_i - 1].all()
+            elif side == 1:
+                ok = hi_i + 1 < w and free[lo_j : hi_j + 1, hi_i + 1].all()
+            elif side == 2:
+                ok = lo_j - 1 >= 0 and free[lo_j - 1, lo_i : hi_i + 1].all()
+            else:
+                ok = hi_j + 1 < h and free[hi_j + 1, lo_i : hi_i + 1].all()
+            if not ok:
+                blocked_side[side] = True
+                continue
+            grown[side] += 1
+            if side == 0:
+                lo_i -= 1
+            elif side == 1:
+                hi_i += 1
+            elif side == 2:
+                lo_j -= 1
+            else:
+                hi_j += 1
+    lo = np.array([lo_i * s + radius, lo_j * s + radius])
+    hi = np.array([(hi_i + 1) * s - radius, (hi_j + 1) * s - radius])
+    lo.setflags(write=False)
+    hi.setflags(write=False)
+    return lo, hi

@@ -1,0 +1,637 @@
+"""The continuous stage of the online loop: certified, dynamically feasible flights.
+
+At every re-plan the loop hands this stage the drones' current states (position,
+velocity, acceleration and yaw as flown), their new CBS routes over the horizon, the
+actors' predicted motion and what each drone films. For every drone, in order, it tries
+
+1. ``qp``: the tracking QP (:mod:`filmplan.smooth.track`) on a flyable reference
+   (:func:`filmplan.smooth.retime.retime`) of the route, inside per-sample corridor boxes
+   (:func:`filmplan.smooth.corridors.safe_boxes` of the cells the reference is in, before
+   and after the sample: consecutive samples share a box, so the chord between them is
+   inside it), with separating half-planes to the drones accepted before it and to the
+   actors near its reference;
+2. ``qp_scp``: once more, the half-planes linearised at the first solution instead of
+   at the reference (one step of sequential convex programming);
+3. ``refined``: the casadi/Ipopt refinement (:mod:`filmplan.smooth.refine`) with the exact
+   nonconvex separation and the filming objective (``planner.refine: repair``; with
+   ``always`` it runs first for every drone);
+
+and accepts the first that passes both checks:
+
+* **dynamics**: speed and acceleration norms within the bounds on a dense time grid
+  (the QP bounds them at its samples only, with a margin), the altitude in its band;
+* **certificate**: :func:`filmplan.collision.certify` (fcl) against the obstacles, the
+  actors and every drone accepted so far, over the whole horizon, between samples
+  ``CERT_DT`` apart taken as straight, with the margin ``max_accel CERT_DT^2 / 4`` that
+  bounds how far two splines can leave their chords between samples.
+
+A drone for which none passes keeps flying the trajectory it was given at the previous
+re-plan (``held``), which was certified then over its whole horizon against the same
+actors, the obstacles and every drone of that re-plan, and which ends at rest (every
+flight does: the QP's terminal constraint), hovering there afterwards. Held drones are
+fixed first: an accepted drone that conflicts with a newly held one is re-planned around
+it. At the start every drone holds its (resting) start position. So the output is always
+flyable, and certified unless even a held flight fails its re-check (then ``certified``
+is False and the plan's certificate counts it: it is never silent).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from functools import partial
+
+import numpy as np
+
+from filmplan.collision import ObstacleWorld, certify
+from filmplan.errors import SceneError
+from filmplan.grid import Grid
+from filmplan.smooth.corridors import free_box
+from filmplan.smooth.retime import retime
+from filmplan.smooth.track import TrackingWorkspace, sample_points, track_reference
+from filmplan.spline import PiecewisePolynomial
+
+__all__ = [
+    "CERT_DT",
+    "Flight",
+    "FlightStage",
+    "Window",
+    "dynamics_ok",
+    "hover",
+]
+
+#: QP samples per piece (both ends included).
+SAMPLES = 3
+#: Sample period of the certification [s].
+CERT_DT = 0.05
+#: Shares of the drone's bounds the reference uses (the QP needs room to smooth).
+REF_SPEED, REF_ACCEL = 0.92, 0.8
+#: How far the reference may cut a corner at the corner speed [m].
+CORNER_DEVIATION = 0.15
+#: Shares of the bounds the QP enforces at its samples: between samples a quintic's
+#: acceleration overshot the sampled bound by up to 8.5 % on Table 1 scenes (3 samples a
+#: step), its speed by far less; the dense check then rejects the rest.
+QP_SPEED, QP_ACCEL = 0.97, 0.9
+#: Share of max_accel assumed for braking when predicting where a drone can stop.
+BRAKE = 0.9
+#: Extra shrink of the corridor beyond the drone radius [m] (between-sample bulge).
+BOX_MARGIN = 0.02
+#: Extra separation the QP asks for beyond what the certificate needs [m].
+SEP_MARGIN = 0.05
+#: Drones and actors whose surfaces come within this of the reference get half-planes [m].
+NEAR = 1.0
+#: Slower references tried when the QP's flights fail (time stretch), as speed shares.
+STRETCH = (0.6, 0.3)
+#: Tracking weight of the QP [1/s^6].
+TRACK_WEIGHT = 2000.0
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Flight:
+    """One drone's trajectory from one re-plan.
+
+    Parameters
+    ----------
+    spline : PiecewisePolynomial
+        ``D = 4`` (x, y, z [m], yaw [rad]) from the re-plan time to the horizon's end; at
+        rest at its end (held after it).
+    source : str
+        ``"qp"``, ``"qp_scp"``, ``"refined"``, ``"held"`` (the previous flight kept) or
+        ``"start"`` (resting at the start, before the first re-plan).
+    certified : bool
+        Whether the flight passed the dynamics check and the certificate.
+    """
+
+    spline: PiecewisePolynomial
+    source: str
+    certified: bool = True
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Window:
+    """What the stage decided at one re-plan.
+
+    Parameters
+    ----------
+    flights : tuple of Flight
+        One per drone.
+    timing : dict
+        Seconds: ``qp`` (setup and solve, every attempt), ``refine`` (casadi), ``fcl``
+        (certification) and ``total``.
+    qp_solves : int
+        QPs solved (every attempt).
+    qp_status : dict
+        OSQP statuses counted.
+    """
+
+    flights: tuple[Flight, ...]
+    timing: dict
+    qp_solves: int
+    qp_status: dict
+
+
+def hover(t0: float, t1: float, state: np.ndarray) -> PiecewisePolynomial:
+    """At rest at ``state`` (``(4,)`` x, y, z, yaw) over ``[t0, t1]``."""
+    coeffs = np.zeros((1, 4, 6))
+    coeffs[0, :, 0] = state
+    return PiecewisePolynomial(breaks=np.array([t0, t1]), coeffs=coeffs)
+
+
+def _tail(spline: PiecewisePolynomial, t0: float, t1: float) -> PiecewisePolynomial:
+    """``spline`` restricted to ``[t0, ...]`` (``t0`` a break) and held at rest to ``t1``."""
+    k = int(np.searchsorted(spline.breaks, t0 - 1e-9))
+    if k >= spline.pieces or abs(spline.breaks[k] - t0) > 1e-6:
+        part = hover(t0, t1, spline(t0))
+    else:
+        part = PiecewisePolynomial(breaks=spline.breaks[k:], coeffs=spline.coeffs[k:])
+        part = PiecewisePolynomial(
+            breaks=np.concatenate([[t0], part.breaks[1:]]), coeffs=part.coeffs
+        )
+    if part.t1 < t1 - 1e-9:
+        part = part.concatenate(hover(part.t1, t1, spline(part.t1)))
+    return part
+
+
+def dynamics_ok(
+    spline: PiecewisePolynomial,
+    max_speed: float,
+    max_accel: float,
+    altitude: tuple[float, float],
+    *,
+    per_piece: int = 24,
+) -> bool:
+    """Speed and acceleration norms (x, y, z) and altitude within bounds, densely sampled."""
+    s = np.linspace(0.0, 1.0, per_piece, endpoint=False)
+    t = (spline.breaks[:-1, None] + np.diff(spline.breaks)[:, None] * s[None, :]).ravel()
+    t = np.append(t, spline.t1)
+    v = spline.derivative(1)(t)[:, :3]
+    a = spline.derivative(2)(t)[:, :3]
+    z = spline(t)[:, 2]
+    return bool(
+        np.all(np.linalg.norm(v, axis=1) <= max_speed)
+        and np.all(np.linalg.norm(a, axis=1) <= max_accel)
+        and np.all(z >= altitude[0] - 1e-9)
+        and np.all(z <= altitude[1] + 1e-9)
+    )
+
+
+@dataclass(slots=True)
+class FlightStage:
+    """The continuous stage for one shot: its world, bounds and per-drone QP workspaces.
+
+    Parameters
+    ----------
+    grid : Grid
+    world : ObstacleWorld
+        The grid's obstacles for fcl (built once).
+    radius : float
+        Drone radius [m].
+    max_speed, max_accel : float
+        The drones' bounds [m/s], [m/s^2].
+    altitude : (float, float)
+        Altitude band [m].
+    max_yaw_rate : float
+        Camera yaw-rate bound [rad/s].
+    dt : float
+        Step (and piece) duration [s].
+    refine : str
+        ``"repair"``, ``"always"`` or ``"off"``.
+    """
+
+    grid: Grid
+    world: ObstacleWorld
+    radius: float
+    max_speed: float
+    max_accel: float
+    altitude: tuple[float, float]
+    max_yaw_rate: float
+    dt: float
+    refine: str = "repair"
+    workspaces: dict[int, TrackingWorkspace] = field(default_factory=dict)
+    _boxes: dict[frozenset[int], tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+
+    # ----------------------------------------------------------------- geometry
+    def _box(self, cells: frozenset[int]) -> tuple[np.ndarray, np.ndarray]:
+        if cells not in self._boxes:
+            self._boxes[cells] = free_box(self.grid, set(cells), self.radius + BOX_MARGIN)
+        return self._boxes[cells]
+
+    def sample_boxes(
+        self, pts: np.ndarray, move: np.ndarray, start: np.ndarray, velocity: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Per-sample corridor bounds ``(lo, hi)``, ``move.shape`` [m].
+
+        A sample on the reference segment ``pts[i] -> pts[j]`` (``move[..., :] = (i, j)``,
+        see :func:`retime`) gets the free box around the bounding box of the two cells,
+        which holds the whole segment; where the next sample is on another segment,
+        the intersection with that segment's box, so two consecutive samples always
+        share a box and the chord between them stays in free space. The first segment
+        starts near the drone's position ``start``, which may be off-centre and in
+        another cell: its box also takes the drone's cell and the free neighbour cells
+        the drone or its stopping point (moving at ``velocity``) is near, when their
+        bounding box is free, and always holds the drone.
+        """
+        grid = self.grid
+        cells = self._cells(pts)
+        flat = move.reshape(-1, 2)
+        boxes = {}
+        for i, j in {(int(i), int(j)) for i, j in flat}:
+            pair = frozenset((cells[i], cells[j]))
+            if i == 0:
+                own = grid.vertex(*grid.cell_of(float(start[0]), float(start[1])))
+                stop = start + velocity * np.linalg.norm(velocity) / (2.0 * BRAKE * self.max_accel)
+                near = self._near_cells(start, own) | self._near_cells(stop, own)
+                for extra in (near | {own}, frozenset({own}), frozenset()):
+                    try:
+                        lo, hi = self._box(pair | extra)
+                        break
+                    except SceneError:
+                        continue
+                boxes[i, j] = (np.minimum(lo, start), np.maximum(hi, start))
+            else:
+                boxes[i, j] = self._box(pair)
+        keys = [(int(i), int(j)) for i, j in flat]
+        lo = np.array([boxes[k][0] for k in keys])
+        hi = np.array([boxes[k][1] for k in keys])
+        change = np.nonzero(np.any(flat[1:] != flat[:-1], axis=1))[0]
+        lo[change] = np.maximum(lo[change], lo[change + 1])
+        hi[change] = np.minimum(hi[change], hi[change + 1])
+        return lo.reshape(move.shape), hi.reshape(move.shape)
+
+    def _cells(self, pts: np.ndarray) -> list[int]:
+        return [self.grid.vertex(*self.grid.cell_of(float(x), float(y))) for x, y in pts]
+
+    def _shortcut(self, cells: list[int]) -> Callable[[int, int], bool]:
+        """Whether the bounding box of ``cells[i]`` and ``cells[j]`` is all free."""
+        grid = self.grid
+
+        def free(i: int, j: int) -> bool:
+            (i0, j0), (i1, j1) = grid.cell(cells[i]), grid.cell(cells[j])
+            rows = slice(min(j0, j1), max(j0, j1) + 1)
+            cols = slice(min(i0, i1), max(i0, i1) + 1)
+            return not grid.blocked[rows, cols].any()
+
+        return free
+
+    def _near_cells(self, p: np.ndarray, own: int) -> frozenset[int]:
+        """Free 4-neighbours of ``own`` whose border ``p`` is within the shrink of."""
+        grid, reach = self.grid, self.radius + BOX_MARGIN
+        i, j = grid.cell(own)
+        s = grid.cell_size
+        fx, fy = p[0] - i * s, p[1] - j * s
+        out = set()
+        for di, dj, gap in ((-1, 0, fx), (1, 0, s - fx), (0, -1, fy), (0, 1, s - fy)):
+            ii, jj = i + di, j + dj
+            if gap < reach and 0 <= ii < grid.width and 0 <= jj < grid.height:
+                if not grid.blocked[jj, ii]:
+                    out.add(grid.vertex(ii, jj))
+        return frozenset(out)
+
+    # ----------------------------------------------------------------- one re-plan
+    def window(
+        self,
+        t0: float,
+        steps: int,
+        routes: Sequence[Sequence[int]],
+        states: np.ndarray,
+        previous: Sequence[Flight],
+        z_target: np.ndarray,
+        look_at: np.ndarray,
+        film_distance: np.ndarray,
+        actors_at: Callable[[np.ndarray], np.ndarray],
+        actor_radii: np.ndarray,
+    ) -> Window:
+        """Plan and certify every drone's flight for the horizon ``[t0, t0 + steps dt]``.
+
+        Parameters
+        ----------
+        t0 : float
+            Re-plan time [s] (a step time).
+        steps : int
+            Horizon length in steps (pieces).
+        routes : sequence of sequence of int
+            Per drone the CBS route, ``steps + 1`` vertices (row 0 the drone's cell).
+        states : numpy.ndarray
+            ``(m, 3, 4)`` position, velocity and acceleration (x, y, z, yaw) at ``t0``.
+        previous : sequence of Flight
+            The flights being flown (the fallback).
+        z_target : numpy.ndarray
+            ``(m,)`` altitude to fly at [m].
+        look_at : numpy.ndarray
+            ``(m,)`` the actor each drone films (-1: the nearest).
+        film_distance : numpy.ndarray
+            ``(m,)`` horizontal distance of the drone's viewpoint from its actor [m]
+            (the refinement's filming objective; unused without an actor).
+        actors_at : callable
+            ``times -> (n, ..., 2)`` actor positions [m].
+        actor_radii : numpy.ndarray
+            ``(n,)`` [m].
+
+        Returns
+        -------
+        Window
+        """
+        clock = time.perf_counter()
+        m, dt = len(routes), self.dt
+        t1 = t0 + steps * dt
+        ts = t0 + dt * (np.arange(steps)[:, None] + sample_points(SAMPLES)[None, :])
+        actors_s = np.asarray(actors_at(ts))  # (n, P, S, 2)
+        n_c = int(round((t1 - t0) / CERT_DT))
+        tc = t0 + (t1 - t0) * np.arange(n_c + 1) / n_c
+        actors_c = np.asarray(actors_at(tc))  # (n, T, 2)
+        actors_cert = np.concatenate(
+            [np.broadcast_to(tc[None, :, None], actors_c.shape[:2] + (1,)), actors_c], axis=2
+        )
+        margin = self.max_accel * CERT_DT**2 / 4.0
+        timing = {"qp": 0.0, "refine": 0.0, "fcl": 0.0}
+        status: dict[str, int] = {}
+        solves = 0
+
+        def cert_samples(spline: PiecewisePolynomial) -> np.ndarray:
+            return np.column_stack([tc, spline(tc)[:, :3]])
+
+        def certified(d: int, spline: PiecewisePolynomial, accepted: dict) -> bool:
+            """Whether drone ``d`` flying ``spline`` clears the world, the actors and the
+            accepted drones."""
+            c0 = time.perf_counter()
+            others = [accepted[j][1] for j in sorted(accepted) if j != d]
+            stack = np.stack([cert_samples(spline)] + others)
+            cert = certify(
+                self.world,
+                stack,
+                self.radius,
+                actors_cert,
+                actor_radii,
+                margin=margin,
+                focus=0,
+                planar=True,
+            )
+            timing["fcl"] += time.perf_counter() - c0
+            return cert.ok
+
+        held = {d: _tail(previous[d].spline, t0, t1) for d in range(m)}
+        accepted: dict[int, tuple[Flight, np.ndarray]] = {}
+        holds: set[int] = set()
+        queue = list(range(m))
+        while queue:
+            d = queue.pop(0)
+            flight = None
+            if d not in holds:
+                flight, used = self._plan_one(
+                    d,
+                    t0,
+                    steps,
+                    ts,
+                    routes[d],
+                    states[d],
+                    float(z_target[d]),
+                    int(look_at[d]),
+                    float(film_distance[d]),
+                    actors_s,
+                    actor_radii,
+                    {j: f.spline for j, (f, _) in accepted.items()},
+                    partial(certified, d, accepted=accepted),
+                    timing,
+                    status,
+                )
+                solves += used
+            if flight is None:
+                holds.add(d)
+                spline = held[d]
+                ok = dynamics_ok(spline, self.max_speed, self.max_accel, self.altitude)
+                holds_only = {j: v for j, v in accepted.items() if j in holds}
+                ok = ok and certified(d, spline, holds_only)
+                flight = Flight(spline=spline, source="held", certified=ok)
+                # Accepted drones that conflict with the held one are planned again.
+                samples = cert_samples(spline)
+                for j in sorted(accepted):
+                    if j in holds:
+                        continue
+                    if not certified(j, accepted[j][0].spline, {d: (flight, samples)}):
+                        del accepted[j]
+                        queue.append(j)
+                accepted[d] = (flight, samples)
+            else:
+                accepted[d] = (flight, cert_samples(flight.spline))
+        flights = tuple(accepted[d][0] for d in range(m))
+        timing["total"] = time.perf_counter() - clock
+        return Window(flights=flights, timing=timing, qp_solves=solves, qp_status=status)
+
+    def _plan_one(
+        self,
+        d: int,
+        t0: float,
+        steps: int,
+        ts: np.ndarray,
+        route: Sequence[int],
+        state: np.ndarray,
+        z_target: float,
+        look_at: int,
+        film_distance: float,
+        actors_s: np.ndarray,
+        actor_radii: np.ndarray,
+        others: dict[int, PiecewisePolynomial],
+        certified: Callable[[PiecewisePolynomial], bool],
+        timing: dict,
+        status: dict,
+    ) -> tuple[Flight | None, int]:
+        """The first of the attempts (module notes) that passes both checks, or None."""
+        grid, dt = self.grid, self.dt
+        step_t = t0 + dt * np.arange(steps + 1)
+        pts = np.array([grid.center(int(v)) for v in route], dtype=float)
+        if grid.vertex(*grid.cell_of(float(state[0, 0]), float(state[0, 1]))) == route[0]:
+            pts[0] = state[0, :2]
+        else:
+            # The search started from a neighbour cell (the one the drone is heading
+            # into, or a free one): the reference reaches it one step late.
+            pts = np.concatenate([state[None, 0, :2], pts[:-1]])
+        v0 = state[1, :2]
+        first = pts[1] - pts[0] if len(pts) > 1 else np.zeros(2)
+        norm = float(np.linalg.norm(first))
+        start_speed = max(0.0, float(v0 @ first) / norm) if norm > 1e-9 else 0.0
+        shortcut = self._shortcut(self._cells(pts))
+        ws = self.workspaces.setdefault(d, TrackingWorkspace())
+        solves = 0
+        attempts = [("qp", 1.0), ("qp_scp", 1.0)] + [("stretched", f) for f in STRETCH]
+        if self.refine == "always":
+            attempts = [("refined", 1.0)] + attempts
+        elif self.refine == "repair":
+            attempts = attempts + [("refined", 1.0)]
+        last: PiecewisePolynomial | None = None
+        boxes: dict[float, tuple[np.ndarray, ...]] = {}
+        for source, slow in attempts:
+            if slow not in boxes:
+                ref_xy, move = retime(
+                    pts,
+                    step_t,
+                    ts,
+                    speed=slow * REF_SPEED * self.max_speed,
+                    accel=REF_ACCEL * self.max_accel,
+                    start_speed=min(start_speed, slow * REF_SPEED * self.max_speed),
+                    corner_deviation=CORNER_DEVIATION,
+                    shortcut=shortcut,
+                )  # (P, S, 2)
+                try:
+                    lo, hi = self.sample_boxes(pts, move, state[0, :2], state[1, :2])
+                except SceneError:
+                    continue
+                ref = np.concatenate(
+                    [
+                        ref_xy,
+                        np.full(ts.shape + (1,), z_target),
+                        self._yaw(ref_xy, state, look_at, actors_s)[..., None],
+                    ],
+                    axis=-1,
+                )
+                boxes[slow] = (ref, lo, hi)
+            ref, lo, hi = boxes[slow]
+            if source == "refined":
+                from filmplan.smooth.refine import refine
+
+                c0 = time.perf_counter()
+                spline = refine(
+                    t0,
+                    dt,
+                    ref,
+                    lo,
+                    hi,
+                    state,
+                    others_xy=self._others_xy(others, ts),
+                    other_radii=np.full(len(others), self.radius),
+                    actors_xy=actors_s,
+                    actor_radii=actor_radii,
+                    radius=self.radius,
+                    altitude=self.altitude,
+                    max_speed=self.max_speed * 0.99,
+                    max_accel=self.max_accel * 0.99,
+                    max_yaw_rate=self.max_yaw_rate,
+                    film=(look_at, film_distance) if look_at >= 0 else None,
+                    guess=last,
+                    sep_margin=SEP_MARGIN,
+                    near=NEAR,
+                    track_weight=TRACK_WEIGHT,
+                )
+                timing["refine"] += time.perf_counter() - c0
+            else:
+                base = ref[..., :2]
+                hp = None
+                if source == "qp_scp":
+                    if last is None:
+                        # Linearise at the flight that ignores the others instead.
+                        free = self._solve(t0, ref, lo, hi, state, None, ws, timing, status)
+                        solves += 1
+                        if free is None:
+                            continue
+                        last = free
+                    base = last(ts.ravel())[:, :2].reshape(base.shape)
+                hp = self._halfplanes(base, ts, others, actors_s, actor_radii)
+                if hp is None and source == "qp_scp":
+                    continue  # the same problem as "qp"
+                spline = self._solve(t0, ref, lo, hi, state, hp, ws, timing, status)
+                solves += 1
+                if spline is not None:
+                    last = spline
+            if spline is None:
+                continue
+            if not dynamics_ok(spline, self.max_speed, self.max_accel, self.altitude):
+                continue
+            if certified(spline):
+                return Flight(spline=spline, source=source), solves
+        return None, solves
+
+    def _solve(
+        self,
+        t0: float,
+        ref: np.ndarray,
+        lo: np.ndarray,
+        hi: np.ndarray,
+        state: np.ndarray,
+        hp: np.ndarray | None,
+        ws: TrackingWorkspace,
+        timing: dict,
+        status: dict,
+    ) -> PiecewisePolynomial | None:
+        c0 = time.perf_counter()
+        res = track_reference(
+            t0,
+            self.dt,
+            ref,
+            lo,
+            hi,
+            state,
+            altitude=self.altitude,
+            max_speed=self.max_speed * QP_SPEED,
+            max_accel=self.max_accel * QP_ACCEL,
+            max_yaw_rate=self.max_yaw_rate,
+            halfplanes=hp,
+            track_weight=TRACK_WEIGHT,
+            workspace=ws,
+        )
+        timing["qp"] += time.perf_counter() - c0
+        status[res.status] = status.get(res.status, 0) + 1
+        return res.spline
+
+    @staticmethod
+    def _yaw(
+        ref_xy: np.ndarray, state: np.ndarray, look_at: int, actors_s: np.ndarray
+    ) -> np.ndarray:
+        """Yaw towards the filmed (or the nearest) actor, unwrapped from the current yaw."""
+        if not len(actors_s):
+            return np.full(ref_xy.shape[:-1], state[0, 3])
+        if look_at >= 0:
+            target = actors_s[look_at]
+        else:
+            gaps = np.linalg.norm(actors_s - ref_xy[None], axis=-1)
+            target = np.take_along_axis(actors_s, np.argmin(gaps, axis=0)[None, ..., None], axis=0)[
+                0
+            ]
+        look = target - ref_xy
+        bearing = np.arctan2(look[..., 1], look[..., 0]).ravel()
+        return np.unwrap(np.concatenate([[state[0, 3]], bearing]))[1:].reshape(ref_xy.shape[:-1])
+
+    def _others_xy(self, others: dict[int, PiecewisePolynomial], ts: np.ndarray) -> np.ndarray:
+        if not others:
+            return np.zeros((0,) + ts.shape + (2,))
+        flat = ts.ravel()
+        return np.stack([others[j](flat)[:, :2].reshape(ts.shape + (2,)) for j in sorted(others)])
+
+    def _halfplanes(
+        self,
+        base: np.ndarray,
+        ts: np.ndarray,
+        others: dict[int, PiecewisePolynomial],
+        actors_s: np.ndarray,
+        actor_radii: np.ndarray,
+        slots: int = 2,
+    ) -> np.ndarray | None:
+        """``(P, S, slots, 3)`` half-planes ``n . p >= b`` away from the nearest others."""
+        obs = [self._others_xy(others, ts)]
+        need = [np.full(len(others), 2.0 * self.radius)]
+        if len(actors_s):
+            obs.append(actors_s)
+            need.append(self.radius + np.asarray(actor_radii, dtype=float))
+        pos = np.concatenate(obs)  # (k, P, S, 2)
+        if not len(pos):
+            return None
+        req = np.concatenate(need) + SEP_MARGIN  # (k,)
+        rel = base[None] - pos
+        dist = np.linalg.norm(rel, axis=-1)  # (k, P, S)
+        slack = dist - req[:, None, None]
+        near = slack < NEAR
+        if not near.any():
+            return None
+        order = np.argsort(np.where(near, slack, np.inf), axis=0, kind="stable")[:slots]
+        hp = np.zeros(base.shape[:2] + (slots, 3))
+        for k in range(min(slots, len(pos))):
+            idx = order[k]  # (P, S)
+            sel = np.take_along_axis(near, idx[None], axis=0)[0]
+            r = np.take_along_axis(rel, idx[None, ..., None], axis=0)[0]
+            q = np.take_along_axis(pos, idx[None, ..., None], axis=0)[0]
+            dd = np.linalg.norm(r, axis=-1)
+            nrm = np.where(dd[..., None] > 1e-6, r / np.maximum(dd, 1e-6)[..., None], [1.0, 0.0])
+            b = np.einsum("psc,psc->ps", nrm, q) + req[idx]
+            hp[..., k, 0] = np.where(sel, nrm[..., 0], 0.0)
+            hp[..., k, 1] = np.where(sel, nrm[..., 1], 0.0)
+            hp[..., k, 2] = np.where(sel, b, 0.0)
+        return hp
