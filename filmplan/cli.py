@@ -19,6 +19,7 @@ from filmplan.errors import FilmplanError, SceneError
 if TYPE_CHECKING:
     from collections.abc import Callable
 
+    from filmplan.pipeline import Plan
     from filmplan.scene import Scene
 
 __all__ = ["main"]
@@ -56,11 +57,12 @@ def _summary(doc: dict) -> str:
     return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
 
 
-def _plan_to_dir(scene: Scene, out: Path, png: bool) -> dict:
+def _plan_to_dir(scene: Scene, out: Path, png: bool) -> tuple[Plan, dict]:
     from filmplan.pipeline import plan
     from filmplan.planfile import plan_to_dict, write_json_atomic
 
-    doc = plan_to_dict(plan(scene))
+    planned = plan(scene)
+    doc = plan_to_dict(planned)
     figures: list[tuple[Callable[[dict, Path], object], Path]] = []
     if png:
         from filmplan.plot import plot_plan, plot_snapshots
@@ -73,7 +75,7 @@ def _plan_to_dir(scene: Scene, out: Path, png: bool) -> dict:
     write_json_atomic(doc, out / "plan.json")
     for draw, path in figures:
         draw(doc, path)
-    return doc
+    return planned, doc
 
 
 def _cmd_plan(args: argparse.Namespace) -> int:
@@ -82,7 +84,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
     if args.assignment:
         scene = replace(scene, planner=replace(scene.planner, assignment=args.assignment))
-    doc = _plan_to_dir(scene, Path(args.out), not args.no_png)
+    planned, doc = _plan_to_dir(scene, Path(args.out), not args.no_png)
     if args.gif:
         from filmplan.animate import animate_plan
 
@@ -90,7 +92,7 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     if args.export_crazyswarm:
         from filmplan.export import plan_to_crazyswarm
 
-        written = plan_to_crazyswarm(doc, args.export_crazyswarm)
+        written = plan_to_crazyswarm(planned, args.export_crazyswarm)
         print(f"wrote {len(written)} Crazyswarm trajectories to {args.export_crazyswarm}")
     print(_summary(doc))
     print(f"wrote {Path(args.out) / 'plan.json'}")
@@ -102,7 +104,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
     with resources.as_file(resources.files("filmplan") / "data" / "demo.yaml") as path:
         scene = load_scene(path)
-    doc = _plan_to_dir(scene, Path(args.out), True)
+    _, doc = _plan_to_dir(scene, Path(args.out), True)
     print(_summary(doc))
     print(f"wrote {args.out}/plan.json, plan.png, snapshots.png")
     return 0
@@ -257,6 +259,10 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except FilmplanError as exc:
         print(f"filmplan: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # an output path that cannot be written (a file, no permission)
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"filmplan: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 2
 
 

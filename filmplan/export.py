@@ -17,6 +17,7 @@ from __future__ import annotations
 import os
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -150,17 +151,19 @@ def read_crazyswarm_csv(path: str | Path) -> PiecewisePolynomial:
     return PiecewisePolynomial(breaks=breaks, coeffs=coeffs)
 
 
-def plan_to_crazyswarm(plan: dict, out_dir: str | Path) -> list[Path]:
-    """One Crazyswarm CSV per drone of a plan document (``filmplan.plan/1``).
+def plan_to_crazyswarm(plan: Any, out_dir: str | Path) -> list[Path]:
+    """One Crazyswarm CSV per drone of a plan.
 
-    Each drone's trajectory is its ``samples`` (``[t, x, y, z, yaw]``) joined by straight
-    pieces — exactly what the plan flies until the continuous trajectory stage replaces it
-    — with yaw unwrapped so it never jumps by 2 pi between pieces.
+    Given a :class:`~filmplan.pipeline.Plan` whose drones flew splines (the default
+    smooth trajectory stage), the CSV holds exactly those pieces (degree raised to 7).
+    Given a plan document (``filmplan.plan/1``, e.g. read back from ``plan.json``), or a
+    plan flown linearly, each drone's ``samples`` (``[t, x, y, z, yaw]``) are joined by
+    straight pieces, with yaw unwrapped so it never jumps by 2 pi between pieces.
 
     Parameters
     ----------
-    plan : dict
-        The plan document (e.g. read back from ``plan.json``).
+    plan : Plan or dict
+        The plan, or the plan document.
     out_dir : str or Path
         Folder to write ``<drone id>.csv`` files into (created if missing).
 
@@ -171,10 +174,19 @@ def plan_to_crazyswarm(plan: dict, out_dir: str | Path) -> list[Path]:
     """
     out = Path(out_dir)
     paths = []
-    for drone in plan["drones"]:
-        s = np.asarray(drone["samples"], dtype=float)
-        xyzw = s[:, 1:5].copy()
-        xyzw[:, 3] = np.unwrap(xyzw[:, 3])
-        spline = PiecewisePolynomial.linear(s[:, 0], xyzw)
-        paths.append(crazyswarm_csv(spline, out / f"{drone['id']}.csv"))
+    if isinstance(plan, dict):
+        for drone in plan["drones"]:
+            s = np.asarray(drone["samples"], dtype=float)
+            paths.append(crazyswarm_csv(_linear(s), out / f"{drone['id']}.csv"))
+        return paths
+    flights = plan.execution.flights
+    for d, did in enumerate(plan.scene.drones.ids):
+        spline = flights[d] if flights is not None else _linear(plan.drones[d])
+        paths.append(crazyswarm_csv(spline, out / f"{did}.csv"))
     return paths
+
+
+def _linear(samples: np.ndarray) -> PiecewisePolynomial:
+    xyzw = samples[:, 1:5].copy()
+    xyzw[:, 3] = np.unwrap(xyzw[:, 3])
+    return PiecewisePolynomial.linear(samples[:, 0], xyzw)

@@ -313,16 +313,35 @@ class Grid:
                         cells.append(c)
         return cells
 
-    def line_of_sight(self, p: tuple[float, float], q: tuple[float, float]) -> bool:
+    def line_of_sight(
+        self, p: tuple[float, float], q: tuple[float, float], margin: float = 0.0
+    ) -> bool:
         """True when the segment ``p``-``q`` [m] crosses no blocked cell and stays in the map.
+
+        With ``margin`` [m] > 0, the two segments shifted sideways by ``margin`` must be
+        clear as well: a sight line that survives a camera (and an actor) off its spot
+        by about that much, rather than one that grazes an obstacle's corner.
 
         Examples
         --------
         >>> g = Grid.from_rows(["...", ".@.", "..."])
         >>> g.line_of_sight((0.5, 0.5), (2.5, 0.5)), g.line_of_sight((0.5, 0.5), (2.5, 2.5))
         (True, False)
+        >>> g.line_of_sight((0.5, 0.5), (2.5, 0.5), margin=0.6)  # the shifted line hits '@'
+        False
         """
-        for i, j in self.segment_cells(p, q):
-            if not (0 <= i < self.width and 0 <= j < self.height) or self.blocked[j, i]:
-                return False
+        lines = [(p, q)]
+        if margin > 0.0:
+            dx, dy = q[0] - p[0], q[1] - p[1]
+            n = math.hypot(dx, dy)
+            if n > 0.0:
+                ox, oy = -dy / n * margin, dx / n * margin
+                lines += [
+                    ((p[0] + ox, p[1] + oy), (q[0] + ox, q[1] + oy)),
+                    ((p[0] - ox, p[1] - oy), (q[0] - ox, q[1] - oy)),
+                ]
+        for a, b in lines:
+            for i, j in self.segment_cells(a, b):
+                if not (0 <= i < self.width and 0 <= j < self.height) or self.blocked[j, i]:
+                    return False
         return True

@@ -76,6 +76,7 @@ def plan_to_dict(p: Plan) -> dict:
                     "solve_time_s": a.solve_time_s,
                 },
                 "mapf": rp.mapf,
+                **({"trajectory": rp.trajectory} if rp.trajectory else {}),
                 "timing": rp.timing,
             }
         )
@@ -98,7 +99,7 @@ def plan_to_dict(p: Plan) -> dict:
         "planner": {
             "assignment": sc.planner.assignment,
             "routes": "cbs",
-            "trajectory": "piecewise-linear",
+            "trajectory": "piecewise-linear" if p.execution.flights is None else "spline",
         },
         "drones": [
             {

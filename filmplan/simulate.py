@@ -68,8 +68,9 @@ class Replan:
         Seconds spent per stage: ``viewpoints``, ``assignment``, ``obstacles``, ``routes``,
         and with smoothing ``trajectory`` with its parts ``qp``, ``refine`` and ``fcl``.
     trajectory : dict
-        With smoothing: ``sources`` (flights per source: ``qp``, ``qp_scp``, ``refined``,
-        ``held``), ``uncertified`` (flights that failed their re-check), ``qp_solves`` and
+        With smoothing: ``sources`` (flights per source: ``qp``, ``qp_scp``, ``stretched``,
+        ``refined``, ``held``), ``uncertified`` (flights that failed their re-check),
+        ``qp_solves`` and
         ``qp_status``; empty for linear flight.
     """
 

@@ -327,6 +327,7 @@ class PiecewisePolynomial:
         k = int(np.searchsorted(self.breaks, t0 + eps, side="right")) - 1
         j = int(np.searchsorted(self.breaks, t1 - eps, side="left"))
         k = min(max(k, 0), self.pieces - 1)
+        j = max(j, k + 1)  # a window shorter than the tolerance still has its piece
         coeffs = np.array(self.coeffs[k:j])
         delta = t0 - self.breaks[k]
         if abs(delta) > eps:

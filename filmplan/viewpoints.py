@@ -50,6 +50,10 @@ logger = logging.getLogger(__name__)
 ACTOR_MARGIN = 0.1
 #: Filter reasons, in the order the filters run; each rejected point counts once, under
 #: the first filter it fails.
+#: Sight lines are checked with this sideways margin [m] (see ``Grid.line_of_sight``): a
+#: viewpoint whose sight line only grazes an obstacle is lost as soon as the camera flies
+#: a few centimetres off the cell centre, as every dynamically feasible flight does.
+SIGHT_MARGIN = 0.2
 REJECT_REASONS = ("outside", "blocked", "altitude", "range", "actor", "occluded", "duplicate")
 # An actor exactly on the edge of the field of view counts as filmed; the tolerance [rad]
 # absorbs the rounding of atan2 so that edge is decided as in ``metrics``.
@@ -264,7 +268,8 @@ def make_viewpoints(
        ``[camera.min_range, camera.max_range]``;
     5. ``actor``: the centre is closer than ``radius + drones.radius + ACTOR_MARGIN`` to
        any actor;
-    6. ``occluded``: no line of sight from the centre to the actor (exact grid traversal);
+    6. ``occluded``: no line of sight from the centre to the actor (exact grid traversal,
+       with the sideways margin ``SIGHT_MARGIN``);
     7. ``duplicate``: another point of the same actor on the same cell has a higher
        quality (equal quality: the earlier lattice point is kept).
 
@@ -405,14 +410,19 @@ def _select(
     alt_lo, alt_hi = scene.drones.altitude
     keep_out = np.array([a.radius for a in scene.actors]) + scene.drones.radius + ACTOR_MARGIN
     counts = dict.fromkeys(REJECT_REASONS, 0)
-    los: dict[tuple[int, int], bool] = {}  # (vertex, actor) -> sight from the centre now
+    los: dict[tuple[int, int, float], bool] = {}  # (vertex, actor, margin) -> sight now
     future_ok: dict[tuple[int, int], float] = {}  # (vertex, actor) -> fraction f
 
-    def sight(v: int, a: int) -> bool:
-        key = (v, a)
+    def sight(v: int, a: int, margin: float = SIGHT_MARGIN) -> bool:
+        key = (v, a, margin)
         if key not in los:
-            los[key] = grid.line_of_sight(grid.center(v), (float(xy[a, 0]), float(xy[a, 1])))
+            los[key] = grid.line_of_sight(
+                grid.center(v), (float(xy[a, 0]), float(xy[a, 1])), margin
+            )
         return los[key]
+
+    def exact_sight(v: int, a: int) -> bool:  # scene.md's rule, for what a camera films
+        return sight(v, a, 0.0)
 
     viewpoints: list[Viewpoint] = []
     per_actor: list[int] = []
@@ -464,7 +474,7 @@ def _select(
                     offset=(cx - ax, cy - ay),
                     bearing=math.atan2(cy - ay, cx - ax),
                     quality=quality,
-                    covers=_covers(cam, xy, a, cx, cy, sight, v),
+                    covers=_covers(cam, xy, a, cx, cy, exact_sight, v),
                 ),
             )
         kept = sorted(best.values(), key=lambda e: e[1])
@@ -533,7 +543,7 @@ def _future_fraction(
         cx, cy = grid.center(w)
         if not (cam.min_range <= math.hypot(cx - fx, cy - fy) <= cam.max_range):
             continue
-        if grid.line_of_sight((cx, cy), (fx, fy)):
+        if grid.line_of_sight((cx, cy), (fx, fy), SIGHT_MARGIN):
             good += 1
     return good / len(future)
 
@@ -636,7 +646,12 @@ def viewpoint_track(
     return tuple(track)
 
 
-def _films(grid: Grid, camera: Camera, p: tuple[float, float], actor: tuple[float, float]) -> bool:
+def _films(
+    grid: Grid,
+    camera: Camera,
+    p: tuple[float, float],
+    actor: tuple[float, float],
+) -> bool:
     """Whether a camera at ``p`` [m], yawed at the actor, has it in range and in sight."""
     d = math.hypot(actor[0] - p[0], actor[1] - p[1])
     return camera.min_range <= d <= camera.max_range and grid.line_of_sight(p, actor)

@@ -47,6 +47,7 @@ __all__ = [
     "line_of_sight",
     "disc_hits_blocked",
     "covered",
+    "dynamics",
 ]
 
 FORMAT = "filmplan.plan/1"
@@ -527,3 +528,76 @@ def compare(plan: dict) -> list[str]:
         if not ok:
             mismatch("min_separation", "tolerance 1e-6 + 1 %")
     return problems
+
+
+# --------------------------------------------------------------------------- dynamics
+#: plan.json rounds samples to 6 decimals (1 um, 1 us): at most this off [m] and [s].
+ROUNDING = 5e-7
+
+
+def dynamics(plan: dict, *, rel_tol: float = 1e-6) -> dict[str, Any]:
+    """Speed and acceleration of every drone by finite differences of its samples.
+
+    The 3D position ``(x, y, z)`` is differenced (the bounds are 3D norms): velocity
+    ``v_k = (p_{k+1} - p_k) / (t_{k+1} - t_k)`` per interval and acceleration
+    ``a_k = 2 (v_{k+1} - v_k) / (t_{k+2} - t_k)`` per interior sample (the divided
+    difference, right for unequal steps too). For a C1 flight each component of ``v_k``
+    is the mean of the velocity over its interval and of ``a_k`` a weighted mean of the
+    acceleration over ``[t_k, t_{k+2}]``, so neither exceeds the flight's true maximum:
+    a violation here is a real one (or rounding).
+
+    A sample counts as a violation when its norm exceeds the drone's bound by more
+    than ``rel_tol`` times the bound plus what rounding the samples to 6 decimals
+    (``r = ROUNDING`` in positions and times) can add: ``(sqrt(3) + |v|) 2 r / h`` for
+    a speed over a step ``h``, and ``(sqrt(3) + max|v|) 8 r / (h_min (t_{k+2} - t_k)) +
+    |a| 2 r / (t_{k+2} - t_k)`` for an acceleration. At 10 Hz and 2 m/s that is 6e-5 m/s
+    and 8e-4 m/s^2: second differences amplify rounding by ``1 / h^2``, so a relative
+    tolerance of 1e-6 alone would count rounding noise as violations.
+
+    Parameters
+    ----------
+    plan : dict
+        The parsed ``plan.json``; every drone needs ``max_speed``, ``max_accel`` and
+        ``samples``.
+    rel_tol : float
+        Relative tolerance on the bounds.
+
+    Returns
+    -------
+    dict
+        ``max_speed`` [m/s], ``max_accel`` [m/s^2], ``speed_violations`` and
+        ``accel_violations`` (counts of intervals and of interior samples) over all
+        drones, and ``per_drone``: the same four per drone id.
+    """
+    per: dict[str, dict[str, float | int]] = {}
+    for d in plan["drones"]:
+        x = np.asarray(d["samples"], dtype=float)
+        t, p = x[:, 0], x[:, 1:4]
+        h = np.diff(t)
+        v = np.diff(p, axis=0) / h[:, None]
+        speed = np.linalg.norm(v, axis=1)
+        h2 = t[2:] - t[:-2]
+        a = 2.0 * np.diff(v, axis=0) / h2[:, None]
+        accel = np.linalg.norm(a, axis=1)
+        r = ROUNDING
+        v_tol = (math.sqrt(3.0) + speed) * 2.0 * r / h
+        # Rounded positions move each v by 2 r / h, so a by 8 r / (h_min h2) per component;
+        # rounded times move each v by |v| 2 r / h and h2 by 2 r.
+        hk = np.minimum(h[:-1], h[1:])
+        fast = np.maximum(speed[:-1], speed[1:])
+        a_tol = (math.sqrt(3.0) + fast) * 8.0 * r / (hk * h2) + accel * 2.0 * r / h2
+        vmax, amax = float(d["max_speed"]), float(d["max_accel"])
+        per[d["id"]] = {
+            "max_speed": float(speed.max()) if speed.size else 0.0,
+            "max_accel": float(accel.max()) if accel.size else 0.0,
+            "speed_violations": int(np.sum(speed > vmax * (1.0 + rel_tol) + v_tol)),
+            "accel_violations": int(np.sum(accel > amax * (1.0 + rel_tol) + a_tol)),
+        }
+    rows = list(per.values())
+    return {
+        "max_speed": max((r_["max_speed"] for r_ in rows), default=0.0),
+        "max_accel": max((r_["max_accel"] for r_ in rows), default=0.0),
+        "speed_violations": sum(int(r_["speed_violations"]) for r_ in rows),
+        "accel_violations": sum(int(r_["accel_violations"]) for r_ in rows),
+        "per_drone": per,
+    }

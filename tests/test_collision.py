@@ -219,3 +219,96 @@ def test_bad_input_messages():
         certify(w, tr, -0.1)
     assert isinstance(certify(w, tr, 0.2).violations, tuple)
     assert Violation("drone", 0, 1, 2, 0.5, -0.1) == ("drone", 0, 1, 2, 0.5, -0.1)
+
+
+# ----------------------------------------------------------------- planar and focus
+def _still(x, y, z, n=3):
+    """(1, n, 4) samples of a drone hovering at (x, y, z), 1 s apart."""
+    return _traj([(x, y, z)] * n)
+
+
+def test_planar_flags_drones_stacked_at_different_altitudes():
+    w = ObstacleWorld.from_grid(EMPTY)
+    drones = np.concatenate([_still(1.5, 1.5, 2.0), _still(1.7, 1.5, 4.0)])
+    spatial = certify(w, drones, 0.2)
+    assert spatial.ok
+    assert spatial.min_drone_separation == pytest.approx(np.hypot(0.2, 2.0))
+    flat = certify(w, drones, 0.2, planar=True)
+    assert not flat.ok
+    assert [v[:4] for v in flat.violations] == [("drone", 0, 1, 0), ("drone", 0, 1, 1)]
+    assert all(v.clearance == pytest.approx(0.2 - 0.4) for v in flat.violations)
+    assert flat.min_drone_separation == pytest.approx(0.2)  # horizontal
+
+
+def test_planar_flags_a_drone_above_an_actor():
+    w = ObstacleWorld.from_grid(EMPTY)
+    actor = np.array([[[0.0, 2.0, 2.0], [1.0, 2.0, 2.0], [2.0, 2.0, 2.0]]])
+    above = _still(2.0, 2.3, 5.0)
+    spatial = certify(w, above, 0.2, actor, 0.3)
+    assert spatial.ok  # 3 m over the 2 m actor
+    flat = certify(w, above, 0.2, actor, 0.3, planar=True)
+    assert [v[:4] for v in flat.violations] == [("actor", 0, 0, 0), ("actor", 0, 0, 1)]
+    assert flat.min_actor_clearance == pytest.approx(0.3 - 0.5)
+
+
+def test_planar_does_not_change_obstacle_checks():
+    w = ObstacleWorld.from_grid(CROSS, height=3.0)
+    over = _traj([(0.5, 1.5, 4.0), (2.5, 1.5, 4.0)])  # over the box at (1, 1)
+    assert certify(w, over, 0.2, planar=True).ok
+    low = _traj([(0.5, 1.5, 1.0), (2.5, 1.5, 1.0)])
+    assert not certify(w, low, 0.2, planar=True).ok
+
+
+def _three_drones():
+    # Drones 0 and 1 overlap; drone 2 is clear of both but grazes the pillar of CROSS
+    # (cell (1, 1) = [1, 2] x [1, 2]) and an actor.
+    d0 = _still(0.5, 0.5, 1.0)
+    d1 = _still(0.7, 0.5, 1.0)
+    d2 = _traj([(2.5, 2.5), (2.15, 1.5), (2.5, 0.5)])
+    actor = np.array([[[0.0, 2.6, 2.5], [1.0, 2.6, 2.9], [2.0, 2.6, 2.9]]])
+    return np.concatenate([d0, d1, d2]), actor
+
+
+def test_focus_reports_only_pairs_with_the_focus_drone():
+    w = ObstacleWorld.from_grid(CROSS)
+    drones, actor = _three_drones()
+    full = certify(w, drones, 0.2, actor, 0.3)
+    kinds = {(v.kind, v.drone, v.other) for v in full.violations}
+    assert kinds == {("drone", 0, 1), ("obstacle", 2, -1), ("actor", 2, 0)}
+    # Drone 2 alone: its obstacle and actor violations, numbered as drone 2; the 0-1 pair
+    # is taken as already certified.
+    two = certify(w, drones, 0.2, actor, 0.3, focus=2)
+    assert {(v.kind, v.drone, v.other) for v in two.violations} == {
+        ("obstacle", 2, -1),
+        ("actor", 2, 0),
+    }
+    assert [v for v in full.violations if v.drone == 2] == list(two.violations)
+    # Drone 1: only its pair with drone 0, reported from drone 1's side.
+    one = certify(w, drones, 0.2, actor, 0.3, focus=1)
+    assert [v[:4] for v in one.violations] == [("drone", 1, 0, 0), ("drone", 1, 0, 1)]
+    assert one.min_drone_separation == pytest.approx(0.2)
+    # Drone 0 in focus sees the same pair; its obstacle clearance is its own.
+    zero = certify(w, drones, 0.2, actor, 0.3, focus=0)
+    assert {(v.kind, v.drone, v.other) for v in zero.violations} == {("drone", 0, 1)}
+    assert zero.min_obstacle_clearance == pytest.approx(0.3, abs=1e-6)
+    assert full.min_obstacle_clearance < 0
+
+
+def test_focus_alone_on_a_clear_drone_is_ok():
+    w = ObstacleWorld.from_grid(CROSS)
+    drones, _ = _three_drones()
+    drones = drones.copy()
+    drones[2, :, 1:3] = [2.5, 0.5]  # drone 2 now hovers in a free corner
+    c = certify(w, drones, 0.2, focus=2)
+    assert c.ok and c.min_drone_separation == pytest.approx(1.8)
+
+
+def test_focus_must_be_a_drone_index():
+    w = ObstacleWorld.from_grid(EMPTY)
+    drones = np.concatenate([_still(0.5, 0.5, 1.0), _still(2.5, 0.5, 1.0)])
+    with pytest.raises(
+        SceneError, match=r"^certify: focus must be a drone index in \[0, 2\), got 2$"
+    ):
+        certify(w, drones, 0.2, focus=2)
+    with pytest.raises(SceneError, match=r"focus must be a drone index in \[0, 2\), got -1"):
+        certify(w, drones, 0.2, focus=-1)

@@ -109,3 +109,70 @@ def test_random_small_worlds_give_valid_plans(drones, actors, density, actor_spe
     assert plancheck.check_structure(doc) == []
     assert doc["metrics"]["collisions"] == 0
     assert plancheck.compare(doc) == []
+
+
+# --------------------------------------------------------------------------- dynamics
+SOURCES = {"qp", "qp_scp", "stretched", "refined", "held"}
+RANDOM = [(2, 2, 0.1, 0), (3, 2, 0.15, 1), (2, 1, 0.2, 2)]  # drones, actors, density, seed
+
+
+def _random(drones, actors, density, seed, trajectory="smooth"):
+    sc = random_scene(drones, actors, density, size=12, seed=seed)
+    return replace(
+        sc,
+        time=replace(sc.time, duration=8.0),
+        planner=replace(sc.planner, trajectory=trajectory),
+    )
+
+
+@pytest.fixture(scope="module")
+def random_plans():
+    """(smooth, linear) plan documents of every RANDOM scene."""
+    return [
+        (plan_to_dict(plan(_random(*p))), plan_to_dict(plan(_random(*p, trajectory="linear"))))
+        for p in RANDOM
+    ]
+
+
+def _check_smooth_dynamics(doc):
+    assert doc["metrics"]["collisions"] == 0
+    assert doc["metrics"]["certificate"]["ok"] is True
+    fd = plancheck.dynamics(doc)
+    assert (fd["speed_violations"], fd["accel_violations"]) == (0, 0), fd["per_drone"]
+    dyn = doc["metrics"]["dynamics"]
+    assert dyn["source"] == "splines"
+    assert (dyn["speed_violations"], dyn["accel_violations"]) == (0, 0)
+    # Finite differences are means of the flown speed and acceleration, so they cannot
+    # exceed the dense maximum the planner reports (up to its 24-a-step grid).
+    assert fd["max_speed"] <= dyn["max_speed"] * (1 + 1e-3) + 1e-4
+    assert fd["max_accel"] <= dyn["max_accel"] * (1 + 1e-3) + 1e-3
+    assert dyn["max_speed"] <= doc["drones"][0]["max_speed"]
+    assert dyn["max_accel"] <= doc["drones"][0]["max_accel"]
+    assert dyn["rms_jerk"] > 0
+    sources = doc["metrics"]["trajectory_sources"]
+    assert set(sources) <= SOURCES | {"uncertified"}
+    flights = sum(n for k, n in sources.items() if k != "uncertified")
+    assert flights == len(doc["drones"]) * len(doc["replans"])
+    assert sources.get("uncertified", 0) == 0
+
+
+def test_spec_scenes_fly_within_their_bounds(spec_plan):
+    _check_smooth_dynamics(spec_plan)
+
+
+def test_random_scenes_fly_within_their_bounds(random_plans):
+    for smooth, linear in random_plans:
+        _check_smooth_dynamics(smooth)
+        dyn = linear["metrics"]["dynamics"]
+        assert dyn["source"] == "samples"
+        assert linear["metrics"]["trajectory_sources"] == {}
+        fd = plancheck.dynamics(linear)
+        # Both from the same samples: the maxima agree.
+        assert fd["max_speed"] == pytest.approx(dyn["max_speed"], rel=1e-6)
+        assert fd["max_accel"] == pytest.approx(dyn["max_accel"], rel=1e-6)
+
+
+def test_linear_flight_breaks_the_acceleration_bound(random_plans):
+    # So the check above can fail: linear flight turns and stops in no time.
+    found = [plancheck.dynamics(linear)["accel_violations"] for _, linear in random_plans]
+    assert max(found) > 0, found

@@ -430,3 +430,79 @@ def test_compare_accepts_null_separation_for_one_drone():
     plan = staring()
     plan["metrics"].update(coverage=1.0, min_separation=None)
     assert plancheck.compare(plan) == []
+
+
+# --------------------------------------------------------------------------- dynamics
+def moving(did: str, x, y=1.5, z=3.0, *, n: int = N, max_speed=2.0, max_accel=3.0) -> dict:
+    """A drone whose x, y, z are constants or arrays over the ``n`` samples, 6 decimals."""
+    t = times(n)
+    cols = np.broadcast_arrays(t, x, y, z, 0.0)
+    return {
+        "id": did,
+        "radius": 0.25,
+        "max_speed": max_speed,
+        "max_accel": max_accel,
+        "samples": np.round(np.column_stack(cols), 6).tolist(),
+    }
+
+
+def _dyn(*drones) -> dict:
+    return plancheck.dynamics(make_plan(OPEN, list(drones), [actor("a1", 9.5, 0.5)]))
+
+
+def test_dynamics_constant_speed():
+    t = times()
+    d = _dyn(moving("d1", 0.5 + 1.0 * t))
+    assert d["max_speed"] == pytest.approx(1.0, abs=1e-6)
+    assert d["max_accel"] == pytest.approx(0.0, abs=1e-3)
+    assert (d["speed_violations"], d["accel_violations"]) == (0, 0)
+    assert set(d["per_drone"]) == {"d1"}
+
+
+def test_dynamics_counts_a_too_hard_acceleration():
+    # x = 2 t^2: a = 4 > 3 at all 9 interior samples; the mean speed over [t_k, t_k+1] is
+    # 2 (t_k + t_k+1) > 2 from k = 5 on: 5 intervals.
+    t = times()
+    d = _dyn(moving("d1", 0.5 + 2.0 * t**2))
+    assert d["max_accel"] == pytest.approx(4.0, abs=1e-3)
+    assert d["max_speed"] == pytest.approx(2.0 * (0.9 + 1.0), abs=1e-4)
+    assert (d["speed_violations"], d["accel_violations"]) == (5, 9)
+
+
+def test_dynamics_on_the_bound_is_not_a_violation_despite_rounding():
+    t = times()
+    exact = _dyn(moving("d1", 0.5 + 1.5 * t**2, max_speed=3.0))  # a = 3, v up to 3
+    assert exact["max_accel"] == pytest.approx(3.0, abs=1e-3)
+    assert (exact["speed_violations"], exact["accel_violations"]) == (0, 0)
+    over = _dyn(moving("d1", 0.5 + 1.505 * t**2, max_speed=3.0))  # 0.3 % too hard
+    assert over["accel_violations"] == 9
+
+
+def test_dynamics_sees_a_corner_of_linear_flight():
+    # 2 m/s for 0.5 s, then stopped: -20 m/s^2 at the stop sample.
+    x = 0.5 + 2.0 * np.minimum(times(), 0.5)
+    d = _dyn(moving("d1", x))
+    assert d["max_accel"] == pytest.approx(20.0, abs=1e-3)
+    assert (d["speed_violations"], d["accel_violations"]) == (0, 1)
+
+
+def test_dynamics_uses_the_3d_norm_per_drone():
+    t = times()
+    slow = moving("d1", 0.5 + 1.0 * t)
+    climb = moving("d2", 0.5 + 1.2 * t, 0.5 + 1.2 * t, 3.0 + 1.2 * t)  # |v| = 2.08 > 2
+    d = _dyn(slow, climb)
+    assert d["per_drone"]["d1"]["speed_violations"] == 0
+    assert d["per_drone"]["d2"]["speed_violations"] == N - 1
+    assert d["speed_violations"] == N - 1
+    assert d["max_speed"] == pytest.approx(1.2 * math.sqrt(3.0), abs=1e-5)
+
+
+def test_dynamics_handles_a_short_last_step():
+    # Samples at 0, 0.1, ..., 1.0 and 1.05: the divided difference is exact for x = t^2.
+    t = np.append(times(), 1.05)
+    plan = make_plan(OPEN, [moving("d1", 0.5 + 1.0 * t**2, n=t.size)], [actor("a1", 9.5, 0.5)])
+    for row, tk in zip(plan["drones"][0]["samples"], t, strict=True):
+        row[0], row[1] = round(float(tk), 6), round(0.5 + float(tk) ** 2, 6)
+    d = plancheck.dynamics(plan)
+    assert d["max_accel"] == pytest.approx(2.0, abs=1e-3)
+    assert d["accel_violations"] == 0

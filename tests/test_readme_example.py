@@ -1,4 +1,5 @@
-"""The Python API example (docs/api-example.py, pasted into README.md) runs as written."""
+"""The Python API example in README.md (its first python block under "## Python API") runs
+as written."""
 
 from __future__ import annotations
 
@@ -9,13 +10,20 @@ from pathlib import Path
 from PIL import Image
 
 ROOT = Path(__file__).resolve().parents[1]
-EXAMPLE = ROOT / "docs" / "api-example.py"
+README = ROOT / "README.md"
+
+
+def _example() -> str:
+    text = README.read_text()
+    section = text[text.index("## Python API") :]
+    start = section.index("```python\n") + len("```python\n")
+    return section[start : section.index("```", start)]
 
 
 def test_api_example_is_ten_lines_of_code():
     code = [
         line
-        for line in EXAMPLE.read_text().splitlines()
+        for line in _example().splitlines()
         if line.strip() and not line.lstrip().startswith("#")
     ]
     assert len(code) <= 10
@@ -27,7 +35,8 @@ def test_api_example_runs_and_writes_plan_picture_and_gif(tmp_path, monkeypatch,
     (tmp_path / "filmplan" / "data").mkdir(parents=True)
     shutil.copy(ROOT / "filmplan" / "data" / "demo.yaml", tmp_path / "filmplan" / "data")
     monkeypatch.chdir(tmp_path)
-    runpy.run_path(str(EXAMPLE), run_name="__main__")
+    (tmp_path / "example.py").write_text(_example())
+    runpy.run_path(str(tmp_path / "example.py"), run_name="__main__")
     out = capsys.readouterr().out.splitlines()
     assert out[0].startswith("coverage 0.") and out[0].endswith("collisions 0")
     assert out[1].endswith("drones (4, 301, 5)")

@@ -199,3 +199,78 @@ def test_actor_speed():
 
     a = Actor(id="a", waypoints=[[0, 0, 0], [2, 3, 4], [3, 3, 4]])
     assert math.isclose(a.max_speed, 2.5)
+
+
+# ----------------------------------------------------------------- planner: trajectories
+def test_trajectory_keys_default(scene_dict):
+    p = parse_scene(scene_dict).planner
+    assert (p.trajectory, p.refine, p.max_yaw_rate) == ("smooth", "repair", 3.0)
+
+
+@pytest.mark.parametrize(
+    "planner",
+    [
+        {"trajectory": "linear"},
+        {"trajectory": "smooth", "refine": "always", "max_yaw_rate": 1.25},
+        {"refine": "off", "max_yaw_rate": 2},
+    ],
+)
+def test_trajectory_keys_parse_and_round_trip(tmp_path, scene_dict, planner):
+    scene_dict["planner"] = planner
+    s = parse_scene(scene_dict)
+    for key, value in planner.items():
+        assert getattr(s.planner, key) == value
+    assert isinstance(s.planner.max_yaw_rate, float)
+    doc = scene_to_dict(s)
+    assert {k: doc["planner"][k] for k in planner} == planner
+    assert parse_scene(doc).planner == s.planner
+    path = tmp_path / "s.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    assert load_scene(path).planner == s.planner
+
+
+@pytest.mark.parametrize(
+    ("planner", "message"),
+    [
+        (
+            {"trajectory": "cubic"},
+            r"^scene.yaml: planner.trajectory must be 'smooth' or 'linear', got 'cubic'$",
+        ),
+        (
+            {"trajectory": "Smooth"},
+            r"^scene.yaml: planner.trajectory must be 'smooth' or 'linear', got 'Smooth'$",
+        ),
+        (
+            {"trajectory": ["smooth"]},
+            r"^scene.yaml: planner.trajectory must be 'smooth' or 'linear', got \['smooth'\]$",
+        ),
+        (
+            {"refine": "never"},
+            r"^scene.yaml: planner.refine must be 'repair' or 'always' or 'off', got 'never'$",
+        ),
+        (
+            {"refine": None},
+            r"^scene.yaml: planner.refine must be 'repair' or 'always' or 'off', got None$",
+        ),
+        ({"max_yaw_rate": 0}, r"^scene.yaml: planner.max_yaw_rate must be positive, got 0$"),
+        ({"max_yaw_rate": -1.5}, r"^scene.yaml: planner.max_yaw_rate must be positive, got -1.5$"),
+        (
+            {"max_yaw_rate": "fast"},
+            r"^scene.yaml: planner.max_yaw_rate must be a finite number, got 'fast'$",
+        ),
+        (
+            {"max_yaw_rate": float("inf")},
+            r"^scene.yaml: planner.max_yaw_rate must be a finite number, got inf$",
+        ),
+        (
+            {"max_yaw_rate": True},
+            r"^scene.yaml: planner.max_yaw_rate must be a finite number, got True$",
+        ),
+        ({"yaw_rate": 1.0}, r"^scene.yaml: planner.yaw_rate is not a known key"),
+    ],
+)
+def test_trajectory_keys_pinned_messages(scene_dict, planner, message):
+    scene_dict["planner"] = planner
+    with pytest.raises(SceneError, match=message) as info:
+        parse_scene(scene_dict, source="scene.yaml")
+    assert "\n" not in str(info.value)

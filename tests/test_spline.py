@@ -197,3 +197,88 @@ def test_interpolation_validation():
         _cubic_pp().derivative(-1)
     with pytest.raises(ValueError, match="evaluation times must be finite"):
         _cubic_pp()(np.nan)
+
+
+# ----------------------------------------------------------------- window
+def _random_quintic(seed: int = 4) -> PiecewisePolynomial:
+    rng = np.random.default_rng(seed)
+    times = np.array([0.0, 0.5, 1.25, 2.0, 3.0])
+    p, v, a = rng.normal(size=(3, 5, 3))
+    return PiecewisePolynomial.hermite(times, p, v, a)
+
+
+@pytest.mark.parametrize(
+    ("t0", "t1", "pieces"),
+    [
+        (0.0, 3.0, 4),  # the whole
+        (0.5, 2.0, 2),  # on breaks
+        (0.7, 2.6, 3),  # cut inside the first and the last piece
+        (0.2, 0.4, 1),  # inside one piece
+        (1.25, 1.3, 1),  # starts on a break, ends inside
+        (2.9, 3.0, 1),
+    ],
+)
+def test_window_equals_the_original_with_derivatives(t0, t1, pieces):
+    pp = _random_quintic()
+    w = pp.window(t0, t1)
+    assert (w.t0, w.t1, w.pieces, w.dims, w.degree) == (t0, t1, pieces, 3, 5)
+    t = np.linspace(t0, t1, 101)
+    for order in range(6):
+        # Past C2 the derivatives jump at breaks: at its end the window has the left
+        # limit, the original the next piece's value.
+        tt = t if order <= 2 else t[:-1]
+        np.testing.assert_allclose(
+            w.derivative(order)(tt), pp.derivative(order)(tt), rtol=1e-9, atol=1e-9
+        )
+    for order in range(3):  # C2 stays C2
+        assert w.continuity_error(order) < 1e-9
+    np.testing.assert_array_equal(w.breaks[1:-1], pp.breaks[(pp.breaks > t0) & (pp.breaks < t1)])
+
+
+def test_window_of_the_whole_is_the_same_polynomial():
+    pp = _random_quintic()
+    assert pp.window(pp.t0, pp.t1) == pp
+
+
+def test_window_cut_inside_a_piece_is_a_taylor_shift():
+    # f(t) = 1 + 2 t + 3 t^2 + 4 t^3 on [0, 2]; about t = 0.5 its Taylor coefficients are
+    # f(0.5) = 3.25, f'(0.5) = 8, f''(0.5) / 2 = 9, f'''(0.5) / 6 = 4.
+    pp = PiecewisePolynomial(breaks=[0.0, 2.0], coeffs=[[[1.0, 2.0, 3.0, 4.0]]])
+    w = pp.window(0.5, 1.5)
+    np.testing.assert_allclose(w.coeffs[0, 0], [3.25, 8.0, 9.0, 4.0], atol=1e-12)
+    np.testing.assert_array_equal(w.breaks, [0.5, 1.5])
+    # The docstring example.
+    lin = PiecewisePolynomial.linear([0.0, 2.0], [[0.0], [4.0]])
+    assert lin.window(0.5, 1.5)(1.0).tolist() == [2.0]
+    # Only the first piece is re-expanded; later pieces keep their coefficients.
+    pp = _random_quintic()
+    w = pp.window(0.7, 2.6)
+    np.testing.assert_array_equal(w.coeffs[1:], pp.coeffs[2:4])
+
+
+def test_window_tolerates_rounding_at_the_ends():
+    pp = _random_quintic()
+    w = pp.window(-1e-10, 3.0 + 1e-10)
+    assert w.pieces == 4
+    np.testing.assert_allclose(w(np.linspace(0, 3, 31)), pp(np.linspace(0, 3, 31)), atol=1e-9)
+    # A window starting a hair before a break uses the next piece as it is.
+    w = pp.window(0.5 - 1e-10, 1.0)
+    assert w.pieces == 1
+    np.testing.assert_allclose(w(0.75), pp(0.75), atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("t0", "t1"),
+    [(1.0, 1.0), (2.0, 1.0), (-0.1, 1.0), (1.0, 3.1), (-2.0, -1.0), (4.0, 5.0)],
+)
+def test_window_rejects_empty_or_outside_intervals(t0, t1):
+    pp = _random_quintic()
+    match = rf"^window \[{t0}, {t1}\] must be a non-empty part of \[0.0, 3.0\]$"
+    with pytest.raises(ValueError, match=match):
+        pp.window(t0, t1)
+
+
+def test_window_shorter_than_the_tolerance_next_to_a_break():
+    pp = _random_quintic()
+    w = pp.window(0.5 - 2e-10, 0.5 - 1e-10)  # non-empty, inside piece 0
+    np.testing.assert_allclose(w(0.5 - 1.5e-10), pp(0.5 - 1.5e-10), atol=1e-9)

@@ -14,6 +14,7 @@ from filmplan.grid import Grid
 from filmplan.scene import Actor, Camera, Drones, Lattice, Scene
 from filmplan.viewpoints import (
     REJECT_REASONS,
+    SIGHT_MARGIN,
     Viewpoint,
     ViewpointSet,
     future_positions,
@@ -75,7 +76,7 @@ def _validate(scene, vps, xy, passable):
         ax, ay = xy[v.actor]
         assert v.offset == pytest.approx((cx - ax, cy - ay))
         assert cam.min_range <= math.hypot(cx - ax, cy - ay) <= cam.max_range
-        assert grid.line_of_sight((cx, cy), (ax, ay))
+        assert grid.line_of_sight((cx, cy), (ax, ay), SIGHT_MARGIN)
         assert 0.0 <= v.quality <= 1.0
         assert v.bearing == pytest.approx(math.atan2(cy - ay, cx - ax))
         assert v.actor in v.covers

@@ -28,13 +28,26 @@ from __future__ import annotations
 
 import numpy as np
 
-from filmplan.smooth.track import control_to_spline, jerk_matrix, sample_matrix, sample_points
+from filmplan.errors import BackendError
+from filmplan.smooth.track import (
+    control_to_spline,
+    end_basis,
+    jerk_matrix,
+    sample_matrix,
+    sample_points,
+)
 from filmplan.spline import PiecewisePolynomial
 
 __all__ = ["refine"]
 
 #: Weights of the filming costs [1/(m^2 s)] relative to the tracking term.
 DISTANCE_WEIGHT, AXIS_WEIGHT = 50.0, 50.0
+#: Separation constraints per sample (the nearest others).
+SLOTS = 3
+#: Ipopt's iteration limit (a count, so plans stay deterministic).
+MAX_ITER = 200
+#: Built solvers by problem shape.
+_SOLVERS: dict[tuple, tuple[object, int]] = {}
 
 
 def refine(
@@ -60,7 +73,6 @@ def refine(
     near: float = 1.0,
     track_weight: float = 400.0,
     degree: int = 5,
-    max_iter: int = 200,
 ) -> PiecewisePolynomial | None:
     """Refine one drone's flight; None when Ipopt does not converge.
 
@@ -100,90 +112,142 @@ def refine(
         Tracking weight (as in the QP).
     degree : int
         B-spline degree.
-    max_iter : int
-        Ipopt iteration limit (a count: deterministic).
 
     Returns
     -------
     PiecewisePolynomial or None
     """
-    import casadi as ca
-
     pieces, samples = reference.shape[:2]
     n_ctrl = pieces + degree
-    B = [sample_matrix(pieces, degree, samples, dt, m).toarray() for m in range(3)]
-    E = [sample_matrix(1, degree, 2, dt, m).toarray() for m in range(3)]  # piece ends
-    J = jerk_matrix(pieces, degree, dt)
-    X = ca.SX.sym("x", n_ctrl, 4)
-    pos, vel, acc = (ca.mtimes(ca.DM(b), X) for b in B)  # (PS, 4)
+    slots = SLOTS
+    key = (pieces, samples, degree, float(dt), float(track_weight), slots)
+    if key not in _SOLVERS:
+        _SOLVERS[key] = _build(*key)
+    solver, n_g = _SOLVERS[key]
     ref = reference.reshape(-1, 4)
-    w = dt / samples
-    f = 0
-    for a, wa in enumerate((1.0, 1.0, 1.0, 1.0)):
-        f += wa * ca.mtimes([X[:, a].T, ca.DM(J), X[:, a]])
-        f += track_weight * w * wa * ca.sumsqr(pos[:, a] - ca.DM(ref[:, a]))
+    PS = pieces * samples
+
+    # Separation: per sample the `slots` nearest others (drones, actors) whose surface
+    # comes within `near` of the reference; unused slots get an always-true bound.
+    xy, need = [], []
+    for group, radii in ((others_xy, other_radii), (actors_xy, actor_radii)):
+        for j in range(len(group)):
+            xy.append(group[j].reshape(-1, 2))
+            need.append(np.full(PS, radius + float(radii[j]) + sep_margin))
+    q = np.zeros((slots, PS, 2))
+    lb_sep = np.full((slots, PS), -np.inf)
+    if xy:
+        allq, alln = np.stack(xy), np.stack(need)  # (k, PS, 2), (k, PS)
+        gap = np.linalg.norm(ref[None, :, :2] - allq, axis=2) - alln
+        order = np.argsort(gap, axis=0, kind="stable")[:slots]
+        for s_ in range(order.shape[0]):
+            pick = order[s_]
+            cols = np.arange(PS)
+            close = gap[pick, cols] < near
+            q[s_] = allq[pick, cols]
+            lb_sep[s_] = np.where(close, alln[pick, cols] ** 2, -np.inf)
+    target = np.zeros((PS, 2))
+    film_on, film_dist = 0.0, 0.0
     if film is not None and len(actors_xy):
-        who, dist = film
-        target = actors_xy[who].reshape(-1, 2)
-        dx = ca.DM(target[:, 0]) - pos[:, 0]
-        dy = ca.DM(target[:, 1]) - pos[:, 1]
-        f += DISTANCE_WEIGHT * w * ca.sumsqr(ca.sqrt(dx * dx + dy * dy + 1e-9) - dist)
-        f += AXIS_WEIGHT * w * ca.sumsqr(ca.cos(pos[:, 3]) * dy - ca.sin(pos[:, 3]) * dx)
-
-    g, lbg, ubg = [], [], []
-
-    def add(expr, lo, hi) -> None:  # noqa: ANN001
-        g.append(ca.vec(expr))
-        n = int(expr.numel())
-        lbg.append(np.broadcast_to(lo, (n,)).astype(float).ravel())
-        ubg.append(np.broadcast_to(hi, (n,)).astype(float).ravel())
-
-    for m in range(3):
-        first = ca.mtimes(ca.DM(E[m][0:1]), X[: degree + 1, :])
-        add(first.T, start[m], start[m])
-    for m in (1, 2):
-        last = ca.mtimes(ca.DM(E[m][1:2]), X[pieces - 1 :, :])
-        add(last.T, 0.0, 0.0)
-    add(pos[:, 0], box_lo[..., 0].ravel(), box_hi[..., 0].ravel())
-    add(pos[:, 1], box_lo[..., 1].ravel(), box_hi[..., 1].ravel())
-    add(pos[:, 2], altitude[0], altitude[1])
-    add(ca.sum2(vel[:, :3] ** 2), -np.inf, max_speed**2)
-    add(ca.sum2(acc[:, :3] ** 2), -np.inf, max_accel**2)
-    add(vel[:, 3], -max_yaw_rate, max_yaw_rate)
-    obs = [(others_xy, np.asarray(other_radii, float)), (actors_xy, np.asarray(actor_radii, float))]
-    for xy, radii in obs:
-        for j in range(len(xy)):
-            q = xy[j].reshape(-1, 2)
-            need = radius + float(radii[j]) + sep_margin
-            gap = np.linalg.norm(ref[:, :2] - q, axis=1) - need
-            rows = np.nonzero(gap < near)[0]
-            if rows.size:
-                d = pos[rows.tolist(), :2] - ca.DM(q[rows])
-                add(ca.sum2(d * d), need**2, np.inf)
-
+        target = actors_xy[film[0]].reshape(-1, 2)
+        film_on, film_dist = 1.0, float(film[1])
+    params = np.concatenate(
+        [ref.ravel(order="F"), q.ravel(), target.ravel(order="F"), [film_on, film_dist]]
+    )
+    lbg = np.concatenate(
+        [
+            start.ravel(),  # start: position, velocity, acceleration, each x y z yaw
+            np.zeros(8),  # end at rest
+            box_lo[..., 0].ravel(),
+            box_lo[..., 1].ravel(),
+            np.full(PS, altitude[0]),
+            np.full(PS, -np.inf),
+            np.full(PS, -np.inf),
+            np.full(PS, -max_yaw_rate),
+            lb_sep.ravel(),
+        ]
+    )
+    ubg = np.concatenate(
+        [
+            start.ravel(),
+            np.zeros(8),
+            box_hi[..., 0].ravel(),
+            box_hi[..., 1].ravel(),
+            np.full(PS, altitude[1]),
+            np.full(PS, max_speed**2),
+            np.full(PS, max_accel**2),
+            np.full(PS, max_yaw_rate),
+            np.full(slots * PS, np.inf),
+        ]
+    )
+    if lbg.size != n_g:  # pragma: no cover - the layout is built from the same key
+        raise BackendError(f"refine: {lbg.size} constraint bounds for {n_g} constraints")
+    B0 = sample_matrix(pieces, degree, samples, dt, 0).toarray()
     if guess is not None:
-        target_pos = guess(
-            t0
-            + dt * (np.repeat(np.arange(pieces), samples) + np.tile(sample_points(samples), pieces))
+        t = t0 + dt * (
+            np.repeat(np.arange(pieces), samples) + np.tile(sample_points(samples), pieces)
         )
+        target_pos = guess(t)
     else:
         target_pos = ref
-    x0, *_ = np.linalg.lstsq(B[0], target_pos, rcond=None)
-    solver = ca.nlpsol(
-        "refine",
-        "ipopt",
-        {"x": ca.vec(X), "f": f, "g": ca.vertcat(*g)},
-        {
-            "print_time": False,
-            "ipopt": {"print_level": 0, "sb": "yes", "max_iter": max_iter, "tol": 1e-6},
-        },
-    )
-    sol = solver(
-        x0=x0.ravel(order="F"),
-        lbg=np.concatenate(lbg),
-        ubg=np.concatenate(ubg),
-    )
+    x0, *_ = np.linalg.lstsq(B0, target_pos, rcond=None)
+    sol = solver(x0=x0.ravel(order="F"), p=params, lbg=lbg, ubg=ubg)
     if not solver.stats()["success"]:
         return None
     ctrl = np.asarray(sol["x"]).reshape(4, n_ctrl)
     return control_to_spline(ctrl, t0, dt, degree)
+
+
+def _build(
+    pieces: int, samples: int, degree: int, dt: float, track_weight: float, slots: int
+) -> tuple[object, int]:
+    """The parametric NLP for one problem shape, built once (Ipopt setup is the costly
+    part: ~0.2 s) and reused with new parameters and bounds."""
+    import casadi as ca
+
+    n_ctrl = pieces + degree
+    PS = pieces * samples
+    B = [sample_matrix(pieces, degree, samples, dt, m).toarray() for m in range(3)]
+    E = end_basis(degree, dt)  # (3, 2, degree + 1): start and end of a piece
+    J = ca.DM(jerk_matrix(pieces, degree, dt))
+    X = ca.SX.sym("x", n_ctrl, 4)
+    ref = ca.SX.sym("ref", PS, 4)
+    q = ca.SX.sym("q", slots * PS, 2)
+    target = ca.SX.sym("target", PS, 2)
+    film = ca.SX.sym("film", 2)  # on/off, distance
+    pos, vel, acc = (ca.mtimes(ca.DM(b), X) for b in B)
+    w = dt / samples
+    f = 0
+    for a in range(4):
+        f += ca.mtimes([X[:, a].T, J, X[:, a]])
+        f += track_weight * w * ca.sumsqr(pos[:, a] - ref[:, a])
+    dx = target[:, 0] - pos[:, 0]
+    dy = target[:, 1] - pos[:, 1]
+    f += film[0] * DISTANCE_WEIGHT * w * ca.sumsqr(ca.sqrt(dx * dx + dy * dy + 1e-9) - film[1])
+    f += film[0] * AXIS_WEIGHT * w * ca.sumsqr(ca.cos(pos[:, 3]) * dy - ca.sin(pos[:, 3]) * dx)
+    g = []
+    for m in range(3):
+        g.append(ca.vec(ca.mtimes(ca.DM(E[m, 0:1]), X[: degree + 1, :])))
+    for m in (1, 2):
+        g.append(ca.vec(ca.mtimes(ca.DM(E[m, 1:2]), X[pieces - 1 :, :])))
+    g += [pos[:, 0], pos[:, 1], pos[:, 2]]
+    g += [ca.sum2(vel[:, :3] ** 2), ca.sum2(acc[:, :3] ** 2), vel[:, 3]]
+    for s_ in range(slots):
+        d = pos[:, :2] - q[s_ * PS : (s_ + 1) * PS, :]
+        g.append(ca.sum2(d * d))
+    gg = ca.vertcat(*g)
+    solver = ca.nlpsol(
+        "refine",
+        "ipopt",
+        {
+            "x": ca.vec(X),
+            "f": f,
+            "g": gg,
+            "p": ca.vertcat(ca.vec(ref), ca.vec(q.T), ca.vec(target), film),
+        },
+        {
+            "print_time": False,
+            "ipopt": {"print_level": 0, "sb": "yes", "max_iter": MAX_ITER, "tol": 1e-6},
+        },
+    )
+    return solver, int(gg.numel())

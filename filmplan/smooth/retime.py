@@ -108,8 +108,8 @@ def retime(
     query_t : numpy.ndarray
         Times to evaluate [s] (any shape).
     speed, accel : float
-        Speed [m/s] and acceleration [m/s^2] of the profile (below the drone's bounds,
-        leaving room for the QP's smoothing).
+        Speed [m/s] and acceleration [m/s^2] of the profile. Where the envelope binds
+        the reference keeps the route's own pace instead (at most one cell per step).
     start_speed : float
         Speed along the first move at ``step_t[0]`` [m/s].
     corner_deviation : float
@@ -174,8 +174,7 @@ def retime(
                     # a route that turns back must be flown as it is.
                     step = np.diff(pts[idx[n] : idx[cand] + 1], axis=0)
                     monotone = all(
-                        np.all(step[:, c] >= -1e-12) or np.all(step[:, c] <= 1e-12)
-                        for c in (0, 1)
+                        np.all(step[:, c] >= -1e-12) or np.all(step[:, c] <= 1e-12) for c in (0, 1)
                     )
                     if monotone and shortcut(idx[n], idx[cand]):
                         far = cand
@@ -220,9 +219,7 @@ def retime(
     tt, ss = np.array(times), np.array(arcs)
     order = np.argsort(tt, kind="stable")
     q = np.asarray(query_t, dtype=float)
-    s_ref = np.minimum(
-        np.interp(q, tt[order], ss[order]), np.interp(q, envelope_t, envelope_s)
-    )
+    s_ref = np.minimum(np.interp(q, tt[order], ss[order]), np.interp(q, envelope_t, envelope_s))
     x = np.interp(s_ref, arc, kp[:, 0])
     y = np.interp(s_ref, arc, kp[:, 1])
     idx = np.clip(np.searchsorted(arc, s_ref + 1e-12, side="right") - 1, 0, len(kept) - 1)

@@ -4,15 +4,18 @@ At every re-plan the loop hands this stage the drones' current states (position,
 velocity, acceleration and yaw as flown), their new CBS routes over the horizon, the
 actors' predicted motion and what each drone films. For every drone, in order, it tries
 
-1. ``qp``: the tracking QP (:mod:`filmplan.smooth.track`) on a flyable reference
-   (:func:`filmplan.smooth.retime.retime`) of the route, inside per-sample corridor boxes
-   (:func:`filmplan.smooth.corridors.safe_boxes` of the cells the reference is in, before
-   and after the sample: consecutive samples share a box, so the chord between them is
-   inside it), with separating half-planes to the drones accepted before it and to the
-   actors near its reference;
-2. ``qp_scp``: once more, the half-planes linearised at the first solution instead of
-   at the reference (one step of sequential convex programming);
-3. ``refined``: the casadi/Ipopt refinement (:mod:`filmplan.smooth.refine`) with the exact
+1. ``qp``: the tracking QP (:mod:`filmplan.smooth.track`) on the route's own schedule,
+   inside per-sample corridor boxes around a flyable reference
+   (:func:`filmplan.smooth.retime.retime`: the route pulled straight and retimed with
+   the drone's bounds; :meth:`FlightStage.sample_boxes`: consecutive samples share a
+   box, so the chord between them stays in free space), with separating half-planes
+   to the drones accepted before it and to the actors near its reference;
+2. ``qp_scp``: once more, the half-planes linearised at the first solution (or, when
+   that was infeasible, at the flight that ignores the others) instead of at the
+   reference: one step of sequential convex programming;
+3. ``stretched``: the same with slower references (``STRETCH``: time stretch), which
+   lets a drone fall in behind a slower one or wait for an actor to pass;
+4. ``refined``: the casadi/Ipopt refinement (:mod:`filmplan.smooth.refine`) with the exact
    nonconvex separation and the filming objective (``planner.refine: repair``; with
    ``always`` it runs first for every drone);
 
@@ -20,19 +23,21 @@ and accepts the first that passes both checks:
 
 * **dynamics**: speed and acceleration norms within the bounds on a dense time grid
   (the QP bounds them at its samples only, with a margin), the altitude in its band;
-* **certificate**: :func:`filmplan.collision.certify` (fcl) against the obstacles, the
-  actors and every drone accepted so far, over the whole horizon, between samples
-  ``CERT_DT`` apart taken as straight, with the margin ``max_accel CERT_DT^2 / 4`` that
-  bounds how far two splines can leave their chords between samples.
+* **certificate**: :func:`filmplan.collision.certify` (fcl) in the plane (the spec's
+  collision rule) against the obstacles, the actors and every drone accepted so far,
+  over the whole horizon, between samples ``CERT_DT`` apart taken as straight, with the
+  margin ``max_accel CERT_DT^2 / 4`` that bounds how far two splines can leave their
+  chords between samples.
 
-A drone for which none passes keeps flying the trajectory it was given at the previous
-re-plan (``held``), which was certified then over its whole horizon against the same
-actors, the obstacles and every drone of that re-plan, and which ends at rest (every
-flight does: the QP's terminal constraint), hovering there afterwards. Held drones are
-fixed first: an accepted drone that conflicts with a newly held one is re-planned around
-it. At the start every drone holds its (resting) start position. So the output is always
-flyable, and certified unless even a held flight fails its re-check (then ``certified``
-is False and the plan's certificate counts it: it is never silent).
+A drone for which none passes keeps flying the flight it was given at the previous
+re-plan (``held``): certified then over its own horizon against the same actors, the
+obstacles and every drone of that re-plan, and ending at rest; after its end it hovers.
+Held drones are fixed first: an accepted drone that conflicts with a newly held one is
+re-planned around it. The held flight is certified again now, hover included, against
+the actors and the other held drones; should that fail (an actor walking into the
+hover spot), the flight is still flown but marked ``certified=False``, and the plan's
+certificate and ``trajectory_sources["uncertified"]`` count it: never silently. At the
+start every drone holds its (resting) start position.
 """
 
 from __future__ import annotations
@@ -66,13 +71,13 @@ SAMPLES = 3
 #: Sample period of the certification [s].
 CERT_DT = 0.05
 #: Shares of the drone's bounds the reference uses (the QP needs room to smooth).
-REF_SPEED, REF_ACCEL = 0.92, 0.8
+REF_SPEED, REF_ACCEL = 1.0, 0.95
 #: How far the reference may cut a corner at the corner speed [m].
-CORNER_DEVIATION = 0.15
+CORNER_DEVIATION = 0.25
 #: Shares of the bounds the QP enforces at its samples: between samples a quintic's
 #: acceleration overshot the sampled bound by up to 8.5 % on Table 1 scenes (3 samples a
 #: step), its speed by far less; the dense check then rejects the rest.
-QP_SPEED, QP_ACCEL = 0.97, 0.9
+QP_SPEED, QP_ACCEL = 0.995, 0.9
 #: Share of max_accel assumed for braking when predicting where a drone can stop.
 BRAKE = 0.9
 #: Extra shrink of the corridor beyond the drone radius [m] (between-sample bulge).
@@ -83,6 +88,9 @@ SEP_MARGIN = 0.05
 NEAR = 1.0
 #: Slower references tried when the QP's flights fail (time stretch), as speed shares.
 STRETCH = (0.6, 0.3)
+#: Share of the route's own schedule in what the QP tracks (the rest: the retimed
+#: reference, which also gives the corridor boxes).
+LEAD = 1.0
 #: Tracking weight of the QP [1/s^6].
 TRACK_WEIGHT = 2000.0
 
@@ -97,8 +105,8 @@ class Flight:
         ``D = 4`` (x, y, z [m], yaw [rad]) from the re-plan time to the horizon's end; at
         rest at its end (held after it).
     source : str
-        ``"qp"``, ``"qp_scp"``, ``"refined"``, ``"held"`` (the previous flight kept) or
-        ``"start"`` (resting at the start, before the first re-plan).
+        ``"qp"``, ``"qp_scp"``, ``"stretched"``, ``"refined"``, ``"held"`` (the previous
+        flight kept) or ``"start"`` (resting at the start, before the first re-plan).
     certified : bool
         Whether the flight passed the dynamics check and the certificate.
     """
@@ -476,11 +484,15 @@ class FlightStage:
                     lo, hi = self.sample_boxes(pts, move, state[0, :2], state[1, :2])
                 except SceneError:
                     continue
+                track_xy = ref_xy
+                if LEAD > 0.0 and slow == 1.0:
+                    sched = np.stack([np.interp(ts, step_t, pts[:, c]) for c in (0, 1)], axis=-1)
+                    track_xy = (1.0 - LEAD) * ref_xy + LEAD * sched
                 ref = np.concatenate(
                     [
-                        ref_xy,
+                        track_xy,
                         np.full(ts.shape + (1,), z_target),
-                        self._yaw(ref_xy, state, look_at, actors_s)[..., None],
+                        self._yaw(track_xy, state, look_at, actors_s)[..., None],
                     ],
                     axis=-1,
                 )

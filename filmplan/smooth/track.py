@@ -31,6 +31,7 @@ The constraint *pattern* depends only on ``(P, n, samples, slots)``, so a
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from dataclasses import dataclass, field
@@ -48,13 +49,16 @@ __all__ = [
     "TrackingResult",
     "TrackingWorkspace",
     "control_to_spline",
+    "end_basis",
     "jerk_matrix",
     "sample_matrix",
     "track_reference",
 ]
 
+#: The equality rows made exact after each solve.
+_EXACT = ("start0", "start1", "start2", "end1", "end2")
 #: Share of the speed (and acceleration) bound left to the vertical axis.
-VERTICAL = 0.2
+VERTICAL = 0.15
 _AXES = 4
 _FACES = 4  # an octagon: 4 rows, each bounding two opposite faces
 _SETTINGS: dict[str, Any] = {
@@ -68,6 +72,7 @@ _SETTINGS: dict[str, Any] = {
 }
 
 
+@functools.lru_cache(maxsize=8)
 def bspline_matrix(k: int) -> np.ndarray:
     """``M[i, j]``: coefficient of ``s**i`` in the uniform B-spline basis function that
     multiplies control point ``j`` of a piece, ``s`` in ``[0, 1]`` (degree ``k``)."""
@@ -80,7 +85,9 @@ def bspline_matrix(k: int) -> np.ndarray:
         element = BSpline.basis_element(np.arange(j - k, j + 2, dtype=float), extrapolate=False)
         values[:, j] = np.nan_to_num(element(s))
     # Control point j of the piece starting at knot 0 has support [j - k, j + 1].
-    return np.linalg.solve(vander, values)
+    out = np.linalg.solve(vander, values)
+    out.setflags(write=False)
+    return out
 
 
 def control_to_spline(ctrl: np.ndarray, t0: float, dt: float, degree: int) -> PiecewisePolynomial:
@@ -91,6 +98,13 @@ def control_to_spline(ctrl: np.ndarray, t0: float, dt: float, degree: int) -> Pi
     windows = np.stack([ctrl[:, p : p + degree + 1] for p in range(pieces)])  # (P, D, k+1)
     c = np.einsum("ij,pdj->pdi", M, windows) / dt ** np.arange(degree + 1)
     return PiecewisePolynomial(breaks=t0 + dt * np.arange(pieces + 1), coeffs=c)
+
+
+def end_basis(degree: int, dt: float) -> np.ndarray:
+    """``(3, 2, degree + 1)``: derivative ``m`` (0-2) at the start (``s = 0``) and the end
+    (``s = 1``) of a piece, as a linear map of the piece's ``degree + 1`` control points."""
+    M = bspline_matrix(degree)
+    return np.stack([_power_basis(degree, m, np.array([0.0, 1.0])) @ M / dt**m for m in range(3)])
 
 
 def sample_points(samples: int) -> np.ndarray:
@@ -140,7 +154,7 @@ def _layout(
     M = bspline_matrix(k)
     s = sample_points(samples)
     basis = np.stack([_power_basis(k, m, s) @ M / dt**m for m in range(3)])
-    ends = np.stack([_power_basis(k, m, np.array([0.0, 1.0])) @ M / dt**m for m in range(3)])
+    ends = end_basis(k, dt)
     weights = np.array([1.0, 1.0, 1.0, yaw_weight])
 
     # 0.5 x'Px: per piece, the jerk integral plus track_weight * dt/S * sum of squared
@@ -250,6 +264,7 @@ class TrackingWorkspace:
     key: tuple[Any, ...] = ()
     layout: Any = None
     t0: float = math.nan
+    sep: np.ndarray | None = None
     solver: Any = field(default=None, repr=False)
     x: np.ndarray | None = None
 
@@ -303,7 +318,7 @@ def track_reference(
         Start time and piece duration [s].
     reference : numpy.ndarray
         ``(P, S, 4)`` reference ``x, y, z, yaw`` at the sample points
-        ``t0 + (p + s/(S-1)) dt``; yaw unwrapped.
+        ``t0 + (p + j / S) dt``, ``j < S`` (:func:`sample_points`); yaw unwrapped.
     box_lo, box_hi : numpy.ndarray
         ``(P, S, 2)`` horizontal bounds of each sample [m].
     start : numpy.ndarray
@@ -339,7 +354,7 @@ def track_reference(
     fresh = ws.key != key
     if fresh:
         ws.layout = _layout(*key[:4], float(dt), float(yaw_weight), float(track_weight))
-        ws.key, ws.solver, ws.x = key, None, None
+        ws.key, ws.solver, ws.x, ws.sep = key, None, None, None
     lay: _Layout = ws.layout
 
     # Cost: jerk + w sum_s (B0 x - r)^2 dt/S, so q = -2 w dt/S B0' r (P is in the layout).
@@ -383,17 +398,19 @@ def track_reference(
             sep_vals[k, :, n1:] = hp[:, k, 1, None] * b0
         sep_lo = np.where(used.T, hp[..., 2].T, -np.inf).reshape(-1)
         put("sep", sep_lo, np.inf)
-    A_data = lay.A.data.copy()
-    A_data[lay.sep_data_index.reshape(-1)] = sep_vals.reshape(-1)
-
+    sep_flat = sep_vals.reshape(-1)
     try:
         if ws.solver is None:
             ws.solver = osqp.OSQP()
             A = lay.A.copy()
-            A.data = A_data
+            A.data[lay.sep_data_index.reshape(-1)] = sep_flat
             ws.solver.setup(lay.P, q, A, lo, hi, **_SETTINGS)
+        elif ws.sep is not None and np.array_equal(ws.sep, sep_flat):
+            ws.solver.update(q=q, l=lo, u=hi)
         else:
-            ws.solver.update(q=q, l=lo, u=hi, Ax=A_data)
+            # A new matrix means a new factorisation: only when the half-planes moved.
+            ws.solver.update(q=q, l=lo, u=hi, Ax=sep_flat, Ax_idx=lay.sep_data_index.reshape(-1))
+        ws.sep = sep_flat
         if ws.x is not None:
             x = ws.x.reshape(_AXES, lay.n_ctrl)
             shift = round((t0 - ws.t0) / dt) if math.isfinite(ws.t0) else 0
@@ -409,7 +426,17 @@ def track_reference(
     status = str(res.info.status).replace(" ", "_")
     spline = None
     if status == "solved" and res.x is not None and np.all(np.isfinite(res.x)):
-        ws.x = np.asarray(res.x, dtype=float).copy()
+        x = np.asarray(res.x, dtype=float)
+        # ADMM meets equalities only to its tolerance (1e-3 here); the start state must
+        # hold exactly, or the flight jumps in velocity at every re-plan. The smallest
+        # change of the control points that makes the start and the terminal rest exact
+        # moves the rest of the spline by about the same 1e-4 (the checks that follow
+        # run on the corrected spline).
+        rows = np.concatenate([np.arange(lay.A.shape[0])[lay.blocks[b]] for b in _EXACT])
+        Ae = lay.A[rows].toarray()
+        resid = lo[rows] - Ae @ x
+        x = x + Ae.T @ np.linalg.solve(Ae @ Ae.T, resid)
+        ws.x = x.copy()
         ws.t0 = t0
         spline = control_to_spline(ws.x.reshape(_AXES, lay.n_ctrl), t0, dt, degree)
     else:
