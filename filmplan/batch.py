@@ -33,8 +33,6 @@ from itertools import product
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from filmplan import __version__
 from filmplan.errors import BackendError, FilmplanError, SceneError
 from filmplan.scene import (
@@ -45,6 +43,7 @@ from filmplan.scene import (
     _kind,
     _parse_planner,
     _parse_time,
+    read_yaml,
 )
 
 try:  # POSIX only; elsewhere two batches on one folder are not kept apart
@@ -293,19 +292,8 @@ def load_config(path: str | Path) -> BatchConfig:
         the key and the rule.
     """
     path = Path(path)
-    source = str(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise SceneError(f"{source}: cannot read config file ({exc.strerror})") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}" if mark is not None else "YAML"
-        problem = getattr(exc, "problem", None) or "not valid YAML"
-        raise SceneError(f"{source}: {where} {problem}") from None
-    return parse_config(data, source=source, name=path.stem, text=text)
+    data, text = read_yaml(path, "config")
+    return parse_config(data, source=str(path), name=path.stem, text=text)
 
 
 def parse_config(

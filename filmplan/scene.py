@@ -396,11 +396,18 @@ def load_scene(path: str | Path) -> Scene:
         If the file cannot be read or parsed, or breaks any rule of the format.
     """
     path = Path(path)
+    data, _ = read_yaml(path, "scene")
+    return parse_scene(data, source=str(path), base_dir=path.parent)
+
+
+def read_yaml(path: Path, kind: str) -> tuple[Any, str]:
+    """The parsed YAML document in ``path`` and its text; a ``kind`` file (``scene``,
+    ``config``) that cannot be read or parsed is a one-line SceneError."""
     source = str(path)
     try:
         text = path.read_text()
     except OSError as exc:
-        raise SceneError(f"{source}: cannot read scene file ({exc.strerror})") from None
+        raise SceneError(f"{source}: cannot read {kind} file ({exc.strerror})") from None
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
@@ -408,7 +415,7 @@ def load_scene(path: str | Path) -> Scene:
         where = f"line {mark.line + 1}" if mark is not None else "YAML"
         problem = getattr(exc, "problem", None) or "not valid YAML"
         raise SceneError(f"{source}: {where} {problem}") from None
-    return parse_scene(data, source=source, base_dir=path.parent)
+    return data, text
 
 
 _TOP = {
