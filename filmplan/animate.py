@@ -122,7 +122,7 @@ def _palette(p: Any, frames: list[np.ndarray]) -> Image.Image:
     blends = Image.fromarray(sheet).quantize(
         n_blend, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE
     )
-    colours = [v for rgb in exact for v in rgb] + blends.getpalette()[: 3 * n_blend]
+    colours = [v for rgb in exact for v in rgb] + (blends.getpalette() or [])[: 3 * n_blend]
     pal = Image.new("P", (1, 1))
     pal.putpalette(colours + [0] * (768 - len(colours)))
     return pal

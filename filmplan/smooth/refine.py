@@ -26,6 +26,8 @@ optimal control", Math. Programming Computation 11, 2019.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from filmplan.errors import BackendError
@@ -47,7 +49,7 @@ SLOTS = 3
 #: Ipopt's iteration limit (a count, so plans stay deterministic).
 MAX_ITER = 200
 #: Built solvers by problem shape.
-_SOLVERS: dict[tuple, tuple[object, int]] = {}
+_SOLVERS: dict[tuple, tuple[Any, int]] = {}
 
 
 def refine(
@@ -200,7 +202,7 @@ def refine(
 
 def _build(
     pieces: int, samples: int, degree: int, dt: float, track_weight: float, slots: int
-) -> tuple[object, int]:
+) -> tuple[Any, int]:
     """The parametric NLP for one problem shape, built once (Ipopt setup is the costly
     part: ~0.2 s) and reused with new parameters and bounds."""
     import casadi as ca
@@ -217,7 +219,7 @@ def _build(
     film = ca.SX.sym("film", 2)  # on/off, distance
     pos, vel, acc = (ca.mtimes(ca.DM(b), X) for b in B)
     w = dt / samples
-    f = 0
+    f: Any = 0
     for a in range(4):
         f += ca.mtimes([X[:, a].T, J, X[:, a]])
         f += track_weight * w * ca.sumsqr(pos[:, a] - ref[:, a])

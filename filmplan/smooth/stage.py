@@ -250,7 +250,8 @@ class FlightStage:
                 own = grid.vertex(*grid.cell_of(float(start[0]), float(start[1])))
                 stop = start + velocity * np.linalg.norm(velocity) / (2.0 * BRAKE * self.max_accel)
                 near = self._near_cells(start, own) | self._near_cells(stop, own)
-                for extra in (near | {own}, frozenset({own}), frozenset()):
+                lo, hi = self._box(pair)  # free: the reference only shortcuts free boxes
+                for extra in (near | {own}, frozenset({own})):
                     try:
                         lo, hi = self._box(pair | extra)
                         break
