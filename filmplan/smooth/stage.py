@@ -70,8 +70,11 @@ __all__ = [
 SAMPLES = 3
 #: Sample period of the certification [s].
 CERT_DT = 0.05
-#: Shares of the drone's bounds the reference uses (the QP needs room to smooth).
-REF_SPEED, REF_ACCEL = 1.0, 0.95
+#: Shares of the drone's bounds the reference uses. Its corridor boxes must stay within
+#: reach of the QP's bounds (QP_SPEED, QP_ACCEL): a reference at 1.0 and 0.95 ran away
+#: from the drones in dense scenes (10 drones, 10 actors, 15 %, 3 seeds: 54 instead of
+#: 15 stretched flights of 300, coverage 0.703 instead of 0.752).
+REF_SPEED, REF_ACCEL = 0.92, 0.6
 #: How far the reference may cut a corner at the corner speed [m].
 CORNER_DEVIATION = 0.25
 #: Shares of the bounds the QP enforces at its samples: between samples a quintic's
