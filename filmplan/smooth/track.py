@@ -67,7 +67,11 @@ _SETTINGS: dict[str, Any] = {
     "eps_rel": 1e-3,
     "rho": 0.1,
     "polishing": True,
-    "max_iter": 4000,  # a count, not a clock: plans stay deterministic
+    # A count, not a clock: plans stay deterministic. Solved calls took at most 832
+    # iterations in 99 % of cases (10 and 20 drones, 382 calls), infeasible ones up to
+    # the limit (39 % of the QP time at 4000): fail early, the next repair is cheaper.
+    "max_iter": 1500,
+    "eps_prim_inf": 1e-3,
     "warm_starting": True,
 }
 
