@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -20,7 +21,9 @@ from filmplan.generate import random_scene
 from filmplan.pipeline import plan
 from filmplan.scene import TimeSettings
 
-CONFIGS = [(10, 5, 0.05, 24), (20, 10, 0.075, 32), (50, 25, 0.10, 48)]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+#: The scenes of trajectory_timing.py.
+from trajectory_timing import CONFIGS  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:

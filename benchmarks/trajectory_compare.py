@@ -22,14 +22,9 @@ import numpy as np
 from filmplan.generate import random_scene
 from filmplan.pipeline import plan
 
-#: The paper's Table 1 rows (drones, actors, density, our map size), plus a dense one.
-CONFIGS = [
-    (3, 2, 0.07, 16),
-    (2, 2, 0.05, 16),
-    (3, 3, 0.05, 16),
-    (5, 5, 0.10, 24),
-    (10, 10, 0.15, 32),
-]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+#: The paper's Table 1 rows (drones, actors, density, our map size).
+from table1_quick import CONFIGS  # noqa: E402
 
 
 def fd_dynamics(drones: np.ndarray) -> tuple[float, float]:

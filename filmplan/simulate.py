@@ -36,7 +36,7 @@ from filmplan.mapf import (
 from filmplan.obstacles import actor_blocks
 from filmplan.scene import PlannerSettings, Scene
 from filmplan.smooth import Flight, FlightStage, hover
-from filmplan.smooth.stage import BOX_MARGIN, BRAKE
+from filmplan.smooth.stage import BOX_MARGIN, BRAKE, border_cells, stopping_point
 from filmplan.spline import PiecewisePolynomial
 from filmplan.viewpoints import make_viewpoints, ring_viewpoints, viewpoint_tracks
 
@@ -214,25 +214,6 @@ def _routes(env: GridEnvironment, pl: PlannerSettings) -> MAPFResult:
     return replace(chosen, stats=total, fallback_from=best.status)
 
 
-def _heading_cell(
-    grid: Grid, own: int, p: np.ndarray, v: np.ndarray, brake: float, reach: float
-) -> int | None:
-    """The free 4-neighbour of ``own`` a drone at ``p`` moving at ``v`` cannot avoid
-    entering: its stopping point at deceleration ``brake`` comes within ``reach`` of that
-    border (the corridor shrink); None if it can stop well inside its cell."""
-    stop = p + v * np.linalg.norm(v) / (2.0 * brake)
-    i, j = grid.cell(own)
-    s = grid.cell_size
-    best, excess = None, 0.0
-    for axis, (lo, hi) in enumerate(((i * s, (i + 1) * s), (j * s, (j + 1) * s))):
-        for sign, over in ((-1, lo + reach - stop[axis]), (1, stop[axis] - (hi - reach))):
-            if over > excess:
-                ni, nj = (i + sign, j) if axis == 0 else (i, j + sign)
-                if 0 <= ni < grid.width and 0 <= nj < grid.height and not grid.blocked[nj, ni]:
-                    best, excess = grid.vertex(ni, nj), over
-    return best
-
-
 def _start_cells(
     grid: Grid,
     passable: np.ndarray,
@@ -255,9 +236,13 @@ def _start_cells(
     for (x, y), v in zip(xy, velocity, strict=True):
         own = grid.vertex(*grid.cell_of(float(x), float(y)))
         options = []
-        heading = _heading_cell(grid, own, np.array([x, y]), v, brake, reach)
-        if heading is not None and passable[heading]:
-            options.append(heading)
+        # The neighbour the drone cannot avoid entering: its stopping point comes within
+        # ``reach`` of that border (the corridor shrink), furthest past it.
+        ahead = border_cells(grid, own, stopping_point(np.array([x, y]), v, brake), reach)
+        if ahead:
+            heading = max(ahead, key=ahead.__getitem__)
+            if passable[heading]:
+                options.append(heading)
         options.append(own)
         options += sorted(
             (v for v in grid.neighbours(own) if passable[v]),

@@ -85,6 +85,22 @@ def _leg_profile(
     return s, np.concatenate([[0.0], np.cumsum(dt)])
 
 
+def _monotone_reach(pts: np.ndarray, idx: list[int], n: int) -> int:
+    """The last position ``m`` in ``idx`` such that the route from ``pts[idx[n]]`` to
+    ``pts[idx[m]]`` never reverses in x nor in y (``idx`` lists one point per move)."""
+    signs = [0.0, 0.0]
+    m = n
+    while m + 1 < len(idx):
+        step = pts[idx[m + 1]] - pts[idx[m]]
+        for c in (0, 1):
+            if abs(step[c]) > 1e-12:
+                if signs[c] and np.sign(step[c]) != signs[c]:
+                    return m
+                signs[c] = float(np.sign(step[c]))
+        m += 1
+    return m
+
+
 def retime(
     points: np.ndarray,
     step_t: np.ndarray,
@@ -169,14 +185,10 @@ def retime(
         while n < len(idx) - 1:
             far = n + 1
             if shortcut is not None:
-                for cand in range(len(idx) - 1, n + 1, -1):
-                    # Only a staircase (monotone in x and in y) may be pulled straight:
-                    # a route that turns back must be flown as it is.
-                    step = np.diff(pts[idx[n] : idx[cand] + 1], axis=0)
-                    monotone = all(
-                        np.all(step[:, c] >= -1e-12) or np.all(step[:, c] <= 1e-12) for c in (0, 1)
-                    )
-                    if monotone and shortcut(idx[n], idx[cand]):
+                # Only a staircase (monotone in x and in y) may be pulled straight: a
+                # route that turns back must be flown as it is.
+                for cand in range(_monotone_reach(pts, idx, n), n + 1, -1):
+                    if shortcut(idx[n], idx[cand]):
                         far = cand
                         break
             keep.add(idx[far])

@@ -62,8 +62,10 @@ __all__ = [
     "Flight",
     "FlightStage",
     "Window",
+    "border_cells",
     "dynamics_ok",
     "hover",
+    "stopping_point",
 ]
 
 #: QP samples per piece (both ends included).
@@ -140,6 +142,27 @@ class Window:
     timing: dict
     qp_solves: int
     qp_status: dict
+
+
+def stopping_point(p: np.ndarray, v: np.ndarray, brake: float) -> np.ndarray:
+    """Where a point at ``p`` [m] moving at ``v`` [m/s] stops, braking at ``brake`` [m/s^2]."""
+    return p + v * np.linalg.norm(v) / (2.0 * brake)
+
+
+def border_cells(grid: Grid, own: int, p: np.ndarray, reach: float) -> dict[int, float]:
+    """Free 4-neighbours of cell ``own`` whose shared border ``p`` [m] comes within
+    ``reach`` [m] of (or crosses), each with by how much: ``reach`` minus the gap [m].
+    In the order -x, +x, -y, +y."""
+    i, j = grid.cell(own)
+    s = grid.cell_size
+    fx, fy = p[0] - i * s, p[1] - j * s
+    out: dict[int, float] = {}
+    for di, dj, gap in ((-1, 0, fx), (1, 0, s - fx), (0, -1, fy), (0, 1, s - fy)):
+        ii, jj = i + di, j + dj
+        if gap < reach and 0 <= ii < grid.width and 0 <= jj < grid.height:
+            if not grid.blocked[jj, ii]:
+                out[grid.vertex(ii, jj)] = float(reach - gap)
+    return out
 
 
 def hover(t0: float, t1: float, state: np.ndarray) -> PiecewisePolynomial:
@@ -251,8 +274,11 @@ class FlightStage:
             pair = frozenset((cells[i], cells[j]))
             if i == 0:
                 own = grid.vertex(*grid.cell_of(float(start[0]), float(start[1])))
-                stop = start + velocity * np.linalg.norm(velocity) / (2.0 * BRAKE * self.max_accel)
-                near = self._near_cells(start, own) | self._near_cells(stop, own)
+                stop = stopping_point(start, velocity, BRAKE * self.max_accel)
+                reach = self.radius + BOX_MARGIN
+                near = frozenset(border_cells(grid, own, start, reach)) | frozenset(
+                    border_cells(grid, own, stop, reach)
+                )
                 lo, hi = self._box(pair)  # free: the reference only shortcuts free boxes
                 for extra in (near | {own}, frozenset({own})):
                     try:
@@ -285,20 +311,6 @@ class FlightStage:
             return not grid.blocked[rows, cols].any()
 
         return free
-
-    def _near_cells(self, p: np.ndarray, own: int) -> frozenset[int]:
-        """Free 4-neighbours of ``own`` whose border ``p`` is within the shrink of."""
-        grid, reach = self.grid, self.radius + BOX_MARGIN
-        i, j = grid.cell(own)
-        s = grid.cell_size
-        fx, fy = p[0] - i * s, p[1] - j * s
-        out = set()
-        for di, dj, gap in ((-1, 0, fx), (1, 0, s - fx), (0, -1, fy), (0, 1, s - fy)):
-            ii, jj = i + di, j + dj
-            if gap < reach and 0 <= ii < grid.width and 0 <= jj < grid.height:
-                if not grid.blocked[jj, ii]:
-                    out.add(grid.vertex(ii, jj))
-        return frozenset(out)
 
     # ----------------------------------------------------------------- one re-plan
     def window(
@@ -382,7 +394,6 @@ class FlightStage:
             timing["fcl"] += time.perf_counter() - c0
             return cert.ok
 
-        held = {d: _tail(previous[d].spline, t0, t1) for d in range(m)}
         accepted: dict[int, tuple[Flight, np.ndarray]] = {}
         holds: set[int] = set()
         queue = list(range(m))
@@ -410,7 +421,7 @@ class FlightStage:
                 solves += used
             if flight is None:
                 holds.add(d)
-                spline = held[d]
+                spline = _tail(previous[d].spline, t0, t1)
                 ok = dynamics_ok(spline, self.max_speed, self.max_accel, self.altitude)
                 holds_only = {j: v for j, v in accepted.items() if j in holds}
                 ok = ok and certified(d, spline, holds_only)

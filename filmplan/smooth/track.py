@@ -147,6 +147,9 @@ class _Layout:
     basis: np.ndarray  # (3, S, k + 1): d^m/dt^m of the piece's basis at the samples
     n_ctrl: int
     n_vars: int
+    exact_rows: np.ndarray  # the rows of _EXACT
+    exact_A: np.ndarray  # (rows, n_vars) dense
+    exact_fix: np.ndarray  # (n_vars, rows): A' (A A')^-1, the least-change correction
 
 
 def _layout(
@@ -250,6 +253,8 @@ def _layout(
     sep = blocks["sep"]
     offset = sum(d.size for name, d, _ in rows if blocks[name].start < sep.start)
     sep_index = position[offset : offset + (sep.stop - sep.start) * 2 * k1]
+    exact_rows = np.concatenate([np.arange(r0)[blocks[b]] for b in _EXACT])
+    exact_A = A[exact_rows].toarray()
     return _Layout(
         P=sp.triu(P, format="csc"),
         A=A,
@@ -258,6 +263,9 @@ def _layout(
         basis=basis,
         n_ctrl=n_ctrl,
         n_vars=n_vars,
+        exact_rows=exact_rows,
+        exact_A=exact_A,
+        exact_fix=exact_A.T @ np.linalg.inv(exact_A @ exact_A.T),
     )
 
 
@@ -436,10 +444,7 @@ def track_reference(
         # change of the control points that makes the start and the terminal rest exact
         # moves the rest of the spline by about the same 1e-4 (the checks that follow
         # run on the corrected spline).
-        rows = np.concatenate([np.arange(lay.A.shape[0])[lay.blocks[b]] for b in _EXACT])
-        Ae = lay.A[rows].toarray()
-        resid = lo[rows] - Ae @ x
-        x = x + Ae.T @ np.linalg.solve(Ae @ Ae.T, resid)
+        x = x + lay.exact_fix @ (lo[lay.exact_rows] - lay.exact_A @ x)
         ws.x = x.copy()
         ws.t0 = t0
         spline = control_to_spline(ws.x.reshape(_AXES, lay.n_ctrl), t0, dt, degree)
