@@ -44,6 +44,8 @@ __all__ = [
     "KEY_COLUMNS",
     "MAIN_METRICS",
     "PAPER_TRACKING",
+    "PAPER_TABLE1",
+    "paper_markdown",
     "report_rows",
     "columns",
     "write_csv",
@@ -80,6 +82,22 @@ MAIN_METRICS = (
 )
 #: The paper's tracking accuracy against obstacle density: (density, accuracy).
 PAPER_TRACKING = ((0.0, 1.0), (0.05, 1.0), (0.10, 1.0), (0.15, 1.0), (0.20, 0.78))
+#: The paper's Table 1 per (agents, actors, obstacle density): initial viewpoints, actors'
+#: total cost, agents' total cost, nodes expanded (one run each; its maps are unpublished).
+PAPER_TABLE1 = {
+    (3, 2, 0.07): (24, 15, 59, 2),
+    (2, 2, 0.05): (20, 27, 44, 3),
+    (3, 3, 0.05): (33, 23, 65, 3),
+    (5, 5, 0.10): (51, 34, 63, 5),
+    (10, 10, 0.15): (91, 89, 141, 7),
+}
+#: Table 1's columns, as (paper tuple index, column, heading).
+_PAPER_COLUMNS = (
+    (0, "initial_viewpoints", "initial viewpoints"),
+    (1, "actors_total_cost", "actors' cost [m]"),
+    (2, "agents_total_cost", "agents' cost [m]"),
+    (3, "nodes_expanded", "nodes expanded"),
+)
 _LABELS = {
     "drones": "drones",
     "actors": "actors",
@@ -229,11 +247,128 @@ def summary_markdown(config: BatchConfig, rows: Sequence[dict], *, command: str 
         if r["status"] != "ok":
             k = (str(r.get("error_type")), str(r.get("error")))
             errors[k] = errors.get(k, 0) + 1
+    paper = paper_markdown(config, rows)
+    if paper:
+        lines += ["", paper.rstrip("\n")]
     if errors:
         lines += ["", "## Failed runs", "", "| runs | error |", "|---|---|"]
         for (typ, msg), n in sorted(errors.items(), key=lambda kv: -kv[1])[:20]:
             lines.append(f"| {n} | {typ}: {msg.replace('|', '/')} |")
     return "\n".join(lines) + "\n"
+
+
+def _ok_values(rows: Sequence[dict], key: str) -> np.ndarray:
+    return np.array(
+        [r[key] for r in rows if r["status"] == "ok" and r.get(key) is not None], dtype=float
+    )
+
+
+def _paper_cell(v: np.ndarray, paper: float, fmt: str) -> str:
+    """``paper · mean ± std · median [p10, p90] · share of runs at or below the paper``."""
+    if v.size == 0:
+        return f"{paper:g} · –"
+    p10, med, p90 = np.percentile(v, [10, 50, 90])
+    f = fmt.format
+    return (
+        f"{paper:g} · {f(v.mean())} ± {f(v.std())} · {f(med)} [{f(p10)}, {f(p90)}] · "
+        f"{np.mean(v <= paper):.0%}"
+    )
+
+
+def paper_markdown(config: BatchConfig, rows: Sequence[dict]) -> str:
+    """The batch's runs next to the paper's published numbers, where they compare.
+
+    Two sections, each only when the batch has matching runs:
+
+    - **Table 1**: for every scenario with the (drones, actors, density) of a row of
+      :data:`PAPER_TABLE1`, per method, each Table 1 column as ``paper · mean ± std ·
+      median [p10, p90] · the share of runs at or below the paper's figure``.
+    - **Tracking accuracy**: per obstacle density of :data:`PAPER_TRACKING` present in the
+      batch for a (drones, actors) pair run at two densities or more, per method, the
+      paper's accuracy next to filmplan's ``tracking_accuracy`` and ``coverage`` (mean
+      ± std, and the share of runs reaching the paper's figure).
+
+    Returns
+    -------
+    str
+        Markdown (empty when nothing compares).
+    """
+    groups: dict[tuple, list[dict]] = {}
+    for r in rows:
+        groups.setdefault((r["drones"], r["actors"], r["density"], r["method"]), []).append(r)
+    names = [m.name for m in config.methods]
+    lines: list[str] = []
+    table1 = [
+        (k, groups[k]) for key in PAPER_TABLE1 for k in sorted(g for g in groups if g[:3] == key)
+    ]
+    if table1:
+        lines += [
+            "## Against the paper's Table 1",
+            "",
+            "Each cell: the paper's figure · filmplan's mean ± std · median [p10, p90] · the "
+            "share of filmplan's runs at or below the paper's figure. The paper reports one "
+            "run per row on unpublished maps, so read where its figure falls in filmplan's "
+            "distribution, not the difference of two numbers.",
+            "",
+            "| drones/actors/density | method | n ok | "
+            + " | ".join(h for _, _, h in _PAPER_COLUMNS)
+            + " |",
+            "|" + "---|" * (3 + len(_PAPER_COLUMNS)),
+        ]
+        table1.sort(key=lambda kv: (list(PAPER_TABLE1).index(kv[0][:3]), names.index(kv[0][3])))
+        for (d, a, dens, method), group in table1:
+            paper = PAPER_TABLE1[(d, a, dens)]
+            fmt = "{:.0f}"
+            cells = [
+                _paper_cell(_ok_values(group, col), paper[i], "{:.1f}" if i == 3 else fmt)
+                for i, col, _ in _PAPER_COLUMNS
+            ]
+            n_ok = sum(r["status"] == "ok" for r in group)
+            lines.append(
+                f"| {d}/{a}/{100 * dens:g} % | {method} | {n_ok} | " + " | ".join(cells) + " |"
+            )
+        lines.append("")
+    paper_density = dict(PAPER_TRACKING)
+    sweep = sorted(
+        (k for k in groups if any(abs(k[2] - p) < 1e-9 for p in paper_density)),
+        key=lambda k: (k[0], k[1], k[2], names.index(k[3])),
+    )
+    densities: dict[tuple, set] = {}
+    for d, a, dens, _ in sweep:
+        densities.setdefault((d, a), set()).add(dens)
+    sweep = [k for k in sweep if len(densities[k[:2]]) > 1]
+    if sweep:
+        lines += [
+            "## Against the paper's tracking accuracy",
+            "",
+            "The paper: 100 % tracking up to 15 % obstacle density, 78 % at 20 % (10 agents, "
+            "10 actors). filmplan's `tracking_accuracy` is the paper's measure (the share of "
+            "(actor, re-plan) pairs whose actor the assignment gives a camera); `coverage` "
+            "is the stricter one, over every sample of the flown shot (range, field of view "
+            "and line of sight). Cells: mean ± std · share of runs at or above the paper.",
+            "",
+            "| drones/actors | density | method | n ok | paper | tracking accuracy | coverage |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for d, a, dens, method in sweep:
+            group = groups[(d, a, dens, method)]
+            paper = next(v for p, v in paper_density.items() if abs(dens - p) < 1e-9)
+            cells = []
+            for col in ("tracking_accuracy", "coverage"):
+                v = _ok_values(group, col)
+                cells.append(
+                    f"{v.mean():.3f} ± {v.std():.3f} · {np.mean(v >= paper - 1e-9):.0%}"
+                    if v.size
+                    else "–"
+                )
+            n_ok = sum(r["status"] == "ok" for r in group)
+            lines.append(
+                f"| {d}/{a} | {100 * dens:g} % | {method} | {n_ok} | {paper:.2f} | "
+                + " | ".join(cells)
+                + " |"
+            )
+        lines.append("")
+    return "\n".join(lines)
 
 
 # --------------------------------------------------------------------------- plots
@@ -434,7 +569,8 @@ def _readme(config: BatchConfig, rows: Sequence[dict], files: Sequence[Path], co
         "`filmplan batch` resumes from it",
         "runs.csv": "the rows as a tidy table, one per run, sorted by scenario, method, seed",
         "runs.parquet": "the same table as Parquet",
-        "summary.md": "mean ± std per configuration and method",
+        "summary.md": "mean ± std per configuration and method; the paper's figures "
+        "next to them where they compare",
         "config.yaml": f"copy of the config (`{config.source}`)",
         "coverage_vs_density.png": "coverage and tracking accuracy vs obstacle density, "
         "the paper's tracking accuracy marked",
@@ -453,6 +589,7 @@ def _readme(config: BatchConfig, rows: Sequence[dict], files: Sequence[Path], co
         f"{len(rows)} of {len(config.runs())} runs stored, {n_failed} failed. "
         "Row format and resume rules: filmplan's `docs/batch.md`.",
         "",
+        *([config.description.strip(), ""] if config.description else []),
         "| file | what |",
         "|---|---|",
     ]

@@ -18,12 +18,15 @@ from __future__ import annotations
 import logging
 import math
 import time as _time
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from functools import partial
 
 import numpy as np
 
 from filmplan.assign import Assignment, assign_ilp, assign_ring_greedy
 from filmplan.collision import ObstacleWorld
+from filmplan.errors import SceneError
 from filmplan.grid import UNREACHABLE, Grid
 from filmplan.mapf import (
     GridEnvironment,
@@ -214,6 +217,69 @@ def _routes(env: GridEnvironment, pl: PlannerSettings) -> MAPFResult:
     return replace(chosen, stats=total, fallback_from=best.status)
 
 
+#: The evasive route keeps this many steps away (before and after) from the actors' cells.
+DODGE_STEPS = 2
+
+
+def evasive_route(
+    grid: Grid,
+    passable: np.ndarray,
+    starts: Sequence[int],
+    goals: Sequence[Sequence[int]],
+    blocked_vertices: tuple[frozenset[int], ...],
+    blocked_edges: tuple[frozenset[tuple[int, int]], ...],
+    steps: int,
+    d: int,
+    occupied: Sequence[frozenset[int]],
+) -> list[int] | None:
+    """A route for drone ``d`` that keeps well clear of the actors, or None.
+
+    The flight stage asks for it when no flight on the drone's CBS route passes: such a
+    route asks for a dodge that is only just in time on the grid (an actor walking over
+    the drone's cell the step after it leaves, or a reversal), which the drone cannot
+    fly from its state. This one is prioritized planning's safe search for the drone
+    alone from ``starts[d]`` towards its goal track ``goals[d]`` (the re-plan's search
+    starts and tracks), with the actors' vertex blocks widened to
+    ``DODGE_STEPS`` steps either side (after step 0) and the cells of the drones already
+    accepted (``occupied[k]``, step ``k``) blocked too.
+
+    Returns
+    -------
+    list of int or None
+        ``steps + 1`` vertices from ``start``; None if the search cannot keep the drone
+        safe (its start run over) or the goal track is unusable.
+    """
+    start, n = starts[d], len(blocked_vertices)
+
+    def at(k: int) -> frozenset[int]:
+        return blocked_vertices[min(k, n - 1)]
+
+    widened = [at(0)] + [
+        frozenset().union(
+            *(at(j) for j in range(max(1, k - DODGE_STEPS), k + DODGE_STEPS + 1)),
+            occupied[min(k, len(occupied) - 1)],
+        )
+        - {start if k == 0 else -1}
+        for k in range(1, steps + 1)
+    ]
+    try:
+        env = GridEnvironment(
+            grid,
+            [start],
+            [goals[d]],
+            passable=passable,
+            blocked_vertices=widened,
+            blocked_edges=blocked_edges,
+        )
+    except SceneError:
+        return None
+    result = solve_prioritized(env, safe=True)
+    if result.unsafe_agents:
+        return None
+    path = result.paths[0]
+    return [int(path[min(k, len(path) - 1)]) for k in range(steps + 1)]
+
+
 def _start_cells(
     grid: Grid,
     passable: np.ndarray,
@@ -366,8 +432,19 @@ def run_online(scene: Scene) -> Execution:
             )
             look = np.array([-1 if a is None else a for a in assignment.actor])
             win = stage.window(
-                t0, H, paths, states, flights, z_target, look, film, actors_at, radii
+                t0,
+                H,
+                paths,
+                states,
+                flights,
+                z_target,
+                look,
+                film,
+                actors_at,
+                radii,
+                reroute=partial(evasive_route, grid, passable, cur, goals, blocked_v, blocked_e, H),
             )
+            paths = [list(r) for r in win.routes]
             flights = list(win.flights)
             t_end = t0 + steps * tm.dt
             step_t = t0 + tm.dt * np.arange(1, steps + 1)

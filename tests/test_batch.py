@@ -27,7 +27,7 @@ from filmplan.batch import (
 )
 from filmplan.cli import main
 from filmplan.errors import SceneError
-from filmplan.report import KEY_COLUMNS, write_report
+from filmplan.report import KEY_COLUMNS, PAPER_TABLE1, paper_markdown, write_report
 
 ROOT = Path(__file__).parents[1]
 
@@ -474,3 +474,48 @@ def test_plots_follow_the_axes_the_data_varies_along(tmp_path):
     assert "| 2 | 1 | ilp | 2 | 1 | 0.900 ± 0.000 | 1.000 ± 0.000 | 21.0 ± 0.0 |" in summary
     assert "| 4 | 3 | rg | 2 | 0 | " in summary
     assert "| 1 | InfeasibleError: no room |" in summary
+
+
+def test_paper_comparison_places_the_papers_figures_in_the_runs_spread(tmp_path):
+    # Hand-made rows: 2/2/5 % (a Table 1 row) with agents' cost 40 + seed, seeds 0..9,
+    # so the paper's 44 has 5 of the 10 runs (40..44) at or below it; 10/10 at two
+    # densities, tracking 1.0 at 15 % and 0.7 at 20 % (paper: 1.0, 0.78).
+    cfg = parse_config(
+        {
+            "configurations": [
+                {"drones": 2, "actors": 2, "density": 0.05},
+                {"drones": 10, "actors": 10, "density": 0.15},
+                {"drones": 10, "actors": 10, "density": 0.20},
+            ],
+            "seeds": {"start": 0, "count": 10},
+            "methods": [{"name": "ilp", "planner": {"assignment": "ilp"}}],
+        },
+        name="made-up",
+    )
+    rows = []
+    for run in cfg.runs():
+        s = run.scenario
+        rows.append(
+            {
+                **batch.key_row(run),
+                "status": "ok",
+                "initial_viewpoints": 20,
+                "actors_total_cost": 27.0,
+                "agents_total_cost": 40.0 + run.seed,
+                "nodes_expanded": 3,
+                "tracking_accuracy": 1.0 if s.density < 0.2 else 0.7,
+                "coverage": 0.9,
+            }
+        )
+    assert PAPER_TABLE1[(2, 2, 0.05)] == (20, 27, 44, 3)
+    text = paper_markdown(cfg, rows)
+    assert (
+        "| 2/2/5 % | ilp | 10 | 20 · 20 ± 0 · 20 [20, 20] · 100% | 27 · 27 ± 0 · 27 [27, 27] "
+        "· 100% | 44 · 44 ± 3 · 44 [41, 48] · 50% | 3 · 3.0 ± 0.0 · 3.0 [3.0, 3.0] · 100% |"
+    ) in text
+    # The 10/10 rows are Table 1 only at 15 %; the tracking section has both densities.
+    assert "| 10/10/20 % |" not in text
+    assert "| 10/10 | 15 % | ilp | 10 | 1.00 | 1.000 ± 0.000 · 100% | 0.900 ± 0.000 · 0% |" in text
+    assert "| 10/10 | 20 % | ilp | 10 | 0.78 | 0.700 ± 0.000 · 0% | 0.900 ± 0.000 · 100% |" in text
+    # A 2/2 pair at one density only has no tracking rows.
+    assert "| 2/2 | 5 % |" not in text

@@ -112,7 +112,7 @@ def test_random_small_worlds_give_valid_plans(drones, actors, density, actor_spe
 
 
 # --------------------------------------------------------------------------- dynamics
-SOURCES = {"qp", "qp_scp", "stretched", "refined", "held"}
+SOURCES = {"qp", "qp_scp", "stretched", "refined", "rerouted", "held"}
 RANDOM = [(2, 2, 0.1, 0), (3, 2, 0.15, 1), (2, 1, 0.2, 2)]  # drones, actors, density, seed
 
 

@@ -6,7 +6,7 @@ from filmplan.grid import Grid
 from filmplan.mapf import GridEnvironment, solve_cbs, validate_paths
 from filmplan.pipeline import plan
 from filmplan.scene import PlannerSettings, parse_scene
-from filmplan.simulate import SAMPLE_DT, _routes, run_online, sample
+from filmplan.simulate import DODGE_STEPS, SAMPLE_DT, _routes, evasive_route, run_online, sample
 
 
 def _swap_env():
@@ -38,7 +38,9 @@ def test_run_online_and_sample(scene_dict):
     # Consecutive cells are equal or 4-adjacent: one cell per step at most.
     for d in range(2):
         cells = [scene.grid.cell(int(v)) for v in ex.routes[d]]
-        assert all(abs(a[0] - b[0]) + abs(a[1] - b[1]) <= 1 for a, b in zip(cells, cells[1:], strict=False))
+        assert all(
+            abs(a[0] - b[0]) + abs(a[1] - b[1]) <= 1 for a, b in zip(cells, cells[1:], strict=False)
+        )
     lo, hi = scene.drones.altitude
     assert ((ex.altitude >= lo - 1e-9) & (ex.altitude <= hi + 1e-9)).all()
     times, drones, actors = sample(scene, ex)
@@ -64,4 +66,31 @@ def test_yaw_points_at_the_filmed_actor(scene_dict):
                 continue
             rel = p.actors[a, k, 1:3] - p.drones[d, k, 1:3]
             if np.hypot(*rel) > 1e-9:
-                assert abs(np.angle(np.exp(1j * (np.arctan2(rel[1], rel[0]) - p.drones[d, k, 4])))) < 1e-5
+                assert (
+                    abs(np.angle(np.exp(1j * (np.arctan2(rel[1], rel[0]) - p.drones[d, k, 4]))))
+                    < 1e-5
+                )
+
+
+def test_evasive_route_keeps_dodge_steps_away_from_the_actors_and_the_accepted():
+    # A corridor 0..6 with a side pocket above vertex 3 (vertex 10). The drone rests on 3;
+    # an actor walks in from the left, over 2 at step 3 and 3 at step 4. The CBS rule
+    # only asks the drone off 3 at step 4; the evasive route must be off every cell the
+    # actor is on within DODGE_STEPS steps, and off the cells the accepted drones hold.
+    g = Grid.from_rows([".......", "@@@.@@@"])
+    passable = ~g.blocked.ravel()
+    actor = {1: 0, 2: 1, 3: 2, 4: 3, 5: 4, 6: 5, 7: 6}  # step -> actor vertex
+    blocked = tuple(frozenset({actor[k]}) if k in actor else frozenset() for k in range(9))
+    edges = tuple(frozenset() for _ in range(9))
+    occupied = [frozenset({6}) for _ in range(9)]  # an accepted drone parked on 6
+    route = evasive_route(g, passable, [3], [[3] * 9], blocked, edges, 8, 0, occupied)
+    assert route is not None and route[0] == 3 and len(route) == 9
+    for k in range(1, 9):
+        near = {actor[j] for j in range(k - DODGE_STEPS, k + DODGE_STEPS + 1) if j in actor}
+        assert route[k] not in near | occupied[k], (k, route)
+        assert route[k] == route[k - 1] or route[k] in g.neighbours(route[k - 1])
+    # The only place to wait is the pocket; the drone goes back to its goal at the end.
+    assert 10 in route and route[-1] == 3
+    # Nowhere to go (pocket blocked too, actor everywhere): no evasive route.
+    passable[10] = False
+    assert evasive_route(g, passable, [3], [[3] * 9], blocked, edges, 8, 0, occupied) is None

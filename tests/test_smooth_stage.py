@@ -29,7 +29,7 @@ from filmplan.smooth.track import TrackingResult, sample_points
 from filmplan.spline import PiecewisePolynomial
 
 SCENES = Path(__file__).parent / "scenes"
-SOURCES = {"qp", "qp_scp", "stretched", "refined", "held"}
+SOURCES = {"qp", "qp_scp", "stretched", "refined", "rerouted", "held"}
 
 
 class _Spy:
@@ -39,8 +39,8 @@ class _Spy:
         self.calls: list[tuple[FlightStage, tuple, object]] = []
         self.original = FlightStage.window
 
-    def __call__(self, stage, *args):
-        win = self.original(stage, *args)
+    def __call__(self, stage, *args, **kwargs):
+        win = self.original(stage, *args, **kwargs)
         self.calls.append((stage, copy.deepcopy(args[:5]) + args[5:], win))
         return win
 
@@ -48,7 +48,7 @@ class _Spy:
 def _record(scene):
     spy = _Spy()
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(FlightStage, "window", lambda self, *a: spy(self, *a))
+        mp.setattr(FlightStage, "window", lambda self, *a, **k: spy(self, *a, **k))
         ex = run_online(scene)
     return ex, spy.calls
 
@@ -533,3 +533,30 @@ def test_flight_is_frozen_and_certified_by_default():
     assert f.certified is True
     with pytest.raises(FrozenInstanceError):
         f.source = "held"  # type: ignore[misc]
+
+
+def test_a_drone_trapped_by_an_actor_is_rerouted_instead_of_run_over(monkeypatch):
+    # Table 1's 10/10/15 % configuration, seed 19 (found by results/table1): drone d5
+    # rests in a dead-end cell an actor walks over at t = 3 s. The CBS route dodges at
+    # the last moment with a reversal no flight from rest can follow, so every attempt
+    # fails; without the evasive route it was held on its start and run over.
+    from dataclasses import replace
+
+    import filmplan.simulate as simulate
+    from filmplan.generate import random_scene
+    from filmplan.pipeline import plan
+    from filmplan.scene import TimeSettings
+
+    scene = random_scene(
+        10, 10, 0.15, size=32, seed=19, actor_speed=1.0, max_speed=2.0,
+        time=TimeSettings(duration=20.0),
+    )  # fmt: skip
+    scene = replace(scene, time=replace(scene.time, duration=4.0))
+    m = plan(scene).metrics
+    assert m["trajectory_sources"].get("rerouted", 0) >= 1
+    assert m["collisions"] == 0 and m["certificate"]["ok"]
+    assert m["trajectory_sources"]["uncertified"] == 0
+    monkeypatch.setattr(simulate, "evasive_route", lambda *a, **k: None)
+    m = plan(scene).metrics
+    assert "rerouted" not in m["trajectory_sources"]
+    assert m["collisions"] > 0 and not m["certificate"]["ok"]

@@ -4,7 +4,11 @@
 name: density-sweep
 description: >-
   10 drones filming 10 actors on 32 x 32 maps, obstacle density 0 to 25 %, 20 s shots,
-  20 seeds per density.
+  20 seeds per density, filmplan's default planner (smoothed, certified flights). The
+  paper reports 100 % tracking accuracy up to 15 % density and 78 % at 20 %; filmplan
+  reports that measure (tracking accuracy: the share of actor/re-plan pairs given a
+  camera) and the stricter coverage of every flown sample (range, field of view and
+  line of sight).
 grid:
   drones: 10
   actors: 10

@@ -29,6 +29,13 @@ and accepts the first that passes both checks:
   margin ``max_accel CERT_DT^2 / 4`` that bounds how far two splines can leave their
   chords between samples.
 
+When none passes on the CBS route and the loop gives a ``reroute``, the drone asks it
+for an evasive route (the online loop's: a single-agent search that keeps away from the
+cells the actors are in within ``DODGE_STEPS`` steps either side and from the cells of
+the drones accepted so far, :func:`filmplan.simulate.evasive_route`) and tries the same
+attempts on it (``rerouted``). It is what moves a drone out of the way of an actor
+when the CBS route's last-moment dodge is not flyable from its state.
+
 A drone for which none passes keeps flying the flight it was given at the previous
 re-plan (``held``): certified then over its own horizon against the same actors, the
 obstacles and every drone of that re-plan, and ending at rest; after its end it hovers.
@@ -44,7 +51,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import partial
 
 import numpy as np
@@ -110,8 +117,10 @@ class Flight:
         ``D = 4`` (x, y, z [m], yaw [rad]) from the re-plan time to the horizon's end; at
         rest at its end (held after it).
     source : str
-        ``"qp"``, ``"qp_scp"``, ``"stretched"``, ``"refined"``, ``"held"`` (the previous
-        flight kept) or ``"start"`` (resting at the start, before the first re-plan).
+        ``"qp"``, ``"qp_scp"``, ``"stretched"``, ``"refined"``, ``"rerouted"`` (one of
+        those on the evasive route, when none passed on the CBS route), ``"held"`` (the
+        previous flight kept) or ``"start"`` (resting at the start, before the first
+        re-plan).
     certified : bool
         Whether the flight passed the dynamics check and the certificate.
     """
@@ -136,12 +145,15 @@ class Window:
         QPs solved (every attempt).
     qp_status : dict
         OSQP statuses counted.
+    routes : tuple of tuple of int
+        The route each flight follows: the CBS route, or the evasive one (``rerouted``).
     """
 
     flights: tuple[Flight, ...]
     timing: dict
     qp_solves: int
     qp_status: dict
+    routes: tuple[tuple[int, ...], ...]
 
 
 def stopping_point(p: np.ndarray, v: np.ndarray, brake: float) -> np.ndarray:
@@ -325,6 +337,7 @@ class FlightStage:
         film_distance: np.ndarray,
         actors_at: Callable[[np.ndarray], np.ndarray],
         actor_radii: np.ndarray,
+        reroute: Callable[[int, list[frozenset[int]]], Sequence[int] | None] | None = None,
     ) -> Window:
         """Plan and certify every drone's flight for the horizon ``[t0, t0 + steps dt]``.
 
@@ -351,6 +364,11 @@ class FlightStage:
             ``times -> (n, ..., 2)`` actor positions [m].
         actor_radii : numpy.ndarray
             ``(n,)`` [m].
+        reroute : callable, optional
+            ``(d, occupied) -> route or None``: an evasive route for drone ``d`` (``steps
+            + 1`` vertices from its cell) that avoids ``occupied[k]``, the cells the
+            drones accepted so far are in at step ``k``. Asked for a drone none of whose
+            attempts passes on its CBS route, before it is held.
 
         Returns
         -------
@@ -396,17 +414,13 @@ class FlightStage:
 
         accepted: dict[int, tuple[Flight, np.ndarray]] = {}
         holds: set[int] = set()
+        used_routes = [tuple(int(v) for v in r) for r in routes]
         queue = list(range(m))
         while queue:
             d = queue.pop(0)
             flight = None
             if d not in holds:
-                flight, used = self._plan_one(
-                    d,
-                    t0,
-                    steps,
-                    ts,
-                    routes[d],
+                rest = (
                     states[d],
                     float(z_target[d]),
                     int(look_at[d]),
@@ -418,8 +432,21 @@ class FlightStage:
                     timing,
                     status,
                 )
+                flight, used = self._plan_one(d, t0, steps, ts, routes[d], *rest)
                 solves += used
+                if flight is None and reroute is not None:
+                    occupied = self._occupied(
+                        [f.spline for j, (f, _) in sorted(accepted.items())], t0, steps
+                    )
+                    alt = reroute(d, occupied)
+                    if alt is not None and tuple(alt) != tuple(routes[d]):
+                        flight, used = self._plan_one(d, t0, steps, ts, alt, *rest)
+                        solves += used
+                        if flight is not None:
+                            flight = replace(flight, source="rerouted")
+                            used_routes[d] = tuple(int(v) for v in alt)
             if flight is None:
+                used_routes[d] = tuple(int(v) for v in routes[d])
                 holds.add(d)
                 spline = _tail(previous[d].spline, t0, t1)
                 ok = dynamics_ok(spline, self.max_speed, self.max_accel, self.altitude)
@@ -439,7 +466,25 @@ class FlightStage:
                 accepted[d] = (flight, cert_samples(flight.spline))
         flights = tuple(accepted[d][0] for d in range(m))
         timing["total"] = time.perf_counter() - clock
-        return Window(flights=flights, timing=timing, qp_solves=solves, qp_status=status)
+        return Window(
+            flights=flights,
+            timing=timing,
+            qp_solves=solves,
+            qp_status=status,
+            routes=tuple(used_routes),
+        )
+
+    def _occupied(
+        self, splines: Sequence[PiecewisePolynomial], t0: float, steps: int
+    ) -> list[frozenset[int]]:
+        """Per step ``k`` of the horizon, the cells ``splines`` are in at ``t0 + k dt`` and
+        half a step either side."""
+        ts = t0 + self.dt * np.arange(-0.5, steps + 0.75, 0.5)
+        cells = [self._cells(sp(np.clip(ts, t0, t0 + steps * self.dt))[:, :2]) for sp in splines]
+        return [
+            frozenset(c[i] for c in cells for i in (2 * k, 2 * k + 1, 2 * k + 2))
+            for k in range(steps + 1)
+        ]
 
     def _plan_one(
         self,
