@@ -566,7 +566,7 @@ def _readme(config: BatchConfig, rows: Sequence[dict], files: Sequence[Path], co
     n_failed = sum(r["status"] != "ok" for r in rows)
     what = {
         "runs.jsonl": "the store: one JSON row per finished run, append-only; "
-        "`filmplan batch` resumes from it",
+        "`filmplan batch` resumes from it (kept out of git: `runs.csv` holds the same rows)",
         "runs.csv": "the rows as a tidy table, one per run, sorted by scenario, method, seed",
         "runs.parquet": "the same table as Parquet",
         "summary.md": "mean ± std per configuration and method; the paper's figures "
