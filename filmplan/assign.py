@@ -401,8 +401,15 @@ def assign_ilp(
     n_constraints = len(rows) + len(cover_actors)
     try:
         with _quiet_solver():
+            # HiGHS' presolve took 3.7 of the 4.5 s of a 50-drone solve (45,325 binaries),
+            # whose root LP is already integral; without it the same optimum takes 1.1 s
+            # (10 drones: 0.16 -> 0.05 s).
             problem.solve(
-                solver=cp.HIGHS, verbose=False, time_limit=float(time_limit), mip_rel_gap=0.0
+                solver=cp.HIGHS,
+                verbose=False,
+                time_limit=float(time_limit),
+                mip_rel_gap=0.0,
+                presolve="off",
             )
     except cp.SolverError as exc:
         raise BackendError(f"HiGHS failed on the assignment ILP: {exc}") from None
