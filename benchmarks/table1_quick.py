@@ -19,6 +19,7 @@ import numpy as np
 
 from filmplan.generate import random_scene
 from filmplan.pipeline import plan
+from filmplan.report import PAPER_TABLE1
 
 #: (drones, actors, obstacle density, map size) — the paper's rows; map sizes are ours.
 CONFIGS = [
@@ -29,13 +30,7 @@ CONFIGS = [
     (10, 10, 0.15, 32),
 ]
 #: The paper's reported numbers: initial viewpoints, actors' cost, agents' cost, nodes.
-PAPER = {
-    (3, 2): (24, 15, 59, 2),
-    (2, 2): (20, 27, 44, 3),
-    (3, 3): (33, 23, 65, 3),
-    (5, 5): (51, 34, 63, 5),
-    (10, 10): (91, 89, 141, 7),
-}
+PAPER = {(d, a): row for (d, a, _), row in PAPER_TABLE1.items()}
 
 
 def run(seeds: int, duration: float) -> list[dict]:

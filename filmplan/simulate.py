@@ -259,7 +259,6 @@ def evasive_route(
             *(at(j) for j in range(max(1, k - DODGE_STEPS), k + DODGE_STEPS + 1)),
             occupied[min(k, len(occupied) - 1)],
         )
-        - {start if k == 0 else -1}
         for k in range(1, steps + 1)
     ]
     try:

@@ -418,7 +418,7 @@ class FlightStage:
         queue = list(range(m))
         while queue:
             d = queue.pop(0)
-            flight = None
+            flight, route = None, routes[d]
             if d not in holds:
                 rest = (
                     states[d],
@@ -432,21 +432,18 @@ class FlightStage:
                     timing,
                     status,
                 )
-                flight, used = self._plan_one(d, t0, steps, ts, routes[d], *rest)
+                flight, used = self._plan_one(d, t0, steps, ts, route, *rest)
                 solves += used
                 if flight is None and reroute is not None:
-                    occupied = self._occupied(
-                        [f.spline for j, (f, _) in sorted(accepted.items())], t0, steps
-                    )
+                    occupied = self._occupied([f.spline for f, _ in accepted.values()], t0, steps)
                     alt = reroute(d, occupied)
-                    if alt is not None and tuple(alt) != tuple(routes[d]):
+                    if alt is not None and tuple(alt) != tuple(route):
                         flight, used = self._plan_one(d, t0, steps, ts, alt, *rest)
                         solves += used
                         if flight is not None:
-                            flight = replace(flight, source="rerouted")
-                            used_routes[d] = tuple(int(v) for v in alt)
+                            flight, route = replace(flight, source="rerouted"), alt
+            used_routes[d] = tuple(int(v) for v in route)
             if flight is None:
-                used_routes[d] = tuple(int(v) for v in routes[d])
                 holds.add(d)
                 spline = _tail(previous[d].spline, t0, t1)
                 ok = dynamics_ok(spline, self.max_speed, self.max_accel, self.altitude)
