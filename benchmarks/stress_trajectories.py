@@ -201,6 +201,7 @@ def run_one(master: int, index: int) -> dict:
         "speed_violations": int(m["dynamics"]["speed_violations"]),
         "accel_violations": int(m["dynamics"]["accel_violations"]),
         "held": int(src.get("held", 0)),
+        "escape": int(src.get("escape", 0)),
         "uncertified": int(src.get("uncertified", 0)),
         "flights": int(sum(v for k, v in src.items() if k != "uncertified")),
         "sources": src,
@@ -282,6 +283,7 @@ def summary(recs: list[dict]) -> str:
         ("with uncertified flights", f"{count(lambda r: r['filmplan']['uncertified'] > 0)}"),
         ("with held flights", f"{count(lambda r: r['filmplan']['held'] > 0)}"),
         ("held flights total / flights", f"{held} / {flights}"),
+        ("escape flights total", f"{sum(r['filmplan'].get('escape', 0) for r in planned)}"),
         (
             "max FD speed / max_speed",
             f"{max((r['check']['vmax'] / r['params']['max_speed'] for r in planned), default=0):.4f}",  # noqa: E501
@@ -297,6 +299,13 @@ def summary(recs: list[dict]) -> str:
         (
             "wall per scene median / p95 / max [s]",
             f"{np.median(walls):.2f} / {np.percentile(walls, 95):.2f} / {walls.max():.2f}",
+        ),
+        (
+            "slowest scenes [s]",
+            ", ".join(
+                f"#{r['params']['index']} {r['wall']:.1f}"
+                for r in sorted(planned, key=lambda r: -r["wall"])[:3]
+            ),
         ),
     ]
     lines = ["| | scenes |", "|---|---|"] + [f"| {k} | {v} |" for k, v in rows]

@@ -72,9 +72,8 @@ class Replan:
         and with smoothing ``trajectory`` with its parts ``qp``, ``refine`` and ``fcl``.
     trajectory : dict
         With smoothing: ``sources`` (flights per source: ``qp``, ``qp_scp``, ``stretched``,
-        ``refined``, ``held``), ``uncertified`` (flights that failed their re-check),
-        ``qp_solves`` and
-        ``qp_status``; empty for linear flight.
+        ``refined``, ``rerouted``, ``held``, ``escape``), ``uncertified`` (flights that
+        failed their re-check), ``qp_solves`` and ``qp_status``; empty for linear flight.
     """
 
     t: float
@@ -430,6 +429,12 @@ def run_online(scene: Scene) -> Execution:
                 [math.nan if vp is None else math.hypot(*vp.offset) for vp in assignment.viewpoint]
             )
             look = np.array([-1 if a is None else a for a in assignment.actor])
+            if k0 == 0:
+                # Before take-off each drone turns to the actor it will film first.
+                for d in np.nonzero(look >= 0)[0]:
+                    rel = actor_xy[look[d]] - states[d, 0, :2]
+                    states[d, 0, 3] = math.atan2(rel[1], rel[0])
+                    flights[d] = Flight(spline=hover(0.0, H * tm.dt, states[d, 0]), source="start")
             win = stage.window(
                 t0,
                 H,

@@ -99,6 +99,10 @@ def test_more_drones_use_spare_viewpoints_with_separation():
 )
 # An actor exactly on the edge of the field of view: metrics must use the written numbers.
 @example(drones=1, actors=2, density=0.0, actor_speed=1.0, seed=81)
+# A drone at rest that an actor walks over at 0.8 s: planned first, it gets away in time.
+@example(drones=4, actors=3, density=0.1, actor_speed=2.5, seed=1)
+# A drone in a dead-end corridor that a faster actor walks down: it cannot get away.
+@example(drones=1, actors=3, density=0.2, actor_speed=2.5, seed=784)
 def test_random_small_worlds_give_valid_plans(drones, actors, density, actor_speed, seed):
     try:
         sc = random_scene(drones, actors, density, size=12, seed=seed, actor_speed=actor_speed)
@@ -107,12 +111,18 @@ def test_random_small_worlds_give_valid_plans(drones, actors, density, actor_spe
     sc = replace(sc, time=replace(sc.time, duration=8.0))
     doc = plan_to_dict(plan(sc))
     assert plancheck.check_structure(doc) == []
-    assert doc["metrics"]["collisions"] == 0
     assert plancheck.compare(doc) == []
+    m = doc["metrics"]
+    if actor_speed <= sc.drones.max_speed:
+        assert m["collisions"] == 0
+    elif m["collisions"]:
+        # An actor faster than the drones can run one down; the plan must say so.
+        assert not m["certificate"]["ok"]
+        assert m["trajectory_sources"].get("uncertified", 0) > 0
 
 
 # --------------------------------------------------------------------------- dynamics
-SOURCES = {"qp", "qp_scp", "stretched", "refined", "rerouted", "held"}
+SOURCES = {"qp", "qp_scp", "stretched", "refined", "rerouted", "held", "escape"}
 RANDOM = [(2, 2, 0.1, 0), (3, 2, 0.15, 1), (2, 1, 0.2, 2)]  # drones, actors, density, seed
 
 

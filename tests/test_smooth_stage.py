@@ -29,7 +29,7 @@ from filmplan.smooth.track import TrackingResult, sample_points
 from filmplan.spline import PiecewisePolynomial
 
 SCENES = Path(__file__).parent / "scenes"
-SOURCES = {"qp", "qp_scp", "stretched", "refined", "rerouted", "held"}
+SOURCES = {"qp", "qp_scp", "stretched", "refined", "rerouted", "held", "escape"}
 
 
 class _Spy:
@@ -324,7 +324,7 @@ def test_held_drones_are_fixed_first(monkeypatch):
     def plan_one(self, d, *rest):
         planned.append(d)
         if d == 1:
-            return None, 0  # drone 1 cannot get a new flight: it holds its hover
+            return None, 0, []  # drone 1 cannot get a new flight: it holds its hover
         return original(self, d, *rest)
 
     monkeypatch.setattr(FlightStage, "_plan_one", plan_one)
@@ -559,4 +559,40 @@ def test_a_drone_trapped_by_an_actor_is_rerouted_instead_of_run_over(monkeypatch
     monkeypatch.setattr(simulate, "evasive_route", lambda *a, **k: None)
     m = plan(scene).metrics
     assert "rerouted" not in m["trajectory_sources"]
+    assert m["collisions"] > 0 and not m["certificate"]["ok"]
+
+
+# --------------------------------------------------------------------------- filming and order
+def test_late_schedule_makes_up_the_delay_at_the_first_wait():
+    # 0.6 m from the first cell's centre: reached 0.6 of a step late; the next move
+    # keeps the delay, the wait absorbs it, the last move is on the route's time again.
+    pts = np.array([[0.9, 0.5], [1.5, 0.5], [2.5, 0.5], [2.5, 0.5], [3.5, 0.5]])
+    times = stage_mod.late_schedule(pts, 0.0, 0.5, 1.0)
+    assert times.tolist() == pytest.approx([0.0, 0.3, 0.8, 1.0, 1.5])
+
+
+def test_a_drone_an_actor_is_about_to_reach_is_planned_first_or_escapes(monkeypatch):
+    from dataclasses import replace
+
+    from filmplan.generate import random_scene
+    from filmplan.pipeline import plan
+
+    # Drone 3 rests at (6.5, 3.5); an actor walking at 2.5 m/s crosses its cell at 0.8 s.
+    scene = random_scene(4, 3, 0.1, size=12, seed=1, actor_speed=2.5)
+    scene = replace(scene, time=replace(scene.time, duration=8.0))
+    m = plan(scene).metrics
+    assert m["collisions"] == 0 and m["certificate"]["ok"]
+    assert "escape" not in m["trajectory_sources"]  # planned first, it needs no escape
+    # Planned last, the drones before it leave it no flight; holding it at its start
+    # is unsafe, so it flies its clearest attempt and the others are planned around it.
+    monkeypatch.setattr(
+        FlightStage, "_by_threat", lambda self, states, *a: list(range(len(states)))
+    )
+    m = plan(scene).metrics
+    assert m["collisions"] == 0 and m["certificate"]["ok"]
+    assert m["trajectory_sources"]["escape"] >= 1
+    # Without either, it is held at its start and run over.
+    original = FlightStage._plan_one
+    monkeypatch.setattr(FlightStage, "_plan_one", lambda *a: original(*a)[:2] + ([],))
+    m = plan(scene).metrics
     assert m["collisions"] > 0 and not m["certificate"]["ok"]

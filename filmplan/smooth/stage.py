@@ -2,7 +2,9 @@
 
 At every re-plan the loop hands this stage the drones' current states (position,
 velocity, acceleration and yaw as flown), their new CBS routes over the horizon, the
-actors' predicted motion and what each drone films. For every drone, in order, it tries
+actors' predicted motion and what each drone films. Drones an actor is about to reach
+go first (``THREAT``: they have the fewest flights left), the others by index. For every
+drone, in turn, it tries
 
 1. ``qp``: the tracking QP (:mod:`filmplan.smooth.track`) on the route's own schedule,
    inside per-sample corridor boxes around a flyable reference
@@ -19,7 +21,10 @@ actors' predicted motion and what each drone films. For every drone, in order, i
    nonconvex separation and the filming objective (``planner.refine: repair``; with
    ``always`` it runs first for every drone);
 
-and accepts the first that passes both checks:
+and accepts the first that passes both checks (below). Where the drone's search started
+from the neighbour cell it is heading into, the route's schedule is delayed by the time
+the drone takes to fly there and catches up at the route's first wait
+(:func:`late_schedule`).
 
 * **dynamics**: speed and acceleration norms within the bounds on a dense time grid
   (the QP bounds them at its samples only, with a margin), the altitude in its band;
@@ -39,6 +44,10 @@ when the CBS route's last-moment dodge is not flyable from its state.
 A drone for which none passes keeps flying the flight it was given at the previous
 re-plan (``held``): certified then over its own horizon against the same actors, the
 obstacles and every drone of that re-plan, and ending at rest; after its end it hovers.
+When that held flight fails its re-check (an actor walking into it) and an attempt was
+flyable but failed its certificate, the drone flies the safest of them instead
+(``escape``: the latest first violation, then the largest clearance), when it is safer
+than the held flight.
 Held drones are fixed first: an accepted drone that conflicts with a newly held one is
 re-planned around it. The held flight is certified again now, hover included, against
 the actors and the other held drones; should that fail (an actor walking into the
@@ -56,7 +65,7 @@ from functools import partial
 
 import numpy as np
 
-from filmplan.collision import ObstacleWorld, certify
+from filmplan.collision import Certificate, ObstacleWorld, certify
 from filmplan.errors import SceneError
 from filmplan.grid import Grid
 from filmplan.smooth.corridors import free_box
@@ -72,6 +81,7 @@ __all__ = [
     "border_cells",
     "dynamics_ok",
     "hover",
+    "late_schedule",
     "stopping_point",
 ]
 
@@ -98,6 +108,9 @@ BOX_MARGIN = 0.02
 SEP_MARGIN = 0.05
 #: Drones and actors whose surfaces come within this of the reference get half-planes [m].
 NEAR = 1.0
+#: An actor whose disc comes within THREAT [m] of a drone's disc within THREAT_TIME [s]
+#: of the re-plan puts that drone first in the planning order.
+THREAT, THREAT_TIME = 0.5, 2.0
 #: Slower references tried when the QP's flights fail (time stretch), as speed shares.
 STRETCH = (0.6, 0.3)
 #: Share of the route's own schedule in what the QP tracks (the rest: the retimed
@@ -119,7 +132,8 @@ class Flight:
     source : str
         ``"qp"``, ``"qp_scp"``, ``"stretched"``, ``"refined"``, ``"rerouted"`` (one of
         those on the evasive route, when none passed on the CBS route), ``"held"`` (the
-        previous flight kept) or ``"start"`` (resting at the start, before the first
+        previous flight kept), ``"escape"`` (the safest failed attempt, flown instead
+        of an unsafe held flight) or ``"start"`` (resting at the start, before the first
         re-plan).
     certified : bool
         Whether the flight passed the dynamics check and the certificate.
@@ -175,6 +189,39 @@ def border_cells(grid: Grid, own: int, p: np.ndarray, reach: float) -> dict[int,
             if not grid.blocked[jj, ii]:
                 out[grid.vertex(ii, jj)] = float(reach - gap)
     return out
+
+
+def late_schedule(pts: np.ndarray, t0: float, dt: float, cell: float) -> np.ndarray:
+    """Times [s] of a route ``pts[1:]`` (one point per step from ``t0``) flown from
+    ``pts[0]``, off the route's first cell: the first cell is reached at full speed (one
+    cell per step), and the delay is made up at the first wait.
+
+    Examples
+    --------
+    >>> pts = np.array([[0.9, 0.5], [1.5, 0.5], [2.5, 0.5], [2.5, 0.5], [3.5, 0.5]])
+    >>> late_schedule(pts, 0.0, 0.5, 1.0).round(3).tolist()
+    [0.0, 0.3, 0.8, 1.0, 1.5]
+    """
+    moved = np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-12
+    times = np.empty(len(pts))
+    times[0] = t0
+    times[1] = t0 + dt * min(1.0, float(np.linalg.norm(pts[1] - pts[0])) / cell)
+    for i in range(2, len(pts)):
+        times[i] = max(t0 + (i - 1) * dt, times[i - 1] + (dt if moved[i - 1] else 0.0))
+    return times
+
+
+def _safety(cert: Certificate, radius: float) -> tuple[float, float]:
+    """How safe a flight is, larger is safer: the time [s] of its first violation
+    (``inf`` without), then its smallest clearance [m] to obstacles, actors or drones.
+    A flight that stays clear longer leaves the next re-plan time to do better."""
+    first = min((v.t for v in cert.violations), default=np.inf)
+    gap = min(
+        cert.min_obstacle_clearance,
+        cert.min_actor_clearance,
+        cert.min_drone_separation - 2 * radius,
+    )
+    return float(first), float(gap)
 
 
 def hover(t0: float, t1: float, state: np.ndarray) -> PiecewisePolynomial:
@@ -393,9 +440,9 @@ class FlightStage:
         def cert_samples(spline: PiecewisePolynomial) -> np.ndarray:
             return np.column_stack([tc, spline(tc)[:, :3]])
 
-        def certified(d: int, spline: PiecewisePolynomial, accepted: dict) -> bool:
-            """Whether drone ``d`` flying ``spline`` clears the world, the actors and the
-            accepted drones."""
+        def check(d: int, spline: PiecewisePolynomial, accepted: dict) -> Certificate:
+            """Whether (and by how much) drone ``d`` flying ``spline`` clears the world,
+            the actors and the accepted drones."""
             c0 = time.perf_counter()
             others = [accepted[j][1] for j in sorted(accepted) if j != d]
             stack = np.stack([cert_samples(spline)] + others)
@@ -410,12 +457,12 @@ class FlightStage:
                 planar=True,
             )
             timing["fcl"] += time.perf_counter() - c0
-            return cert.ok
+            return cert
 
         accepted: dict[int, tuple[Flight, np.ndarray]] = {}
         holds: set[int] = set()
         used_routes = [tuple(int(v) for v in r) for r in routes]
-        queue = list(range(m))
+        queue = self._by_threat(states, tc, actors_c, actor_radii)
         while queue:
             d = queue.pop(0)
             flight, route = None, routes[d]
@@ -428,18 +475,19 @@ class FlightStage:
                     actors_s,
                     actor_radii,
                     {j: f.spline for j, (f, _) in accepted.items()},
-                    partial(certified, d, accepted=accepted),
+                    partial(check, d, accepted=accepted),
                     timing,
                     status,
                 )
-                flight, used = self._plan_one(d, t0, steps, ts, route, *rest)
+                flight, used, flyable = self._plan_one(d, t0, steps, ts, route, *rest)
                 solves += used
                 if flight is None and reroute is not None:
                     occupied = self._occupied([f.spline for f, _ in accepted.values()], t0, steps)
                     alt = reroute(d, occupied)
                     if alt is not None and tuple(alt) != tuple(route):
-                        flight, used = self._plan_one(d, t0, steps, ts, alt, *rest)
+                        flight, used, more = self._plan_one(d, t0, steps, ts, alt, *rest)
                         solves += used
+                        flyable += more
                         if flight is not None:
                             flight, route = replace(flight, source="rerouted"), alt
             used_routes[d] = tuple(int(v) for v in route)
@@ -448,14 +496,25 @@ class FlightStage:
                 spline = _tail(previous[d].spline, t0, t1)
                 ok = dynamics_ok(spline, self.max_speed, self.max_accel, self.altitude)
                 holds_only = {j: v for j, v in accepted.items() if j in holds}
-                ok = ok and certified(d, spline, holds_only)
-                flight = Flight(spline=spline, source="held", certified=ok)
+                cert = check(d, spline, holds_only) if ok else None
+                flight = Flight(
+                    spline=spline, source="held", certified=cert is not None and cert.ok
+                )
+                if not flight.certified and flyable:
+                    # The held flight is unsafe: fly the safest flyable attempt instead,
+                    # when it is safer than holding. Like the held flight it is checked
+                    # against the held drones; the accepted ones are re-planned below.
+                    runs = [(check(d, f, holds_only), f) for f in flyable]
+                    run, best = max(runs, key=lambda cf: _safety(cf[0], self.radius))
+                    if cert is None or _safety(run, self.radius) > _safety(cert, self.radius):
+                        flight = Flight(spline=best, source="escape", certified=run.ok)
+                        spline = best
                 # Accepted drones that conflict with the held one are planned again.
                 samples = cert_samples(spline)
                 for j in sorted(accepted):
                     if j in holds:
                         continue
-                    if not certified(j, accepted[j][0].spline, {d: (flight, samples)}):
+                    if not check(j, accepted[j][0].spline, {d: (flight, samples)}).ok:
                         del accepted[j]
                         queue.append(j)
                 accepted[d] = (flight, samples)
@@ -470,6 +529,24 @@ class FlightStage:
             qp_status=status,
             routes=tuple(used_routes),
         )
+
+    def _by_threat(
+        self, states: np.ndarray, tc: np.ndarray, actors_c: np.ndarray, actor_radii: np.ndarray
+    ) -> list[int]:
+        """Drones in planning order: first those an actor will reach soonest (its disc
+        within ``THREAT`` of the drone's disc where the drone is now, within
+        ``THREAT_TIME``), then the others, each group by index. A drone about to be run
+        over has the fewest flights left; the drones planned after it give way."""
+        soon = tc <= tc[0] + THREAT_TIME
+        if not len(actors_c) or not soon.any():
+            return list(range(len(states)))
+        near = actors_c[:, soon]  # (n, T', 2)
+        order = []
+        for d, xy in enumerate(states[:, 0, :2]):
+            gap = np.linalg.norm(near - xy, axis=-1) - np.asarray(actor_radii)[:, None]
+            hit = np.nonzero((gap - self.radius < THREAT).any(axis=0))[0]
+            order.append((float(tc[hit[0]]) if len(hit) else np.inf, d))
+        return [d for _, d in sorted(order)]
 
     def _occupied(
         self, splines: Sequence[PiecewisePolynomial], t0: float, steps: int
@@ -497,11 +574,13 @@ class FlightStage:
         actors_s: np.ndarray,
         actor_radii: np.ndarray,
         others: dict[int, PiecewisePolynomial],
-        certified: Callable[[PiecewisePolynomial], bool],
+        check: Callable[[PiecewisePolynomial], Certificate],
         timing: dict,
         status: dict,
-    ) -> tuple[Flight | None, int]:
-        """The first of the attempts (module notes) that passes both checks, or None."""
+    ) -> tuple[Flight | None, int, list[PiecewisePolynomial]]:
+        """The first of the attempts (module notes) that passes both checks, or None;
+        the QP solves made; and the attempts that passed the dynamics check but not the
+        certificate (with the flight that ignores the other drones), for an escape."""
         grid, dt = self.grid, self.dt
         step_t = t0 + dt * np.arange(steps + 1)
         pts = np.array([grid.center(int(v)) for v in route], dtype=float)
@@ -509,8 +588,10 @@ class FlightStage:
             pts[0] = state[0, :2]
         else:
             # The search started from a neighbour cell (the one the drone is heading
-            # into, or a free one): the reference reaches it one step late.
-            pts = np.concatenate([state[None, 0, :2], pts[:-1]])
+            # into, or a free one): the route's schedule is late by the time the drone
+            # takes to fly there, and makes it up at the route's waits.
+            pts = np.concatenate([state[None, 0, :2], pts])
+            step_t = late_schedule(pts, t0, dt, grid.cell_size)
         v0 = state[1, :2]
         first = pts[1] - pts[0] if len(pts) > 1 else np.zeros(2)
         norm = float(np.linalg.norm(first))
@@ -524,6 +605,7 @@ class FlightStage:
         elif self.refine == "repair":
             attempts = attempts + [("refined", 1.0)]
         last: PiecewisePolynomial | None = None
+        flyable: list[PiecewisePolynomial] = []
         boxes: dict[float, tuple[np.ndarray, ...]] = {}
         for source, slow in attempts:
             if slow not in boxes:
@@ -593,6 +675,8 @@ class FlightStage:
                         if free is None:
                             continue
                         last = free
+                        if dynamics_ok(free, self.max_speed, self.max_accel, self.altitude):
+                            flyable.append(free)
                     base = last(ts.ravel())[:, :2].reshape(base.shape)
                 hp = self._halfplanes(base, ts, others, actors_s, actor_radii)
                 if hp is None and source == "qp_scp":
@@ -605,9 +689,11 @@ class FlightStage:
                 continue
             if not dynamics_ok(spline, self.max_speed, self.max_accel, self.altitude):
                 continue
-            if certified(spline):
-                return Flight(spline=spline, source=source), solves
-        return None, solves
+            if not check(spline).ok:
+                flyable.append(spline)
+                continue
+            return Flight(spline=spline, source=source), solves, []
+        return None, solves, flyable
 
     def _solve(
         self,
