@@ -318,9 +318,8 @@ def paper_markdown(config: BatchConfig, rows: Sequence[dict]) -> str:
         table1.sort(key=lambda kv: (list(PAPER_TABLE1).index(kv[0][:3]), names.index(kv[0][3])))
         for (d, a, dens, method), group in table1:
             paper = PAPER_TABLE1[(d, a, dens)]
-            fmt = "{:.0f}"
             cells = [
-                _paper_cell(_ok_values(group, col), paper[i], "{:.1f}" if i == 3 else fmt)
+                _paper_cell(_ok_values(group, col), paper[i], "{:.1f}" if i == 3 else "{:.0f}")
                 for i, col, _ in _PAPER_COLUMNS
             ]
             n_ok = sum(r["status"] == "ok" for r in group)

@@ -360,13 +360,7 @@ def run_online(scene: Scene) -> Execution:
         states = np.zeros((m, 3, 4))  # position, velocity, acceleration of x, y, z, yaw
         states[:, 0, :2] = dr.starts
         states[:, 0, 2] = altitude[:, 0]
-        a0 = np.array([a.position(0.0) for a in scene.actors])
-        for d in range(m):
-            near = a0[np.argmin(np.linalg.norm(a0 - dr.starts[d], axis=1))] - dr.starts[d]
-            states[d, 0, 3] = math.atan2(near[1], near[0])
-        flights = [
-            Flight(spline=hover(0.0, H * tm.dt, states[d, 0]), source="start") for d in range(m)
-        ]
+        flights: list[Flight] = []  # resting at the starts, set at the first re-plan
         flown: list[list[PiecewisePolynomial]] = [[] for _ in range(m)]
 
     def actors_at(times: np.ndarray) -> np.ndarray:
@@ -430,11 +424,16 @@ def run_online(scene: Scene) -> Execution:
             )
             look = np.array([-1 if a is None else a for a in assignment.actor])
             if k0 == 0:
-                # Before take-off each drone turns to the actor it will film first.
-                for d in np.nonzero(look >= 0)[0]:
-                    rel = actor_xy[look[d]] - states[d, 0, :2]
-                    states[d, 0, 3] = math.atan2(rel[1], rel[0])
-                    flights[d] = Flight(spline=hover(0.0, H * tm.dt, states[d, 0]), source="start")
+                # Before take-off each drone turns to the actor it films first (the
+                # nearest one without a task) and rests there.
+                for d in range(m):
+                    rel = actor_xy - states[d, 0, :2]
+                    who = look[d] if look[d] >= 0 else np.argmin(np.linalg.norm(rel, axis=1))
+                    states[d, 0, 3] = math.atan2(rel[who, 1], rel[who, 0])
+                flights = [
+                    Flight(spline=hover(0.0, H * tm.dt, states[d, 0]), source="start")
+                    for d in range(m)
+                ]
             win = stage.window(
                 t0,
                 H,

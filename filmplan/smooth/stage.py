@@ -44,16 +44,15 @@ when the CBS route's last-moment dodge is not flyable from its state.
 A drone for which none passes keeps flying the flight it was given at the previous
 re-plan (``held``): certified then over its own horizon against the same actors, the
 obstacles and every drone of that re-plan, and ending at rest; after its end it hovers.
-When that held flight fails its re-check (an actor walking into it) and an attempt was
-flyable but failed its certificate, the drone flies the safest of them instead
-(``escape``: the latest first violation, then the largest clearance), when it is safer
-than the held flight.
 Held drones are fixed first: an accepted drone that conflicts with a newly held one is
 re-planned around it. The held flight is certified again now, hover included, against
-the actors and the other held drones; should that fail (an actor walking into the
-hover spot), the flight is still flown but marked ``certified=False``, and the plan's
-certificate and ``trajectory_sources["uncertified"]`` count it: never silently. At the
-start every drone holds its (resting) start position.
+the actors and the other held drones. Should that fail (an actor walking into the hover
+spot), the drone flies instead the safest of its attempts that were flyable but failed
+their certificate (``escape``: the latest first violation, then the largest clearance),
+when it is safer than the held flight; either is marked ``certified=False`` when it
+fails the re-check, and the plan's certificate and ``trajectory_sources["uncertified"]``
+count it: never silently. At the start every drone rests at its start position, facing
+the actor it films first.
 """
 
 from __future__ import annotations
