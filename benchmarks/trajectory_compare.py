@@ -4,7 +4,11 @@ For every configuration and seed, plans the scene twice (``planner.trajectory: s
 and ``linear``) and prints a Markdown table of means: coverage, collisions, the FCL
 certificate, speed and acceleration re-checked *independently from the samples by
 finite differences* (as a reader of plan.json would), and per-drone stage times per
-10 s horizon. Usage::
+10 s horizon. A third row per configuration, ``tracked linear``, bounds what any flyable
+flight along the straight-line model's routes can film: those routes' positions
+followed as closely as the drone's speed and acceleration bounds allow (least squares,
+OSQP), ignoring obstacles and the other drones, the camera exactly on the filmed actor.
+Usage::
 
     python benchmarks/trajectory_compare.py --seeds 10 --out results/issue4/compare.md
 """
@@ -18,9 +22,12 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import osqp
+import scipy.sparse as sp
 
 from filmplan.generate import random_scene
-from filmplan.pipeline import plan
+from filmplan.metrics import coverage_mask
+from filmplan.pipeline import Plan, plan
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 #: The paper's Table 1 rows (drones, actors, density, our map size).
@@ -35,6 +42,50 @@ def fd_dynamics(drones: np.ndarray) -> tuple[float, float]:
     v = np.diff(p, axis=1) / h[None, :, None]
     a = np.diff(v, axis=1) / (0.5 * (h[1:] + h[:-1]))[None, :, None]
     return float(np.linalg.norm(v, axis=2).max()), float(np.linalg.norm(a, axis=2).max())
+
+
+def bounded_track(ref: np.ndarray, h: float, speed: float, accel: float) -> np.ndarray:
+    """The ``(T, 2)`` path from rest at ``ref[0]`` closest (least squares) to the ``(T, 2)``
+    positions ``ref`` sampled ``h`` apart, with finite-difference speed and acceleration
+    inside the octagon inscribed in the discs of radii ``speed`` and ``accel``."""
+    T = ref.shape[0]
+    d1 = sp.diags([-np.ones(T - 1), np.ones(T - 1)], [0, 1], shape=(T - 1, T)) / h
+    d2 = sp.diags([np.ones(T - 2), -2 * np.ones(T - 2), np.ones(T - 2)], [0, 1, 2], (T - 2, T))
+    rows, bounds = [], []
+    for D, bound in ((d1, speed), (d2 / h**2, accel)):
+        for angle in (np.arange(4) + 0.5) * np.pi / 4:
+            rows.append(sp.hstack([np.cos(angle) * D, np.sin(angle) * D]))
+            bounds.append(np.full(D.shape[0], bound * np.cos(np.pi / 8)))
+    # At rest at the start: the first two samples at ref[0].
+    rows.append(sp.csr_matrix((np.ones(4), ([0, 1, 2, 3], [0, 1, T, T + 1])), shape=(4, 2 * T)))
+    start = np.repeat(ref[0], 2)
+    A = sp.vstack(rows).tocsc()
+    hi = np.concatenate(bounds + [start])
+    lo = np.concatenate([-b for b in bounds] + [start])
+    solver = osqp.OSQP()
+    solver.setup(
+        sp.identity(2 * T, format="csc"), -ref.T.ravel(), A, lo, hi,
+        verbose=False, eps_abs=1e-5, eps_rel=1e-5, max_iter=400000, polishing=True,
+    )  # fmt: skip
+    x = solver.solve(raise_error=True).x
+    return np.stack([x[:T], x[T:]], axis=1)
+
+
+def tracked_coverage(p: Plan) -> float:
+    """Coverage of the linear plan ``p``'s positions followed by :func:`bounded_track`."""
+    sc, ex = p.scene, p.execution
+    drones = p.drones.copy()
+    h = float(p.times[1] - p.times[0])
+    step = np.minimum((p.times / sc.time.dt + 1e-9).astype(int), ex.targets.shape[1] - 1)
+    for d in range(drones.shape[0]):
+        drones[d, :, 1:3] = bounded_track(
+            p.drones[d, :, 1:3], h, sc.drones.max_speed, sc.drones.max_accel
+        )
+        target = ex.targets[d, step]
+        k = np.nonzero(target >= 0)[0]
+        rel = p.actors[target[k], k, 1:3] - drones[d, k, 1:3]
+        drones[d, k, 4] = np.arctan2(rel[:, 1], rel[:, 0])
+    return float(coverage_mask(sc.grid, sc.camera, drones, p.actors).mean())
 
 
 def run(seeds: int, duration: float, configs: list) -> list[dict]:
@@ -71,6 +122,15 @@ def run(seeds: int, duration: float, configs: list) -> list[dict]:
                         **{f"t_{k}": v for k, v in per.items()},
                     }
                 )
+                if mode == "linear":
+                    rows.append(
+                        {
+                            "config": (drones, actors, density, size),
+                            "seed": seed,
+                            "mode": "tracked linear",
+                            "coverage": tracked_coverage(p),
+                        }
+                    )
                 print(
                     f"  {drones}/{actors}/{density:.0%} seed {seed} {mode}: coverage "
                     f"{m['coverage']:.3f} collisions {m['collisions']} a_max {amax:.2f}",
@@ -81,14 +141,17 @@ def run(seeds: int, duration: float, configs: list) -> list[dict]:
 
 def table(rows: list[dict]) -> str:
     lines = [
-        "| drones/actors/density | mode | coverage | collisions | certified | speed viol. "
-        "| accel viol. | max a (FD) [m/s²] | held flights | QP / drone [ms] "
-        "| FCL / drone [ms] | stage / drone [ms] |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| drones/actors/density | mode | coverage | − linear, per seed [points] "
+        "| collisions | certified | speed viol. | accel viol. | max a (FD) [m/s²] "
+        "| held flights | QP / drone [ms] | FCL / drone [ms] | stage / drone [ms] |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     configs = sorted({r["config"] for r in rows}, key=lambda c: (c[0] * c[1], c))
     for c in configs:
-        for mode in ("smooth", "linear"):
+        linear = {
+            r["seed"]: r["coverage"] for r in rows if r["config"] == c and r["mode"] == "linear"
+        }
+        for mode in ("smooth", "linear", "tracked linear"):
             rs = [r for r in rows if r["config"] == c and r["mode"] == mode]
             if not rs:
                 continue
@@ -97,18 +160,32 @@ def table(rows: list[dict]) -> str:
                 vals = [r[key] for r in rs if key in r]
                 return f"{1e3 * np.median(vals):.1f}" if vals else "-"
 
-            held = sum(r["sources"].get("held", 0) for r in rs)
-            flights = sum(sum(v for k, v in r["sources"].items() if k != "uncertified") for r in rs)
-            lines.append(
-                f"| {c[0]}/{c[1]}/{c[2]:.0%} | {mode} | "
-                f"{np.mean([r['coverage'] for r in rs]):.3f} | "
-                f"{sum(r['collisions'] for r in rs)} | "
-                f"{sum(r['certified'] for r in rs)}/{len(rs)} | "
-                f"{sum(r['speed_over'] for r in rs)} | {sum(r['accel_over'] for r in rs)} | "
-                f"{max(r['amax'] for r in rs):.2f} | "
-                f"{f'{held}/{flights}' if mode == 'smooth' else '-'} | "
-                f"{ms('t_qp')} | {ms('t_fcl')} | {ms('t_trajectory')} |"
-            )
+            gap = [100 * (r["coverage"] - linear[r["seed"]]) for r in rs if r["seed"] in linear]
+            cells = [
+                f"{c[0]}/{c[1]}/{c[2]:.0%}",
+                mode,
+                f"{np.mean([r['coverage'] for r in rs]):.3f}",
+                f"{np.mean(gap):+.1f} ± {np.std(gap):.1f}" if mode != "linear" and gap else "-",
+            ]
+            if mode == "tracked linear":
+                cells += ["-"] * 9
+            else:
+                held = sum(r["sources"].get("held", 0) for r in rs)
+                flights = sum(
+                    sum(v for k, v in r["sources"].items() if k != "uncertified") for r in rs
+                )
+                cells += [
+                    f"{sum(r['collisions'] for r in rs)}",
+                    f"{sum(r['certified'] for r in rs)}/{len(rs)}",
+                    f"{sum(r['speed_over'] for r in rs)}",
+                    f"{sum(r['accel_over'] for r in rs)}",
+                    f"{max(r['amax'] for r in rs):.2f}",
+                    f"{held}/{flights}" if mode == "smooth" else "-",
+                    ms("t_qp"),
+                    ms("t_fcl"),
+                    ms("t_trajectory"),
+                ]
+            lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 

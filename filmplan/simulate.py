@@ -3,7 +3,8 @@
 Every ``time.replan_every`` seconds: predict the actors over ``time.horizon`` (their
 waypoints are known, as the paper assumes), regenerate the viewpoints, re-assign drones
 to viewpoints (actors may be swapped between drones), search collision-free routes from
-the drones' current cells with CBS, turn the routes into certified, dynamically feasible
+the drones' current cells with CBS (a drone too fast to stop in its cell committed to
+the one it flies into), turn the routes into certified, dynamically feasible
 flights (:class:`filmplan.smooth.FlightStage`, ``planner.trajectory: smooth``, the
 default) and fly them until the next re-plan, continuing from the state reached
 (position, velocity and acceleration are continuous across re-plans).
@@ -18,7 +19,7 @@ from __future__ import annotations
 import logging
 import math
 import time as _time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from functools import partial
 
@@ -205,15 +206,37 @@ def _routes(env: GridEnvironment, pl: PlannerSettings) -> MAPFResult:
         safe = solve_prioritized(env, safe=True)
         tried.append(safe)
         chosen = replace(safe, status="fallback_prioritized")
-    total = SearchStats(
+    logger.info("routes: CBS %s; %s", best.status, chosen.status)
+    return replace(chosen, stats=_summed(tried), fallback_from=best.status)
+
+
+def _summed(tried: Sequence[MAPFResult]) -> SearchStats:
+    """The counts of every search in ``tried``, added up."""
+    return SearchStats(
         nodes_expanded=sum(r.stats.nodes_expanded for r in tried),
         nodes_generated=sum(r.stats.nodes_generated for r in tried),
         low_level_calls=sum(r.stats.low_level_calls for r in tried),
         low_level_expansions=sum(r.stats.low_level_expansions for r in tried),
         runtime_s=sum(r.stats.runtime_s for r in tried),
     )
-    logger.info("routes: CBS %s; %s", best.status, chosen.status)
-    return replace(chosen, stats=total, fallback_from=best.status)
+
+
+def _one_step_later(dist: np.ndarray) -> np.ndarray:
+    return np.where(dist >= UNREACHABLE, dist, dist + 1)
+
+
+def _committed_routes(
+    env: GridEnvironment, pl: PlannerSettings, late_env: Callable[[], GridEnvironment]
+) -> tuple[MAPFResult, bool]:
+    """Routes from the drones' own cells with their first moves committed (``env``): CBS
+    only, since LaCAM does not keep commitments. When it proves no optimum, the routes
+    of :func:`_routes` from the late starts (``late_env()``), with both searches' counts;
+    the flag says which."""
+    best = solve_cbs(env, node_limit=pl.cbs_node_limit, time_limit=pl.cbs_time_limit)
+    if best.status == "optimal":
+        return best, False
+    late = _routes(late_env(), pl)
+    return replace(late, stats=_summed([best, late])), True
 
 
 #: The evasive route keeps this many steps away (before and after) from the actors' cells.
@@ -230,6 +253,8 @@ def evasive_route(
     steps: int,
     d: int,
     occupied: Sequence[frozenset[int]],
+    *,
+    firsts: Sequence[int | None] | None = None,
 ) -> list[int] | None:
     """A route for drone ``d`` that keeps well clear of the actors, or None.
 
@@ -240,7 +265,8 @@ def evasive_route(
     alone from ``starts[d]`` towards its goal track ``goals[d]`` (the re-plan's search
     starts and tracks), with the actors' vertex blocks widened to
     ``DODGE_STEPS`` steps either side (after step 0) and the cells of the drones already
-    accepted (``occupied[k]``, step ``k``) blocked too.
+    accepted (``occupied[k]``, step ``k``) blocked too, and the drone's committed
+    first move ``firsts[d]`` (see :func:`_start_cells`) kept.
 
     Returns
     -------
@@ -268,6 +294,7 @@ def evasive_route(
             passable=passable,
             blocked_vertices=widened,
             blocked_edges=blocked_edges,
+            first_moves=None if firsts is None else [firsts[d]],
         )
     except SceneError:
         return None
@@ -285,28 +312,45 @@ def _start_cells(
     velocity: np.ndarray,
     brake: float,
     reach: float,
-) -> list[int]:
-    """Distinct search starts for drones flying at ``xy`` with ``velocity`` ``(m, 2)``.
+) -> tuple[list[int], list[int | None] | None, list[int]]:
+    """Search starts for drones flying at ``xy`` with ``velocity`` ``(m, 2)``.
 
     A drone that cannot stop inside its cell (its stopping point at deceleration
-    ``brake`` comes within ``reach`` of the cell's border) starts from the 4-neighbour it
-    is heading into, so the route does not ask it to turn back against its momentum; else from its
-    own cell. When an earlier drone has that cell: its own cell, then the nearest free
-    4-neighbour. The flight stage lets the reference run from the drone's position
-    through the start cell, one step behind the route.
+    ``brake`` comes within ``reach`` of the cell's border) is heading into that
+    4-neighbour: the route must not ask it to stop or turn back against its momentum.
+
+    Returns
+    -------
+    starts : list of int
+        Each drone's own cell.
+    first_moves : list of (int or None), or None
+        The neighbour each such drone is committed to at step 1 (None for a drone that
+        can stop), the route search's root constraints; None when two drones share a
+        cell or a committed neighbour.
+    late : list of int
+        Distinct starts for a search without commitments: the neighbour a drone is
+        heading into (then the flight stage lets the reference run from the drone's
+        position through that cell, late by the time it takes to get there), else its
+        own cell; when an earlier drone has that cell, its own cell, then the nearest
+        free 4-neighbour.
     """
     taken: set[int] = set()
-    out = []
+    starts, firsts, late = [], [], []
     for (x, y), v in zip(xy, velocity, strict=True):
         own = grid.vertex(*grid.cell_of(float(x), float(y)))
         options = []
         # The neighbour the drone cannot avoid entering: its stopping point comes within
         # ``reach`` of that border (the corridor shrink), furthest past it.
         ahead = border_cells(grid, own, stopping_point(np.array([x, y]), v, brake), reach)
+        heading = None
         if ahead:
             heading = max(ahead, key=ahead.__getitem__)
             if passable[heading]:
                 options.append(heading)
+            else:
+                heading = None
+        starts.append(own)
+        firsts.append(heading)
         options.append(own)
         options += sorted(
             (v for v in grid.neighbours(own) if passable[v]),
@@ -314,8 +358,15 @@ def _start_cells(
         )
         cell = next((v for v in options if v not in taken), own)
         taken.add(cell)
-        out.append(cell)
-    return out
+        late.append(cell)
+    committed = [v for v in firsts if v is not None]
+    usable = (
+        bool(committed)
+        and len(set(starts)) == len(starts)
+        and len(set(committed)) == len(committed)
+        and all(passable[v] for v in starts)
+    )
+    return starts, firsts if usable else None, late
 
 
 def run_online(scene: Scene) -> Execution:
@@ -375,8 +426,9 @@ def run_online(scene: Scene) -> Execution:
         actor_xy = np.array([a.position(t0) for a in scene.actors])
         future_t = t0 + tm.replan_every * np.arange(1, n_future + 1)
         future_xy = np.stack([a.positions(future_t) for a in scene.actors])
+        firsts: list[int | None] | None = None
         if smooth:
-            routes[:, k0] = _start_cells(
+            own, firsts, late = _start_cells(
                 grid,
                 passable,
                 states[:, 0, :2],
@@ -384,8 +436,15 @@ def run_online(scene: Scene) -> Execution:
                 BRAKE * dr.max_accel,
                 dr.radius + BOX_MARGIN,
             )
+            routes[:, k0] = late if firsts is None else own
         cur = [int(v) for v in routes[:, k0]]
-        dist = np.stack([grid.distance_map(v) for v in cur])
+        # A committed drone reaches everything through its first move, a step later.
+        dist = np.stack(
+            [
+                grid.distance_map(v) if f is None else _one_step_later(grid.distance_map(f))
+                for v, f in zip(cur, firsts or [None] * m, strict=True)
+            ]
+        )
         if pl.assignment == "ilp":
             vps = make_viewpoints(scene, t0, actor_xy, passable, future_xy=future_xy)
         else:
@@ -401,9 +460,34 @@ def run_online(scene: Scene) -> Execution:
         horizon_t = t0 + tm.dt * np.arange(H + 1)
         goals, demoted = _goal_tracks(scene, assignment, cur, dist, horizon_t, passable, blocked_v)
         env = GridEnvironment(
-            grid, cur, goals, passable=passable, blocked_vertices=blocked_v, blocked_edges=blocked_e
+            grid,
+            cur,
+            goals,
+            passable=passable,
+            blocked_vertices=blocked_v,
+            blocked_edges=blocked_e,
+            first_moves=firsts,
         )
-        result = _routes(env, pl)
+        if firsts is None:
+            result = _routes(env, pl)
+        else:
+            result, starts_late = _committed_routes(
+                env,
+                pl,
+                partial(
+                    GridEnvironment,
+                    grid,
+                    late,
+                    goals,
+                    passable=passable,
+                    blocked_vertices=blocked_v,
+                    blocked_edges=blocked_e,
+                ),
+            )
+            if starts_late:
+                cur = [int(v) for v in late]
+                routes[:, k0] = cur
+                firsts = None
         t_rt = _time.perf_counter()
         steps = min(R, K - k0)
         z_target = np.empty(m)
@@ -445,7 +529,17 @@ def run_online(scene: Scene) -> Execution:
                 film,
                 actors_at,
                 radii,
-                reroute=partial(evasive_route, grid, passable, cur, goals, blocked_v, blocked_e, H),
+                reroute=partial(
+                    evasive_route,
+                    grid,
+                    passable,
+                    cur,
+                    goals,
+                    blocked_v,
+                    blocked_e,
+                    H,
+                    firsts=firsts,
+                ),
             )
             paths = [list(r) for r in win.routes]
             flights = list(win.flights)

@@ -57,3 +57,32 @@ def test_mapf_harness_appends_runs(tmp_path, monkeypatch):
     assert [(r["k"], r["solver"]) for r in rows] == [("5", "cbs"), ("5", "lacam"), ("8", "lacam")]
     md = (tmp_path / "random-32-32-10.md").read_text()
     assert md.count("- `python benchmarks/mapf_movingai.py") == 2
+
+
+def test_the_bounded_tracker_keeps_a_flyable_path_and_bounds_a_teleport():
+    import numpy as np
+
+    tc = _load("trajectory_compare")
+    h = 0.1
+    t = np.arange(0.0, 2.0, h)
+    # At rest for 0.5 s, then 1 m/s^2 along x (inside both bounds): reproduced.
+    s = 0.5 * np.clip(t - 0.5, 0.0, None) ** 2
+    ref = np.stack([s, np.zeros_like(s)], axis=1)
+    assert np.abs(tc.bounded_track(ref, h, 2.0, 3.0) - ref).max() < 1e-3
+    # A jump of 1 m at 0.5 s: the tracked path stays within the bounds and lags it.
+    jump = np.stack([(t >= 0.5).astype(float), np.zeros_like(t)], axis=1)
+    got = tc.bounded_track(jump, h, 2.0, 3.0)
+    v = np.diff(got, axis=0) / h
+    a = np.diff(v, axis=0) / h
+    assert np.linalg.norm(v, axis=1).max() <= 2.0 + 1e-3
+    assert np.linalg.norm(a, axis=1).max() <= 3.0 + 1e-3
+    assert got[5, 0] < 0.5 and abs(got[-1, 0] - 1.0) < 1e-3
+
+
+def test_trajectory_compare_on_one_small_config():
+    tc = _load("trajectory_compare")
+    rows = tc.run(1, 4.0, [(2, 2, 0.05, 12)])
+    assert [r["mode"] for r in rows] == ["smooth", "linear", "tracked linear"]
+    assert 0.0 <= rows[2]["coverage"] <= 1.0
+    text = tc.table(rows)
+    assert "| 2/2/5% | tracked linear |" in text and "| 2/2/5% | smooth |" in text

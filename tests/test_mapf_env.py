@@ -5,6 +5,7 @@ import pytest
 
 from filmplan.errors import SceneError
 from filmplan.grid import UNREACHABLE, Grid
+from filmplan.mapf import solve_cbs, validate_paths
 from filmplan.mapf.env import (
     Conflict,
     Constraint,
@@ -173,3 +174,30 @@ def test_join_time():
     assert env.join_time(0, (0, 1)) == 2
     assert env.join_time(0, (0, 4)) is None
     assert env.join_time(0, ()) is None
+
+
+def test_a_committed_first_move_is_kept_by_the_low_level_and_by_cbs():
+    # A drone at vertex 0 flying south (into 5) cannot turn east at once: its route
+    # to 4 goes through 5 first, a step longer than the free one.
+    g = Grid.from_rows([".....", "....."])
+    free = GridEnvironment(g, [0], [[4]])
+    env = GridEnvironment(g, [0], [[4]], first_moves=[5])
+    assert free.plan(0).path == (0, 1, 2, 3, 4)
+    path = env.plan(0).path
+    assert path[:2] == (0, 5) and len(path) == 7
+    r = solve_cbs(env)
+    assert r.status == "optimal" and r.paths[0][1] == 5 and r.soc == 6
+    # Two agents heading at each other along the row: each keeps its first move and
+    # CBS routes one of them around the other.
+    both = GridEnvironment(g, [0, 4], [[4], [0]], first_moves=[1, 3])
+    r = solve_cbs(both)
+    assert r.status == "optimal" and (r.paths[0][1], r.paths[1][1]) == (1, 3)
+    assert validate_paths(g, both.starts, both.goals, r.paths) == []
+
+
+def test_a_first_move_must_be_a_move_from_the_start():
+    g = Grid.from_rows(["...", "..."])
+    with pytest.raises(SceneError, match="first move of agent 0: vertex 2"):
+        GridEnvironment(g, [0], [[5]], first_moves=[2])
+    with pytest.raises(SceneError, match="1 starts but 2 first moves"):
+        GridEnvironment(g, [0], [[5]], first_moves=[1, None])

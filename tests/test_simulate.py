@@ -6,7 +6,15 @@ from filmplan.grid import Grid
 from filmplan.mapf import GridEnvironment, solve_cbs, validate_paths
 from filmplan.pipeline import plan
 from filmplan.scene import PlannerSettings, parse_scene
-from filmplan.simulate import DODGE_STEPS, SAMPLE_DT, _routes, evasive_route, run_online, sample
+from filmplan.simulate import (
+    DODGE_STEPS,
+    SAMPLE_DT,
+    _routes,
+    _start_cells,
+    evasive_route,
+    run_online,
+    sample,
+)
 
 
 def _swap_env():
@@ -94,3 +102,42 @@ def test_evasive_route_keeps_dodge_steps_away_from_the_actors_and_the_accepted()
     # Nowhere to go (pocket blocked too, actor everywhere): no evasive route.
     passable[10] = False
     assert evasive_route(g, passable, [3], [[3] * 9], blocked, edges, 8, 0, occupied) is None
+
+
+def test_start_cells_commit_a_drone_that_cannot_stop_to_the_cell_it_flies_into():
+    g = Grid.from_rows(["....", "....", "...."])  # v = j * 4 + i
+    passable = np.ones(12, dtype=bool)
+    xy = np.array([[0.5, 0.5], [2.5, 2.5]])
+    # Drone 0 at its cell's centre at 2 m/s east (stops 0.74 m on at 2.7 m/s^2),
+    # drone 1 at rest.
+    vel = np.array([[2.0, 0.0], [0.0, 0.0]])
+    starts, firsts, late = _start_cells(g, passable, xy, vel, 2.7, 0.27)
+    assert starts == [0, 10] and firsts == [1, None] and late == [1, 10]
+    # Two drones flying into the same cell cannot both be committed to it.
+    xy = np.array([[0.5, 0.5], [2.5, 0.5]])
+    vel = np.array([[2.0, 0.0], [-2.0, 0.0]])
+    starts, firsts, late = _start_cells(g, passable, xy, vel, 2.7, 0.27)
+    assert starts == [0, 2] and firsts is None and late == [1, 2]
+
+
+def test_smoothed_routes_start_in_the_drones_cells_and_never_stop_a_fast_drone_dead():
+    from dataclasses import replace
+
+    from filmplan.generate import random_scene
+
+    base = random_scene(5, 5, 0.10, size=16, seed=0)
+    p = plan(replace(base, time=replace(base.time, duration=8.0)))
+    g, ex, tm = p.scene.grid, p.execution, p.scene.time
+    fast = 0
+    for r in p.execution.replans[1:]:
+        k0 = round(r.t / tm.dt)
+        i = int(np.argmin(np.abs(p.times - r.t)))
+        assert r.mapf["status"] == "optimal"
+        for d in range(p.drones.shape[0]):
+            x, y = p.drones[d, i, 1:3]
+            assert ex.routes[d, k0] == g.vertex(*g.cell_of(x, y))
+            v = (p.drones[d, i + 1, 1:3] - p.drones[d, i - 1, 1:3]) / (2 * SAMPLE_DT)
+            if np.hypot(*v) > 1.5:  # cannot stop within 0.5 m at 2.7 m/s^2
+                fast += 1
+                assert ex.routes[d, k0 + 1] != ex.routes[d, k0]
+    assert fast >= 3

@@ -422,12 +422,18 @@ class GridEnvironment:
         to ``k + 1``, in either direction (pass an actor's own moves ``(a, b)`` to
         forbid swapping with it); a wait ``(v, v)`` may be blocked too (an actor
         sweeping over ``v`` within the step); past the end the last entry holds forever.
+    first_moves : sequence of (int or None), optional
+        Per agent, the vertex it is committed to at step 1 (a neighbour of its start,
+        or the start itself), or None: a drone flying towards that cell cannot stop or
+        turn back within a step. Every low-level search (so CBS, its heuristics and
+        prioritized planning) keeps it as a root constraint; LaCAM and PIBT do not.
 
     Raises
     ------
     SceneError
         If a start or goal is out of the map, blocked or not passable, if two starts
-        or two final goals coincide, or if the counts of starts and goals differ.
+        or two final goals coincide, if the counts of starts and goals differ, or if a
+        first move is not a move from its agent's start to a usable vertex.
 
     Notes
     -----
@@ -465,6 +471,7 @@ class GridEnvironment:
         "_cat_size",
         "_free",
         "_layers",
+        "_first",
     )
 
     def __init__(
@@ -476,6 +483,7 @@ class GridEnvironment:
         passable: Sequence[bool] | np.ndarray | None = None,
         blocked_vertices: Sequence[Iterable[int]] = (),
         blocked_edges: Sequence[Iterable[tuple[int, int]]] = (),
+        first_moves: Sequence[int | None] | None = None,
     ) -> None:
         if not isinstance(grid, Grid):
             raise SceneError(f"grid must be a filmplan Grid, got {type(grid).__name__}")
@@ -517,6 +525,12 @@ class GridEnvironment:
                 moves.append(())
         self._moves = tuple(moves)
         self._free = tuple(v for v in range(n) if moves[v])
+        firsts = [None] * len(self._starts) if first_moves is None else list(first_moves)
+        if len(firsts) != len(self._starts):
+            raise SceneError(f"got {len(self._starts)} starts but {len(firsts)} first moves")
+        self._first = tuple(
+            None if v is None else self._first_move(a, v) for a, v in enumerate(firsts)
+        )
         self._layers: dict[int, frozenset[int]] = {}
         nbr5 = np.arange(n, dtype=np.int64)[:, None].repeat(5, axis=1)
         for v, mv in enumerate(moves):
@@ -565,6 +579,15 @@ class GridEnvironment:
             cell = self._grid.cell(v)
             raise SceneError(f"{what}: vertex {v} (cell {cell}) is blocked or not passable")
         return v
+
+    def _first_move(self, agent: int, v: object) -> PositiveConstraint:
+        v = self._vertex_index(v, f"first move of agent {agent}")
+        if v not in self._moves[self._starts[agent]]:
+            raise SceneError(
+                f"first move of agent {agent}: vertex {v} is not a usable move from its "
+                f"start {self._starts[agent]}"
+            )
+        return PositiveConstraint(agent=agent, k=1, v=v)
 
     def _check_distinct(self, vertices: Sequence[int], what: str) -> None:
         seen: dict[int, int] = {}
@@ -743,6 +766,8 @@ class GridEnvironment:
         last = 0 if track is None else len(track) - 1
 
         cons = list(constraints)
+        if self._first[agent] is not None:
+            cons.append(self._first[agent])
         horizon = max(last, self._obs_horizon)
         for c in cons:
             # A prescribed move also pins step k + 1, which must stay below S.

@@ -21,8 +21,10 @@ drone, in turn, it tries
    nonconvex separation and the filming objective (``planner.refine: repair``; with
    ``always`` it runs first for every drone);
 
-and accepts the first that passes both checks (below). Where the drone's search started
-from the neighbour cell it is heading into, the route's schedule is delayed by the time
+and accepts the first that passes both checks (below). A route normally starts in the
+drone's own cell (with its first move committed when the drone cannot stop there, see
+:func:`filmplan.simulate._start_cells`). Where the search started from the neighbour
+cell the drone is heading into instead, the route's schedule is delayed by the time
 the drone takes to fly there and catches up at the route's first wait
 (:func:`late_schedule`).
 
