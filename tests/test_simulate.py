@@ -141,3 +141,22 @@ def test_smoothed_routes_start_in_the_drones_cells_and_never_stop_a_fast_drone_d
                 fast += 1
                 assert ex.routes[d, k0 + 1] != ex.routes[d, k0]
     assert fast >= 3
+
+
+def test_committed_routes_fall_back_to_the_late_starts_when_the_commitment_is_infeasible():
+    from functools import partial
+
+    from filmplan.simulate import _committed_routes
+
+    g = Grid.from_rows(["....", "...."])
+    # Drone 0 at vertex 0 is committed to vertex 1, which an actor holds at step 1.
+    blocked = [frozenset(), frozenset({1}), frozenset()]
+    env = GridEnvironment(g, [0], [[3]], blocked_vertices=blocked, first_moves=[1])
+    late = partial(GridEnvironment, g, [4], [[3]], blocked_vertices=blocked)
+    result, starts_late = _committed_routes(env, PlannerSettings(), late)
+    assert starts_late and result.status == "optimal" and result.paths[0][0] == 4
+    assert result.stats.low_level_calls == 2  # both searches counted
+    # Without the actor the commitment holds and the own-cell routes come back.
+    free = GridEnvironment(g, [0], [[3]], first_moves=[1])
+    result, starts_late = _committed_routes(free, PlannerSettings(), late)
+    assert not starts_late and result.paths[0][:2] == (0, 1)

@@ -800,8 +800,13 @@ class GridEnvironment:
                 elif isinstance(c, PositiveConstraint):
                     pins = ((c.k, c.u), (c.k + 1, c.v)) if c.u >= 0 else ((c.k, c.v),)
                     for k, keep in pins:
+                        # The pinned vertex stays forbidden if it already was (a moving
+                        # obstacle, another constraint): then no path exists.
+                        key = k * n + keep
+                        forbidden = key in vset
                         vset |= self._layer_keys(k)
-                        vset.discard(k * n + keep)
+                        if not forbidden:
+                            vset.discard(key)
                 else:
                     raise TypeError(f"unknown constraint {c!r}")
             for p in reserved:
