@@ -342,13 +342,11 @@ def _start_cells(
         # The neighbour the drone cannot avoid entering: its stopping point comes within
         # ``reach`` of that border (the corridor shrink), furthest past it.
         ahead = border_cells(grid, own, stopping_point(np.array([x, y]), v, brake), reach)
-        heading = None
-        if ahead:
-            heading = max(ahead, key=ahead.__getitem__)
-            if passable[heading]:
-                options.append(heading)
-            else:
-                heading = None
+        heading = max(ahead, key=ahead.__getitem__) if ahead else None
+        if heading is not None and passable[heading]:
+            options.append(heading)
+        else:
+            heading = None
         starts.append(own)
         firsts.append(heading)
         options.append(own)
@@ -459,30 +457,19 @@ def run_online(scene: Scene) -> Execution:
         t_ob = _time.perf_counter()
         horizon_t = t0 + tm.dt * np.arange(H + 1)
         goals, demoted = _goal_tracks(scene, assignment, cur, dist, horizon_t, passable, blocked_v)
-        env = GridEnvironment(
+        environment = partial(
+            GridEnvironment,
             grid,
-            cur,
-            goals,
+            goals=goals,
             passable=passable,
             blocked_vertices=blocked_v,
             blocked_edges=blocked_e,
-            first_moves=firsts,
         )
         if firsts is None:
-            result = _routes(env, pl)
+            result = _routes(environment(cur), pl)
         else:
             result, starts_late = _committed_routes(
-                env,
-                pl,
-                partial(
-                    GridEnvironment,
-                    grid,
-                    late,
-                    goals,
-                    passable=passable,
-                    blocked_vertices=blocked_v,
-                    blocked_edges=blocked_e,
-                ),
+                environment(cur, first_moves=firsts), pl, partial(environment, late)
             )
             if starts_late:
                 cur = [int(v) for v in late]
