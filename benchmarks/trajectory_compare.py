@@ -7,7 +7,8 @@ finite differences* (as a reader of plan.json would), and per-drone stage times 
 10 s horizon. A third row per configuration, ``tracked linear``, bounds what any flyable
 flight along the straight-line model's routes can film: those routes' positions
 followed as closely as the drone's speed and acceleration bounds allow (least squares,
-OSQP), ignoring obstacles and the other drones, the camera exactly on the filmed actor.
+OSQP), ignoring obstacles and the other drones, the camera exactly on the filmed actor
+(the nearest one for a drone without a task, as in straight-line flight).
 Usage::
 
     python benchmarks/trajectory_compare.py --seeds 10 --out results/issue4/compare.md
@@ -28,6 +29,7 @@ import scipy.sparse as sp
 from filmplan.generate import random_scene
 from filmplan.metrics import coverage_mask
 from filmplan.pipeline import Plan, plan
+from filmplan.simulate import camera_yaw
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 #: The paper's Table 1 rows (drones, actors, density, our map size).
@@ -81,10 +83,7 @@ def tracked_coverage(p: Plan) -> float:
         drones[d, :, 1:3] = bounded_track(
             p.drones[d, :, 1:3], h, sc.drones.max_speed, sc.drones.max_accel
         )
-        target = ex.targets[d, step]
-        k = np.nonzero(target >= 0)[0]
-        rel = p.actors[target[k], k, 1:3] - drones[d, k, 1:3]
-        drones[d, k, 4] = np.arctan2(rel[:, 1], rel[:, 0])
+        drones[d, :, 4] = camera_yaw(drones[d, :, 1:3], ex.targets[d, step], p.actors)
     return float(coverage_mask(sc.grid, sc.camera, drones, p.actors).mean())
 
 

@@ -44,7 +44,7 @@ from filmplan.smooth.stage import BOX_MARGIN, BRAKE, border_cells, stopping_poin
 from filmplan.spline import PiecewisePolynomial
 from filmplan.viewpoints import make_viewpoints, ring_viewpoints, viewpoint_tracks
 
-__all__ = ["Replan", "Execution", "run_online", "sample"]
+__all__ = ["Replan", "Execution", "camera_yaw", "run_online", "sample"]
 
 logger = logging.getLogger(__name__)
 
@@ -656,11 +656,17 @@ def sample(scene: Scene, ex: Execution) -> tuple[np.ndarray, np.ndarray, np.ndar
         xy = centers[ex.routes[d]]
         x, y = np.interp(times, step_t, xy[:, 0]), np.interp(times, step_t, xy[:, 1])
         z = np.interp(times, step_t, ex.altitude[d])
-        tgt = ex.targets[d, step_of]
-        rel = actors[:, :, 1:3] - np.stack([x, y], axis=-1)[None]
-        nearest = np.argmin(np.hypot(rel[..., 0], rel[..., 1]), axis=0)
-        who = np.where(tgt >= 0, tgt, nearest)
-        look = rel[who, np.arange(times.size)]
-        yaw = np.arctan2(look[:, 1], look[:, 0])
+        yaw = camera_yaw(np.stack([x, y], axis=-1), ex.targets[d, step_of], actors)
         drones[d] = np.column_stack([times, x, y, z, yaw])
     return times, drones, actors
+
+
+def camera_yaw(xy: np.ndarray, targets: np.ndarray, actors: np.ndarray) -> np.ndarray:
+    """The straight-line model's camera: ``(T,)`` yaw [rad] from the drone's ``(T, 2)``
+    positions to the actor it films (``targets`` ``(T,)``, -1: none, then the nearest),
+    ``actors`` ``(n, T, >=3)`` samples ``[t, x, y]``."""
+    rel = actors[:, :, 1:3] - xy[None]
+    nearest = np.argmin(np.hypot(rel[..., 0], rel[..., 1]), axis=0)
+    who = np.where(targets >= 0, targets, nearest)
+    look = rel[who, np.arange(xy.shape[0])]
+    return np.arctan2(look[:, 1], look[:, 0])
