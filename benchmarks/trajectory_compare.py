@@ -4,11 +4,18 @@ For every configuration and seed, plans the scene twice (``planner.trajectory: s
 and ``linear``) and prints a Markdown table of means: coverage, collisions, the FCL
 certificate, speed and acceleration re-checked *independently from the samples by
 finite differences* (as a reader of plan.json would), and per-drone stage times per
-10 s horizon. A third row per configuration, ``tracked linear``, bounds what any flyable
-flight along the straight-line model's routes can film: those routes' positions
-followed as closely as the drone's speed and acceleration bounds allow (least squares,
-OSQP), ignoring obstacles and the other drones, the camera exactly on the filmed actor
-(the nearest one for a drone without a task, as in straight-line flight).
+10 s horizon. Three more rows per configuration split the smoothed flights' gap to
+straight-line flight into what the routes lose and what flying them loses:
+
+- ``tracked linear`` bounds what any flyable flight along the straight-line model's
+  routes can film: those routes' positions followed as closely as the drone's speed and
+  acceleration bounds allow (least squares, OSQP), ignoring obstacles and the other
+  drones, the camera exactly on the filmed actor (the nearest one for a drone without a
+  task, as in straight-line flight);
+- ``smooth routes``: the smoothed plan's own routes (the cells its re-plans chose, from
+  where the drones flew) flown straight with that camera;
+- ``tracked smooth routes``: those routes followed by the same bounded tracker.
+
 Usage::
 
     python benchmarks/trajectory_compare.py --seeds 10 --out results/issue4/compare.md
@@ -29,11 +36,14 @@ import scipy.sparse as sp
 from filmplan.generate import random_scene
 from filmplan.metrics import coverage_mask
 from filmplan.pipeline import Plan, plan
-from filmplan.simulate import camera_yaw
+from filmplan.simulate import camera_yaw, sample
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 #: The paper's Table 1 rows (drones, actors, density, our map size).
 from table1_quick import CONFIGS  # noqa: E402
+
+#: Rows per configuration: the two flights, and what their routes film (see above).
+MODES = ("smooth", "smooth routes", "tracked smooth routes", "linear", "tracked linear")
 
 
 def fd_dynamics(drones: np.ndarray) -> tuple[float, float]:
@@ -73,15 +83,16 @@ def bounded_track(ref: np.ndarray, h: float, speed: float, accel: float) -> np.n
     return np.stack([x[:T], x[T:]], axis=1)
 
 
-def tracked_coverage(p: Plan) -> float:
-    """Coverage of the linear plan ``p``'s positions followed by :func:`bounded_track`."""
+def tracked_coverage(p: Plan, straight: np.ndarray) -> float:
+    """Coverage of ``straight``, the ``(m, T, 5)`` straight-line samples of plan ``p``'s
+    routes, followed by :func:`bounded_track` with the straight-line camera."""
     sc, ex = p.scene, p.execution
-    drones = p.drones.copy()
+    drones = straight.copy()
     h = float(p.times[1] - p.times[0])
     step = np.minimum((p.times / sc.time.dt + 1e-9).astype(int), ex.targets.shape[1] - 1)
     for d in range(drones.shape[0]):
         drones[d, :, 1:3] = bounded_track(
-            p.drones[d, :, 1:3], h, sc.drones.max_speed, sc.drones.max_accel
+            straight[d, :, 1:3], h, sc.drones.max_speed, sc.drones.max_accel
         )
         drones[d, :, 4] = camera_yaw(drones[d, :, 1:3], ex.targets[d, step], p.actors)
     return float(coverage_mask(sc.grid, sc.camera, drones, p.actors).mean())
@@ -121,13 +132,22 @@ def run(seeds: int, duration: float, configs: list) -> list[dict]:
                         **{f"t_{k}": v for k, v in per.items()},
                     }
                 )
-                if mode == "linear":
+                # What the routes film flown straight (for linear flight: its own
+                # samples) and followed by the best bounded tracker.
+                _, straight, _ = sample(sc, replace(p.execution, flights=None))
+                tracked = tracked_coverage(p, straight)
+                if mode == "smooth":
+                    own = coverage_mask(sc.grid, sc.camera, straight, p.actors).mean()
+                    derived = {"smooth routes": own, "tracked smooth routes": tracked}
+                else:
+                    derived = {"tracked linear": tracked}
+                for name, cov in derived.items():
                     rows.append(
                         {
                             "config": (drones, actors, density, size),
                             "seed": seed,
-                            "mode": "tracked linear",
-                            "coverage": tracked_coverage(p),
+                            "mode": name,
+                            "coverage": float(cov),
                         }
                     )
                 print(
@@ -150,7 +170,7 @@ def table(rows: list[dict]) -> str:
         linear = {
             r["seed"]: r["coverage"] for r in rows if r["config"] == c and r["mode"] == "linear"
         }
-        for mode in ("smooth", "linear", "tracked linear"):
+        for mode in MODES:
             rs = [r for r in rows if r["config"] == c and r["mode"] == mode]
             if not rs:
                 continue
@@ -166,7 +186,7 @@ def table(rows: list[dict]) -> str:
                 f"{np.mean([r['coverage'] for r in rs]):.3f}",
                 f"{np.mean(gap):+.1f} ± {np.std(gap):.1f}" if mode != "linear" and gap else "-",
             ]
-            if mode == "tracked linear":
+            if mode not in ("smooth", "linear"):
                 cells += ["-"] * 9
             else:
                 held = sum(r["sources"].get("held", 0) for r in rs)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -50,6 +51,8 @@ class Grid:
     blocked: np.ndarray
     cell_size: float = 1.0
     _neighbours: tuple[tuple[int, ...], ...] = field(init=False, repr=False, compare=False)
+    #: ``blocked`` flattened row by row (``j * width + i``), for the sight-line loop.
+    _blocked_flat: tuple[bool, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         blocked = np.array(self.blocked, dtype=bool, copy=True)
@@ -61,6 +64,7 @@ class Grid:
         object.__setattr__(self, "blocked", blocked)
         object.__setattr__(self, "cell_size", float(self.cell_size))
         object.__setattr__(self, "_neighbours", self._build_neighbours())
+        object.__setattr__(self, "_blocked_flat", tuple(blocked.ravel().tolist()))
 
     # ----------------------------------------------------------------- construction
     @classmethod
@@ -287,6 +291,14 @@ class Grid:
         each cut point and of each piece between cuts is taken, with the half-open cell
         convention of scene.md (a segment through a corner touches the corner's cell).
         """
+        cells: list[tuple[int, int]] = []
+        for c in self._walk(p, q):
+            if c not in cells:
+                cells.append(c)
+        return cells
+
+    def _walk(self, p: tuple[float, float], q: tuple[float, float]) -> Iterator[tuple[int, int]]:
+        """The cells of :meth:`segment_cells` in order, a cell again each time it recurs."""
         s = self.cell_size
         (px, py), (qx, qy) = p, q
         dx, dy = qx - px, qy - py
@@ -299,19 +311,15 @@ class Grid:
         ts.sort()
         # Cut points and the midpoints between them; the cut points themselves are
         # computed on the exact grid line so the half-open rule is applied exactly.
-        cells: list[tuple[int, int]] = []
+        last = len(ts) - 1
         for n, t in enumerate(ts):
-            for tt in (t, 0.5 * (t + ts[n + 1])) if n + 1 < len(ts) else (t,):
+            for tt in (t, 0.5 * (t + ts[n + 1])) if n < last else (t,):
                 x, y = px + tt * dx, py + tt * dy
                 if dx != 0.0 and abs(x / s - round(x / s)) < 1e-9:
                     x = round(x / s) * s
                 if dy != 0.0 and abs(y / s - round(y / s)) < 1e-9:
                     y = round(y / s) * s
-                c = (math.floor(x / s), math.floor(y / s))
-                if not cells or cells[-1] != c:
-                    if c not in cells:
-                        cells.append(c)
-        return cells
+                yield math.floor(x / s), math.floor(y / s)
 
     def line_of_sight(
         self, p: tuple[float, float], q: tuple[float, float], margin: float = 0.0
@@ -340,8 +348,10 @@ class Grid:
                     ((p[0] + ox, p[1] + oy), (q[0] + ox, q[1] + oy)),
                     ((p[0] - ox, p[1] - oy), (q[0] - ox, q[1] - oy)),
                 ]
+        width, height, blocked = self.width, self.height, self._blocked_flat
         for a, b in lines:
-            for i, j in self.segment_cells(a, b):
-                if not (0 <= i < self.width and 0 <= j < self.height) or self.blocked[j, i]:
+            # The first blocked cell ends the walk: the inner loop of every sight line.
+            for i, j in self._walk(a, b):
+                if not (0 <= i < width and 0 <= j < height) or blocked[j * width + i]:
                     return False
         return True

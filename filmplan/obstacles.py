@@ -92,17 +92,18 @@ def actor_blocks(
                 if ts[k + 1] > ts[k]
                 else (np.repeat(a0[None, :], substeps + 1, axis=0))
             )
-            near_set = set(int(v) for v in near)
-            for u in near_set:
-                cu = centers[u]
-                for v in (u, *grid.neighbours(u)):
-                    if not passable[v]:
-                        continue
-                    drone = cu[None, :] + frac[:, None] * (centers[v] - cu)[None, :]
-                    if np.min(np.hypot(*(drone - path).T)) < reach + margin or (
-                        u == cell1 and v == cell0 and u != v
-                    ):
-                        edge[k].add((u, v))
+            # Every move (u, v) out of a near cell, waits included, checked at once.
+            moves = [(u, v) for u in near.tolist() for v in (u, *grid.neighbours(u)) if passable[v]]
+            if not moves:
+                continue
+            uv = np.array(moves)
+            cu, cv = centers[uv[:, 0]], centers[uv[:, 1]]
+            drone = cu[:, None, :] + frac[None, :, None] * (cv - cu)[:, None, :]
+            gap = np.min(np.hypot(drone[..., 0] - path[:, 0], drone[..., 1] - path[:, 1]), axis=1)
+            hit = gap < reach + margin
+            if cell0 is not None and cell1 is not None and cell0 != cell1:
+                hit |= (uv[:, 0] == cell1) & (uv[:, 1] == cell0)
+            edge[k].update(map(tuple, uv[hit].tolist()))
     # Past the horizon nothing is known and nothing is executed: the actors are released,
     # so a drone's cost-to-go is not made infinite by an actor predicted to stand in a
     # doorway at the horizon's end. (The empty entry is held forever.)

@@ -82,7 +82,8 @@ def test_the_bounded_tracker_keeps_a_flyable_path_and_bounds_a_teleport():
 def test_trajectory_compare_on_one_small_config():
     tc = _load("trajectory_compare")
     rows = tc.run(1, 4.0, [(2, 2, 0.05, 12)])
-    assert [r["mode"] for r in rows] == ["smooth", "linear", "tracked linear"]
-    assert 0.0 <= rows[2]["coverage"] <= 1.0
+    assert sorted(r["mode"] for r in rows) == sorted(tc.MODES)
+    assert all(0.0 <= r["coverage"] <= 1.0 for r in rows)
     text = tc.table(rows)
-    assert "| 2/2/5% | tracked linear |" in text and "| 2/2/5% | smooth |" in text
+    for mode in tc.MODES:
+        assert f"| 2/2/5% | {mode} |" in text

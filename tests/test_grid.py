@@ -65,6 +65,31 @@ def test_line_of_sight_against_dense_sampling():
         assert {tuple(c) for c in ij} <= exact_cells
 
 
+def test_line_of_sight_is_all_of_segment_cells_in_the_map_and_free():
+    # The early-exit walk of line_of_sight against segment_cells, including segments
+    # along grid lines and through corners (half-cell coordinates) and off the map.
+    rng = np.random.default_rng(11)
+    g = Grid.random(12, 9, 0.3, rng, cell_size=0.5)
+
+    def reference(p, q):
+        return all(
+            0 <= i < g.width and 0 <= j < g.height and not g.blocked[j, i]
+            for i, j in g.segment_cells(p, q)
+        )
+
+    outcomes = set()
+    for _ in range(3000):
+        if rng.random() < 0.4:
+            p, q = (tuple(float(v) for v in 0.25 * rng.integers(-2, 26, 2)) for _ in range(2))
+        else:
+            p = tuple(float(v) for v in rng.uniform(-0.5, 6.5, 2))
+            q = tuple(float(v) for v in np.add(p, rng.normal(0.0, 2.0, 2)))
+        got = g.line_of_sight(p, q)
+        assert got == reference(p, q), (p, q)
+        outcomes.add(got)
+    assert outcomes == {True, False}
+
+
 def test_line_of_sight_leaving_map_is_blocked():
     g = Grid.from_rows(["...", "..."])
     assert not g.line_of_sight((0.5, 0.5), (3.5, 0.5))

@@ -441,6 +441,12 @@ class FlightStage:
         def cert_samples(spline: PiecewisePolynomial) -> np.ndarray:
             return np.column_stack([tc, spline(tc)[:, :3]])
 
+        def accept(flight: Flight) -> tuple[Flight, np.ndarray, np.ndarray]:
+            """An accepted flight with its certification samples and its ``(P, S, 2)``
+            positions at the QP's samples (what the drones after it keep clear of)."""
+            xy = flight.spline(ts.ravel())[:, :2].reshape(ts.shape + (2,))
+            return flight, cert_samples(flight.spline), xy
+
         def check(d: int, spline: PiecewisePolynomial, accepted: dict) -> Certificate:
             """Whether (and by how much) drone ``d`` flying ``spline`` clears the world,
             the actors and the accepted drones."""
@@ -460,7 +466,14 @@ class FlightStage:
             timing["fcl"] += time.perf_counter() - c0
             return cert
 
-        accepted: dict[int, tuple[Flight, np.ndarray]] = {}
+        accepted: dict[int, tuple[Flight, np.ndarray, np.ndarray]] = {}
+
+        def others_xy() -> np.ndarray:
+            """``(k, P, S, 2)``: the accepted drones' positions at the QP's samples."""
+            if not accepted:
+                return np.zeros((0,) + ts.shape + (2,))
+            return np.stack([accepted[j][2] for j in sorted(accepted)])
+
         holds: set[int] = set()
         used_routes = [tuple(int(v) for v in r) for r in routes]
         queue = self._by_threat(states, tc, actors_c, actor_radii)
@@ -475,7 +488,7 @@ class FlightStage:
                     float(film_distance[d]),
                     actors_s,
                     actor_radii,
-                    {j: f.spline for j, (f, _) in accepted.items()},
+                    others_xy(),
                     partial(check, d, accepted=accepted),
                     timing,
                     status,
@@ -483,7 +496,7 @@ class FlightStage:
                 flight, used, flyable = self._plan_one(d, t0, steps, ts, route, *rest)
                 solves += used
                 if flight is None and reroute is not None:
-                    occupied = self._occupied([f.spline for f, _ in accepted.values()], t0, steps)
+                    occupied = self._occupied([a[0].spline for a in accepted.values()], t0, steps)
                     alt = reroute(d, occupied)
                     if alt is not None and tuple(alt) != tuple(route):
                         flight, used, more = self._plan_one(d, t0, steps, ts, alt, *rest)
@@ -511,16 +524,15 @@ class FlightStage:
                         flight = Flight(spline=best, source="escape", certified=run.ok)
                         spline = best
                 # Accepted drones that conflict with the held one are planned again.
-                samples = cert_samples(spline)
+                accepted[d] = accept(flight)
                 for j in sorted(accepted):
                     if j in holds:
                         continue
-                    if not check(j, accepted[j][0].spline, {d: (flight, samples)}).ok:
+                    if not check(j, accepted[j][0].spline, {d: accepted[d]}).ok:
                         del accepted[j]
                         queue.append(j)
-                accepted[d] = (flight, samples)
             else:
-                accepted[d] = (flight, cert_samples(flight.spline))
+                accepted[d] = accept(flight)
         flights = tuple(accepted[d][0] for d in range(m))
         timing["total"] = time.perf_counter() - clock
         return Window(
@@ -574,7 +586,7 @@ class FlightStage:
         film_distance: float,
         actors_s: np.ndarray,
         actor_radii: np.ndarray,
-        others: dict[int, PiecewisePolynomial],
+        others_xy: np.ndarray,
         check: Callable[[PiecewisePolynomial], Certificate],
         timing: dict,
         status: dict,
@@ -649,8 +661,8 @@ class FlightStage:
                     lo,
                     hi,
                     state,
-                    others_xy=self._others_xy(others, ts),
-                    other_radii=np.full(len(others), self.radius),
+                    others_xy=others_xy,
+                    other_radii=np.full(len(others_xy), self.radius),
                     actors_xy=actors_s,
                     actor_radii=actor_radii,
                     radius=self.radius,
@@ -679,7 +691,7 @@ class FlightStage:
                         if dynamics_ok(free, self.max_speed, self.max_accel, self.altitude):
                             flyable.append(free)
                     base = last(ts.ravel())[:, :2].reshape(base.shape)
-                hp = self._halfplanes(base, ts, others, actors_s, actor_radii)
+                hp = self._halfplanes(base, others_xy, actors_s, actor_radii)
                 if hp is None and source == "qp_scp":
                     continue  # the same problem as "qp"
                 spline = self._solve(t0, ref, lo, hi, state, hp, ws, timing, status)
@@ -746,24 +758,17 @@ class FlightStage:
         bearing = np.arctan2(look[..., 1], look[..., 0]).ravel()
         return np.unwrap(np.concatenate([[state[0, 3]], bearing]))[1:].reshape(ref_xy.shape[:-1])
 
-    def _others_xy(self, others: dict[int, PiecewisePolynomial], ts: np.ndarray) -> np.ndarray:
-        if not others:
-            return np.zeros((0,) + ts.shape + (2,))
-        flat = ts.ravel()
-        return np.stack([others[j](flat)[:, :2].reshape(ts.shape + (2,)) for j in sorted(others)])
-
     def _halfplanes(
         self,
         base: np.ndarray,
-        ts: np.ndarray,
-        others: dict[int, PiecewisePolynomial],
+        others_xy: np.ndarray,
         actors_s: np.ndarray,
         actor_radii: np.ndarray,
         slots: int = 2,
     ) -> np.ndarray | None:
         """``(P, S, slots, 3)`` half-planes ``n . p >= b`` away from the nearest others."""
-        obs = [self._others_xy(others, ts)]
-        need = [np.full(len(others), 2.0 * self.radius)]
+        obs = [others_xy]
+        need = [np.full(len(others_xy), 2.0 * self.radius)]
         if len(actors_s):
             obs.append(actors_s)
             need.append(self.radius + np.asarray(actor_radii, dtype=float))
