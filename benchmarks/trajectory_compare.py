@@ -94,7 +94,7 @@ def tracked_coverage(p: Plan, straight: np.ndarray) -> float:
         drones[d, :, 1:3] = bounded_track(
             straight[d, :, 1:3], h, sc.drones.max_speed, sc.drones.max_accel
         )
-        drones[d, :, 4] = camera_yaw(drones[d, :, 1:3], ex.targets[d, step], p.actors)
+        drones[d, :, 4] = camera_yaw(drones[d, :, 1:3], ex.targets[d, step], p.actors[:, :, 1:3])
     return float(coverage_mask(sc.grid, sc.camera, drones, p.actors).mean())
 
 
@@ -134,7 +134,11 @@ def run(seeds: int, duration: float, configs: list) -> list[dict]:
                 )
                 # What the routes film flown straight (for linear flight: its own
                 # samples) and followed by the best bounded tracker.
-                _, straight, _ = sample(sc, replace(p.execution, flights=None))
+                straight = (
+                    p.drones
+                    if mode == "linear"
+                    else sample(sc, replace(p.execution, flights=None))[1]
+                )
                 tracked = tracked_coverage(p, straight)
                 if mode == "smooth":
                     own = coverage_mask(sc.grid, sc.camera, straight, p.actors).mean()

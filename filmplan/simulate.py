@@ -497,10 +497,10 @@ def run_online(scene: Scene) -> Execution:
             if k0 == 0:
                 # Before take-off each drone turns to the actor it films first (the
                 # nearest one without a task) and rests there.
-                for d in range(m):
-                    rel = actor_xy - states[d, 0, :2]
-                    who = look[d] if look[d] >= 0 else np.argmin(np.linalg.norm(rel, axis=1))
-                    states[d, 0, 3] = math.atan2(rel[who, 1], rel[who, 0])
+                n = len(scene.actors)
+                states[:, 0, 3] = camera_yaw(
+                    states[:, 0, :2], look, np.broadcast_to(actor_xy[:, None], (n, m, 2))
+                )
                 flights = [
                     Flight(spline=hover(0.0, H * tm.dt, states[d, 0]), source="start")
                     for d in range(m)
@@ -656,16 +656,17 @@ def sample(scene: Scene, ex: Execution) -> tuple[np.ndarray, np.ndarray, np.ndar
         xy = centers[ex.routes[d]]
         x, y = np.interp(times, step_t, xy[:, 0]), np.interp(times, step_t, xy[:, 1])
         z = np.interp(times, step_t, ex.altitude[d])
-        yaw = camera_yaw(np.stack([x, y], axis=-1), ex.targets[d, step_of], actors)
+        yaw = camera_yaw(np.stack([x, y], axis=-1), ex.targets[d, step_of], actors[:, :, 1:3])
         drones[d] = np.column_stack([times, x, y, z, yaw])
     return times, drones, actors
 
 
 def camera_yaw(xy: np.ndarray, targets: np.ndarray, actors: np.ndarray) -> np.ndarray:
-    """The straight-line model's camera: ``(T,)`` yaw [rad] from the drone's ``(T, 2)``
-    positions to the actor it films (``targets`` ``(T,)``, -1: none, then the nearest),
-    ``actors`` ``(n, T, >=3)`` samples ``[t, x, y]``."""
-    rel = actors[:, :, 1:3] - xy[None]
+    """The camera facing the filmed actor: ``(T,)`` yaw [rad] from ``(T, 2)`` positions
+    to the actor each films (``targets`` ``(T,)``, -1: none, then the nearest), with the
+    actors at ``(n, T, 2)`` positions; the straight-line model's camera, and every
+    drone's before take-off."""
+    rel = actors - xy[None]
     nearest = np.argmin(np.hypot(rel[..., 0], rel[..., 1]), axis=0)
     who = np.where(targets >= 0, targets, nearest)
     look = rel[who, np.arange(xy.shape[0])]

@@ -522,7 +522,6 @@ class FlightStage:
                     run, best = max(runs, key=lambda cf: _safety(cf[0], self.radius))
                     if cert is None or _safety(run, self.radius) > _safety(cert, self.radius):
                         flight = Flight(spline=best, source="escape", certified=run.ok)
-                        spline = best
                 # Accepted drones that conflict with the held one are planned again.
                 accepted[d] = accept(flight)
                 for j in sorted(accepted):
