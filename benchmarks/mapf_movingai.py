@@ -14,8 +14,8 @@ its own path lengths are reported.
 
 Usage::
 
-    python benchmarks/mapf_movingai.py ../shared/data/movingai/random-32-32-10.map \\
-        ../shared/data/movingai/random-32-32-10-random-1.scen \\
+    python benchmarks/mapf_movingai.py filmplan/data/movingai/random-32-32-10.map \\
+        filmplan/data/movingai/random-32-32-10-random-1.scen \\
         --ks 10 20 30 40 50 60 --solvers cbs cbs-plain --time-limit 60 --out-dir results/mapf
 """
 
@@ -35,7 +35,8 @@ from pathlib import Path
 from filmplan.grid import Grid
 from filmplan.mapf import join_times, read_scenario, run_mapf, validate_paths
 
-#: Optimal sums of costs on random-32-32-10 / random-1 (CBSH2-RTC, shared/data README).
+#: Optimal sums of costs on random-32-32-10 / random-1 (CBSH2-RTC; see
+#: filmplan/data/movingai/README.md).
 REFERENCE = {
     "random-32-32-10-random-1": {
         10: 232,

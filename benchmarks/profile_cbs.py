@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import argparse
 import time
-from pathlib import Path
 
 from filmplan.mapf import run_mapf
+from filmplan.mapf.movingai import BENCHMARK_DIR
 
 PLAIN = {
     "conflict_selection": "earliest",
@@ -24,7 +24,7 @@ PLAIN = {
     "target_reasoning": False,
     "disjoint_splitting": False,
 }
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "movingai"
+DATA = BENCHMARK_DIR
 
 
 def main() -> None:

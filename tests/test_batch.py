@@ -357,7 +357,7 @@ def test_error_inside_plan_is_one_line_and_retry_failed_appends(tmp_path, monkey
 
 # --------------------------------------------------------------------------- dask
 def test_dask_cluster_gives_the_same_rows(tiny_batch, tmp_path):
-    distributed = pytest.importorskip("distributed")
+    import distributed
     cfg, local = tiny_batch
     with distributed.LocalCluster(
         n_workers=1,
@@ -373,7 +373,6 @@ def test_dask_cluster_gives_the_same_rows(tiny_batch, tmp_path):
 
 
 def test_unreachable_scheduler_or_missing_dask_is_a_one_line_error(tmp_path, monkeypatch):
-    pytest.importorskip("distributed")
     cfg = parse_config({**TINY, "seeds": [0]})
     monkeypatch.setattr(batch, "_DASK_TIMEOUT", "1s")
     with pytest.raises(batch.BackendError, match="^cannot reach the Dask scheduler at tcp://"):

@@ -5,10 +5,10 @@ import importlib.util
 import sys
 from pathlib import Path
 
-import pytest
+from filmplan.mapf.movingai import BENCHMARK_DIR
 
 ROOT = Path(__file__).resolve().parents[1]
-DATA = ROOT.parent / "shared" / "data" / "movingai"
+DATA = BENCHMARK_DIR
 
 
 def _load(name):
@@ -18,17 +18,35 @@ def _load(name):
     return module
 
 
-@pytest.mark.skipif(not DATA.exists(), reason="shared MovingAI data not present")
 def test_mapf_harness_writes_csv_table_and_plot(tmp_path, monkeypatch, capsys):
     bench = _load("mapf_movingai")
-    monkeypatch.setattr(sys, "argv", [
-        "mapf_movingai.py", str(DATA / "random-32-32-10.map"),
-        str(DATA / "random-32-32-10-random-1.scen"), "--ks", "5", "10",
-        "--solvers", "cbs", "prioritized", "--time-limit", "20", "--out-dir", str(tmp_path)])
+    monkeypatch.setattr(
+        sys,
+        "argv",
+        [
+            "mapf_movingai.py",
+            str(DATA / "random-32-32-10.map"),
+            str(DATA / "random-32-32-10-random-1.scen"),
+            "--ks",
+            "5",
+            "10",
+            "--solvers",
+            "cbs",
+            "prioritized",
+            "--time-limit",
+            "20",
+            "--out-dir",
+            str(tmp_path),
+        ],
+    )
     bench.main()
     rows = list(csv.DictReader(open(tmp_path / "random-32-32-10.csv")))
     assert [(r["k"], r["solver"]) for r in rows] == [
-        ("5", "cbs"), ("10", "cbs"), ("5", "prioritized"), ("10", "prioritized")]
+        ("5", "cbs"),
+        ("10", "cbs"),
+        ("5", "prioritized"),
+        ("10", "prioritized"),
+    ]
     assert all(r["solved"] == "True" and r["valid"] == "yes" for r in rows)
     assert rows[1]["soc"] == "232" == rows[1]["reference"]
     assert (tmp_path / "random-32-32-10.png").read_bytes()[:4] == b"\x89PNG"
@@ -44,11 +62,17 @@ def test_table1_script_on_one_small_config(monkeypatch):
     assert "| 2/2/5% | ilp |" in text and "| 2/2/5% | ring-greedy |" in text
 
 
-@pytest.mark.skipif(not DATA.exists(), reason="shared MovingAI data not present")
 def test_mapf_harness_appends_runs(tmp_path, monkeypatch):
     bench = _load("mapf_movingai")
-    base = ["mapf_movingai.py", str(DATA / "random-32-32-10.map"),
-            str(DATA / "random-32-32-10-random-1.scen"), "--time-limit", "20", "--out-dir", str(tmp_path)]
+    base = [
+        "mapf_movingai.py",
+        str(DATA / "random-32-32-10.map"),
+        str(DATA / "random-32-32-10-random-1.scen"),
+        "--time-limit",
+        "20",
+        "--out-dir",
+        str(tmp_path),
+    ]
     monkeypatch.setattr(sys, "argv", [*base, "--ks", "5", "--solvers", "cbs"])
     bench.main()
     monkeypatch.setattr(sys, "argv", [*base, "--ks", "5", "8", "--solvers", "lacam", "--append"])

@@ -7,9 +7,10 @@ import pytest
 import yaml
 
 from filmplan.cli import main
+from filmplan.mapf.movingai import BENCHMARK_DIR
 
 HERE = Path(__file__).parent
-SHARED = HERE.parents[1] / "shared" / "data" / "movingai"
+DATA = BENCHMARK_DIR
 
 
 def test_plan_writes_plan_and_pictures(tmp_path, capsys):
@@ -75,14 +76,13 @@ def test_generate_round_trips(tmp_path):
     assert s.drones.count == 3 and len(s.actors) == 2
 
 
-@pytest.mark.skipif(not SHARED.exists(), reason="shared MovingAI data not present")
 def test_mapf_prints_one_json_line(tmp_path, capsys):
     paths = tmp_path / "paths.json"
     rc = main(
         [
             "mapf",
-            str(SHARED / "random-32-32-10.map"),
-            str(SHARED / "random-32-32-10-random-1.scen"),
+            str(DATA / "random-32-32-10.map"),
+            str(DATA / "random-32-32-10-random-1.scen"),
             "--agents",
             "10",
             "--paths-out",
@@ -100,13 +100,12 @@ def test_mapf_prints_one_json_line(tmp_path, capsys):
         assert a["path"][0] == a["start"] and a["path"][-1] == a["goal"]
 
 
-@pytest.mark.skipif(not SHARED.exists(), reason="shared MovingAI data not present")
 def test_mapf_bad_input_exits_2(capsys):
     rc = main(
         [
             "mapf",
-            str(SHARED / "random-32-32-10.map"),
-            str(SHARED / "random-32-32-10-random-1.scen"),
+            str(DATA / "random-32-32-10.map"),
+            str(DATA / "random-32-32-10-random-1.scen"),
             "--agents",
             "100000",
         ]
@@ -123,14 +122,13 @@ def test_demo_writes_its_folder(tmp_path, capsys):
     assert "coverage" in capsys.readouterr().out
 
 
-@pytest.mark.skipif(not SHARED.exists(), reason="shared MovingAI data not present")
 @pytest.mark.parametrize("k, optimum", [(20, 474), (30, 720)])
 def test_mapf_cbs_is_optimal_on_the_benchmark(k, optimum, capsys):
     rc = main(
         [
             "mapf",
-            str(SHARED / "random-32-32-10.map"),
-            str(SHARED / "random-32-32-10-random-1.scen"),
+            str(DATA / "random-32-32-10.map"),
+            str(DATA / "random-32-32-10-random-1.scen"),
             "--agents",
             str(k),
             "--time-limit",
@@ -142,14 +140,13 @@ def test_mapf_cbs_is_optimal_on_the_benchmark(k, optimum, capsys):
     assert (res["solved"], res["soc"], res["lower_bound"]) == (True, optimum, optimum)
 
 
-@pytest.mark.skipif(not SHARED.exists(), reason="shared MovingAI data not present")
 def test_mapf_lacam_solves_the_tunnel_and_400_agents(capsys):
     assert (
         main(
             [
                 "mapf",
-                str(SHARED / "tunnel.map"),
-                str(SHARED / "tunnel.scen"),
+                str(DATA / "tunnel.map"),
+                str(DATA / "tunnel.scen"),
                 "--agents",
                 "4",
                 "--solver",
@@ -166,8 +163,8 @@ def test_mapf_lacam_solves_the_tunnel_and_400_agents(capsys):
         main(
             [
                 "mapf",
-                str(SHARED / "random-32-32-10.map"),
-                str(SHARED / "random-32-32-10-random-1.scen"),
+                str(DATA / "random-32-32-10.map"),
+                str(DATA / "random-32-32-10-random-1.scen"),
                 "--agents",
                 "400",
                 "--solver",
@@ -182,18 +179,45 @@ def test_mapf_lacam_solves_the_tunnel_and_400_agents(capsys):
     assert big["solved"] and big["agents"] == 400 and big["soc"] >= big["lower_bound"]
 
 
-@pytest.mark.skipif(not SHARED.exists(), reason="shared MovingAI data not present")
 def test_mapf_eecbs_200_agents_within_its_bound(capsys):
-    assert main(["mapf", str(SHARED / "random-32-32-10.map"), str(SHARED / "random-32-32-10-random-1.scen"),
-                 "--agents", "200", "--solver", "eecbs", "--w", "1.2", "--time-limit", "60"]) == 0
+    assert (
+        main(
+            [
+                "mapf",
+                str(DATA / "random-32-32-10.map"),
+                str(DATA / "random-32-32-10-random-1.scen"),
+                "--agents",
+                "200",
+                "--solver",
+                "eecbs",
+                "--w",
+                "1.2",
+                "--time-limit",
+                "60",
+            ]
+        )
+        == 0
+    )
     res = json.loads(capsys.readouterr().out)
     assert res["solved"] and res["soc"] <= 1.2 * res["lower_bound"]
 
 
 def test_plan_exports_crazyswarm_trajectories(tmp_path, capsys):
     out = tmp_path / "out"
-    assert main(["plan", str(HERE / "scenes" / "bottleneck.yaml"), "--out", str(out), "--no-png",
-                 "--export-crazyswarm", str(out / "cs")]) == 0
+    assert (
+        main(
+            [
+                "plan",
+                str(HERE / "scenes" / "bottleneck.yaml"),
+                "--out",
+                str(out),
+                "--no-png",
+                "--export-crazyswarm",
+                str(out / "cs"),
+            ]
+        )
+        == 0
+    )
     files = sorted(p.name for p in (out / "cs").iterdir())
     assert files == ["d1.csv", "d2.csv", "d3.csv"]
     assert (out / "cs" / "d1.csv").read_text().startswith("Duration,x^0,")

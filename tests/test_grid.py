@@ -116,12 +116,9 @@ def test_movingai_errors(tmp_path):
         Grid.from_movingai(tmp_path / "nothere.map")
 
 
-def test_movingai_shared_map():
-    from pathlib import Path
+def test_movingai_benchmark_map():
+    from filmplan.mapf.movingai import benchmark_file
 
-    path = Path(__file__).resolve().parents[2] / "shared/data/movingai/random-32-32-10.map"
-    if not path.exists():
-        pytest.skip("shared data not present")
-    g = Grid.from_movingai(path)
+    g = Grid.from_movingai(benchmark_file("random-32-32-10.map"))
     assert (g.width, g.height) == (32, 32)
     assert 0.09 < g.blocked.mean() < 0.11

@@ -8,10 +8,10 @@ import pytest
 from filmplan.grid import Grid
 from filmplan.mapf.cbs import candidate_conflicts, choose_conflict, solve_cbs
 from filmplan.mapf.env import Conflict, GridEnvironment
-from filmplan.mapf.movingai import read_scenario
+from filmplan.mapf.movingai import BENCHMARK_DIR, read_scenario
 from filmplan.mapf.validate import join_times, validate_paths
 
-DATA = "/work/shared/data/movingai/"
+DATA = f"{BENCHMARK_DIR}/"
 
 
 def solve_and_check(grid, starts, goals, bv=(), be=(), **kw):

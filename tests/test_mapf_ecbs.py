@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -14,11 +12,11 @@ from filmplan.mapf.cbs import solve_cbs
 from filmplan.mapf.ecbs import solve_ecbs, solve_eecbs
 from filmplan.mapf.env import GridEnvironment
 from filmplan.mapf.focal import FocalWorld, Occupancy, focal_search
-from filmplan.mapf.movingai import read_scenario
+from filmplan.mapf.movingai import BENCHMARK_DIR, read_scenario
 from filmplan.mapf.validate import join_times, validate_paths
 
 SOLVERS = {"ecbs": solve_ecbs, "eecbs": solve_eecbs}
-DATA = Path("/work/shared/data/movingai")
+DATA = BENCHMARK_DIR
 
 
 def check_solution(r, grid, starts, goals, bv=(), be=(), w=1.0):

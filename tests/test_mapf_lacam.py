@@ -24,11 +24,11 @@ from filmplan.grid import Grid
 from filmplan.mapf.cbs import solve_cbs
 from filmplan.mapf.env import GridEnvironment
 from filmplan.mapf.lacam import solve_lacam
-from filmplan.mapf.movingai import read_scenario
+from filmplan.mapf.movingai import BENCHMARK_DIR, read_scenario
 from filmplan.mapf.pibt import PIBTStepper, distance_tables, solve_pibt
 from filmplan.mapf.validate import join_times, validate_paths
 
-DATA = "/work/shared/data/movingai/"
+DATA = f"{BENCHMARK_DIR}/"
 #: Optimal sum of costs of tunnel.scen, by A* over joint states (test_mapf_properties).
 TUNNEL_OPTIMUM = 53
 

@@ -8,6 +8,7 @@ import pytest
 from filmplan.errors import SceneError
 from filmplan.grid import Grid
 from filmplan.mapf.movingai import (
+    BENCHMARK_DIR,
     add_mapf_arguments,
     mapf_command,
     read_scenario,
@@ -15,7 +16,7 @@ from filmplan.mapf.movingai import (
 )
 from filmplan.mapf.validate import join_times, validate_paths
 
-DATA = "/work/shared/data/movingai/"
+DATA = f"{BENCHMARK_DIR}/"
 MAP = DATA + "random-32-32-10.map"
 SCEN = DATA + "random-32-32-10-random-1.scen"
 KEYS = [

@@ -39,9 +39,36 @@ __all__ = [
     "SOLVERS",
     "CBS_SWITCHES",
     "CBS_CHOICES",
+    "BENCHMARK_DIR",
+    "benchmark_file",
 ]
 
 logger = logging.getLogger(__name__)
+
+#: The MovingAI benchmark maps and scenarios shipped with filmplan (package data; their
+#: source is in ``README.md`` there).
+BENCHMARK_DIR = Path(__file__).resolve().parent.parent / "data" / "movingai"
+
+
+def benchmark_file(name: str) -> Path:
+    """Path of a shipped MovingAI file, e.g. ``benchmark_file("tunnel.map")``.
+
+    Raises
+    ------
+    FileNotFoundError
+        If no shipped file has that name.
+
+    Examples
+    --------
+    >>> benchmark_file("tunnel.scen").name
+    'tunnel.scen'
+    """
+    path = BENCHMARK_DIR / name
+    if not path.is_file():
+        shipped = ", ".join(sorted(p.name for p in BENCHMARK_DIR.iterdir() if p.is_file()))
+        raise FileNotFoundError(f"no shipped benchmark file {name!r}; shipped: {shipped}")
+    return path
+
 
 #: Solver names of spec/mapf.md.
 SOLVERS = ("cbs", "ecbs", "eecbs", "lacam", "pibt", "prioritized")
