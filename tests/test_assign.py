@@ -248,7 +248,7 @@ def brute_force(vps, dist, cell, s, previous):
     return best
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=60)
 @given(data=st.data())
 def test_ilp_matches_brute_force_on_tiny_instances(data):
     n = data.draw(st.integers(1, 3), label="actors")
@@ -302,7 +302,7 @@ def test_ilp_matches_brute_force_on_tiny_instances(data):
 
 
 # --------------------------------------------------------------------------- yaw cliques
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=200)
 @given(
     degrees=st.lists(st.integers(0, 71).map(lambda k: 5 * k + 1), min_size=1, max_size=7),
     sep_deg=st.sampled_from([0.0, 12.0, 33.0, 47.0, 90.0, 133.0, 180.0]),

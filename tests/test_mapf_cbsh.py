@@ -5,7 +5,7 @@ from __future__ import annotations
 import itertools
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
 from test_mapf_properties import KNOWN, brute_force_soc, random_instance
 
@@ -90,7 +90,7 @@ def _paths_of_cost(env, agent, constraints, cost):
     return out
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=60)
 @given(seed=st.integers(0, 2**32 - 1), n_cons=st.integers(0, 3))
 def test_mdd_is_the_union_of_optimal_paths(seed, n_cons):
     inst = random_instance(seed, max_side=4, max_agents=2)
@@ -149,7 +149,7 @@ def _brute_cover(edges):
     return best or 0
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=60)
 @given(
     edges=st.dictionaries(
         st.tuples(st.integers(0, 5), st.integers(0, 5)).filter(lambda e: e[0] < e[1]),
@@ -180,7 +180,7 @@ def test_every_switch_combination_is_optimal_on_known_instances(name, combo):
     assert list(r.costs) == join_times(goals, r.paths)
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=300)
 @given(seed=st.integers(0, 2**32 - 1), combo=st.sampled_from(COMBOS))
 def test_every_switch_combination_matches_brute_force(seed, combo):
     inst = random_instance(seed, max_side=4, max_agents=3)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
 from test_mapf_properties import KNOWN, brute_force_soc, random_instance
 
@@ -104,7 +104,7 @@ def test_occupancy_finds_vertex_and_swap_conflicts():
 
 
 # ---------------------------------------------------------------- random worlds
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=300)
 @given(
     seed=st.integers(0, 2**32 - 1),
     solver=st.sampled_from(sorted(SOLVERS)),
@@ -132,7 +132,7 @@ def test_tiny_worlds_match_brute_force(seed, solver, w):
         assert r.soc == brute
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=300)
 @given(
     seed=st.integers(0, 2**32 - 1),
     solver=st.sampled_from(sorted(SOLVERS)),

@@ -15,7 +15,7 @@ from collections import deque
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
 from test_mapf_properties import brute_force_soc
 from test_mapf_properties import random_instance as moving_instance
@@ -374,7 +374,7 @@ def test_same_input_same_paths():
 
 
 # ---------------------------------------------------------------- properties
-@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=80)
 @given(seed=st.integers(0, 2**32 - 1))
 def test_lacam_solves_whatever_cbs_solves(seed):
     inst = random_instance(seed, max_side=6, max_agents=5)
@@ -401,7 +401,7 @@ def test_lacam_solves_whatever_cbs_solves(seed):
         assert all("not on its goal" in e for e in errors)
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=60)
 @given(seed=st.integers(0, 2**32 - 1))
 def test_lacam_is_complete_on_tiny_worlds(seed):
     inst = random_instance(seed, max_side=4, max_agents=3)
@@ -417,7 +417,7 @@ def test_lacam_is_complete_on_tiny_worlds(seed):
     assert solve_lacam(env, time_limit=None).paths == r.paths
 
 
-@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=200)
 @given(seed=st.integers(0, 2**32 - 1), strict=st.booleans())
 def test_one_pibt_step_never_clashes_and_keeps_the_fixed_moves(seed, strict):
     inst = random_instance(seed, max_side=5, max_agents=8)
@@ -453,7 +453,7 @@ def test_one_pibt_step_never_clashes_and_keeps_the_fixed_moves(seed, strict):
     assert again.step(starts, order, fixed, strict=strict) == q
 
 
-@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=120)
 @given(seed=st.integers(0, 2**32 - 1))
 def test_lacam_solves_whatever_cbs_solves_with_moving_parts(seed):
     inst = moving_instance(seed, max_side=5, max_agents=4)
@@ -476,7 +476,7 @@ def test_lacam_solves_whatever_cbs_solves_with_moving_parts(seed):
     assert again.paths == r.paths and again.status == r.status
 
 
-@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=80)
 @given(seed=st.integers(0, 2**32 - 1))
 def test_lacam_is_complete_in_time_on_tiny_moving_worlds(seed):
     inst = moving_instance(seed, max_side=4, max_agents=3)

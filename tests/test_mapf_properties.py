@@ -15,7 +15,7 @@ from collections import deque
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from filmplan.grid import Grid
@@ -271,7 +271,7 @@ def rule_errors_of_fallback(result, grid, starts, goals, bv, be):
     return out
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=300)
 @given(seed=st.integers(0, 2**32 - 1), lookahead=st.sampled_from([1, 8]))
 def test_cbs_matches_brute_force_on_tiny_worlds(seed, lookahead):
     inst = random_instance(seed, max_side=4, max_agents=3)
@@ -294,7 +294,7 @@ def test_cbs_matches_brute_force_on_tiny_worlds(seed, lookahead):
     assert validate_paths(grid, starts, goals, r.paths, blocked_vertices=bv, blocked_edges=be) == []
 
 
-@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=200)
 @given(seed=st.integers(0, 2**32 - 1))
 def test_random_worlds_give_valid_plans(seed):
     inst = random_instance(seed, max_side=6, max_agents=4)
@@ -323,7 +323,7 @@ def test_random_worlds_give_valid_plans(seed):
     assert again.paths == r.paths and again.status == r.status
 
 
-@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=200)
 @given(seed=st.integers(0, 2**32 - 1))
 def test_safe_prioritized_is_always_collision_free(seed):
     inst = random_instance(seed, max_side=6, max_agents=4)

@@ -89,7 +89,7 @@ def test_more_drones_use_spare_viewpoints_with_separation():
     assert {a["actor"] for a in first} == {"a1", "a2"}
 
 
-@settings(max_examples=8, deadline=None)
+@settings(max_examples=8)
 @given(
     drones=st.integers(1, 4),
     actors=st.integers(1, 3),

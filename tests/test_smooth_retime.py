@@ -255,7 +255,7 @@ def routes(draw, *, stops_only: bool = False):
     return _route(start, draw(st.text("NSEW.", min_size=1, max_size=16)), size)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=60)
 @given(
     pts=routes(),
     speed=st.floats(0.5, 3.0),
@@ -305,7 +305,7 @@ def test_reference_stays_on_its_moves_and_within_the_pace(pts, speed, accel, sho
             assert np.all(s[q < step_t[w] - 1e-9] <= stop_s + 1e-9)
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40)
 @given(
     pts=routes(stops_only=True),
     speed=st.floats(0.5, PACE),

@@ -257,7 +257,7 @@ def test_shot_preference_prefers_the_middle():
     assert 0.25 <= shot_preference(math.radians(70), 7.0, s) < mid
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=25)
 @given(seed=st.integers(0, 10_000), n_actors=st.integers(1, 3), moving=st.booleans())
 def test_random_maps_give_valid_viewpoints(seed, n_actors, moving):
     rng = np.random.default_rng(seed)
