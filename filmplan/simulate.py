@@ -27,7 +27,6 @@ import numpy as np
 
 from filmplan.assign import Assignment, assign_ilp, assign_ring_greedy
 from filmplan.collision import ObstacleWorld
-from filmplan.errors import SceneError
 from filmplan.grid import UNREACHABLE, Grid
 from filmplan.mapf import (
     GridEnvironment,
@@ -268,11 +267,16 @@ def evasive_route(
     accepted (``occupied[k]``, step ``k``) blocked too, and the drone's committed
     first move ``firsts[d]`` (see :func:`_start_cells`) kept.
 
+    ``starts``, ``goals``, ``passable`` and ``firsts`` must be the ones the re-plan's
+    :class:`~filmplan.mapf.GridEnvironment` was built from (so drone ``d``'s alone make
+    a valid one); the widened blocks only forbid more cells. An invalid environment is
+    then a defect, and its error is not caught.
+
     Returns
     -------
     list of int or None
         ``steps + 1`` vertices from ``start``; None if the search cannot keep the drone
-        safe (its start run over) or the goal track is unusable.
+        safe (its start run over, or no way past the actors and the accepted drones).
     """
     start, n = starts[d], len(blocked_vertices)
 
@@ -286,18 +290,15 @@ def evasive_route(
         )
         for k in range(1, steps + 1)
     ]
-    try:
-        env = GridEnvironment(
-            grid,
-            [start],
-            [goals[d]],
-            passable=passable,
-            blocked_vertices=widened,
-            blocked_edges=blocked_edges,
-            first_moves=None if firsts is None else [firsts[d]],
-        )
-    except SceneError:
-        return None
+    env = GridEnvironment(
+        grid,
+        [start],
+        [goals[d]],
+        passable=passable,
+        blocked_vertices=widened,
+        blocked_edges=blocked_edges,
+        first_moves=None if firsts is None else [firsts[d]],
+    )
     result = solve_prioritized(env, safe=True)
     if result.unsafe_agents:
         return None

@@ -1,7 +1,9 @@
 """The online loop's pieces: route fallbacks, goal tracks, execution and sampling."""
 
 import numpy as np
+import pytest
 
+from filmplan.errors import SceneError
 from filmplan.grid import Grid
 from filmplan.mapf import GridEnvironment, solve_cbs, validate_paths
 from filmplan.pipeline import plan
@@ -102,6 +104,10 @@ def test_evasive_route_keeps_dodge_steps_away_from_the_actors_and_the_accepted()
     # Nowhere to go (pocket blocked too, actor everywhere): no evasive route.
     passable[10] = False
     assert evasive_route(g, passable, [3], [[3] * 9], blocked, edges, 8, 0, occupied) is None
+    # Inputs the re-plan's own search could not have been built from are a defect, not
+    # "no route": the environment's error surfaces.
+    with pytest.raises(SceneError, match="blocked or not passable"):
+        evasive_route(g, passable, [10], [[3] * 9], blocked, edges, 8, 0, occupied)
 
 
 def test_start_cells_commit_a_drone_that_cannot_stop_to_the_cell_it_flies_into():

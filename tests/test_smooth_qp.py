@@ -7,9 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from filmplan.errors import SceneError
+from filmplan.errors import FilmplanError, SceneError
 from filmplan.grid import Grid
 from filmplan.smooth import safe_boxes, smooth_route
+from filmplan.smooth.corridors import NoFreeBox, free_box
 
 KW = dict(z=3.0, max_speed=3.0, max_accel=6.0, altitude=(2.0, 6.0), radius=0.2)
 
@@ -51,6 +52,17 @@ def test_boxes_reject_bad_input():
         safe_boxes(g, [0, 2], radius=0.1)
     with pytest.raises(SceneError, match="blocked cell"):
         safe_boxes(g, [1, 4], radius=0.1)
+
+
+def test_free_box_without_a_free_box_is_an_answer_not_an_input_error():
+    g = Grid.from_rows(["...", ".@."])  # v = j * 3 + i; cell (1, 1) blocked
+    lo, hi = free_box(g, {0, 1}, 0.1)
+    assert lo.tolist() == pytest.approx([0.1, 0.1]) and hi.tolist() == pytest.approx([2.9, 0.9])
+    # Cells 3 and 1: their bounding box holds the blocked cell (1, 1).
+    with pytest.raises(NoFreeBox, match="blocked cell") as info:
+        free_box(g, {3, 1}, 0.1)
+    # Not a FilmplanError: the command line would report it as bad input (exit 2).
+    assert not isinstance(info.value, FilmplanError)
 
 
 # ------------------------------------------------------------------ QP

@@ -23,6 +23,7 @@ from filmplan.grid import Grid
 from filmplan.scene import load_scene, parse_scene
 from filmplan.simulate import run_online
 from filmplan.smooth import CERT_DT, Flight, FlightStage, dynamics_ok, hover
+from filmplan.smooth.corridors import NoFreeBox
 from filmplan.smooth.retime import retime
 from filmplan.smooth.stage import CORNER_DEVIATION, REF_ACCEL, REF_SPEED, SAMPLES
 from filmplan.smooth.track import TrackingResult, sample_points
@@ -451,6 +452,28 @@ def test_sample_boxes_hold_an_off_centre_moving_start():
     assert np.all(lo[0, 0] <= start) and np.all(start <= hi[0, 0])
     for a, b in zip(lo.reshape(-1, 2), hi.reshape(-1, 2), strict=True):
         assert _free(g, a - stage.radius, b + stage.radius)
+
+
+def test_sample_boxes_probe_the_start_cells_and_raise_for_a_segment_without_a_box():
+    g = Grid.from_rows(["...", ".@.", "..."])  # cell (1, 1) blocked
+    stage = _stage(g)
+    move = np.zeros((1, SAMPLES, 2), dtype=int)
+    move[..., 1] = 1
+    # A drone in cell (0, 0) heading north-east, its stopping point near the north
+    # border: the box of its segment, its cell and the north neighbour would hold the
+    # blocked cell, so the first box falls back to the segment's (and its own) cells.
+    start = np.array([0.5, 0.7])
+    pts = np.array([start, [1.5, 0.5]])
+    lo, hi = stage.sample_boxes(pts, move, start, np.array([1.0, 0.8]))
+    assert np.all(lo <= start) and np.all(start <= hi)
+    for a, b in zip(lo.reshape(-1, 2), hi.reshape(-1, 2), strict=True):
+        assert _free(g, a - stage.radius, b + stage.radius)
+    assert hi[..., 1].max() < 1.0 - stage.radius  # the north neighbour was left out
+    # A segment whose own two cells have no free box is a defect of the reference: it
+    # is raised, not skipped.
+    pts = np.array([[0.5, 0.5], [2.5, 1.5]])
+    with pytest.raises(NoFreeBox):
+        stage.sample_boxes(pts, move, pts[0], np.zeros(2))
 
 
 @pytest.mark.xfail(

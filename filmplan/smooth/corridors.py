@@ -23,6 +23,16 @@ __all__ = ["Box", "free_box", "safe_boxes"]
 Box = tuple[np.ndarray, np.ndarray]
 
 
+class NoFreeBox(Exception):
+    """No free box holds the given cells: their bounding box has a blocked cell.
+
+    An answer of :func:`free_box`, not an input error, so it is no ``FilmplanError``:
+    a caller that probes for a box catches it; one that was sure of a box lets it
+    propagate as the defect it then is (the command line does not turn it into a
+    one-line input error).
+    """
+
+
 def _check_route(grid: Grid, route: Sequence[int]) -> list[int]:
     verts = [int(v) for v in route]
     if len(verts) < 2:
@@ -112,7 +122,7 @@ def free_box(grid: Grid, cells: set[int], radius: float, *, max_grow: int = 2) -
 
     Raises
     ------
-    SceneError
+    NoFreeBox
         If the bounding box of ``cells`` holds a blocked cell.
     """
     free = ~grid.blocked
@@ -121,7 +131,7 @@ def free_box(grid: Grid, cells: set[int], radius: float, *, max_grow: int = 2) -
     lo_i, hi_i = min(i for i, _ in ij), max(i for i, _ in ij)
     lo_j, hi_j = min(j for _, j in ij), max(j for _, j in ij)
     if not free[lo_j : hi_j + 1, lo_i : hi_i + 1].all():
-        raise SceneError(f"the bounding box of cells {sorted(ij)} holds a blocked cell")
+        raise NoFreeBox(f"the bounding box of cells {sorted(ij)} holds a blocked cell")
     grown = [0, 0, 0, 0]
     blocked_side = [False, False, False, False]
     while not all(blocked_side):

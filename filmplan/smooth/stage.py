@@ -67,9 +67,8 @@ from functools import partial
 import numpy as np
 
 from filmplan.collision import Certificate, ObstacleWorld, certify
-from filmplan.errors import SceneError
 from filmplan.grid import Grid
-from filmplan.smooth.corridors import free_box
+from filmplan.smooth.corridors import NoFreeBox, free_box
 from filmplan.smooth.retime import retime
 from filmplan.smooth.track import TrackingWorkspace, sample_points, track_reference
 from filmplan.spline import PiecewisePolynomial
@@ -307,6 +306,8 @@ class FlightStage:
 
     # ----------------------------------------------------------------- geometry
     def _box(self, cells: frozenset[int]) -> tuple[np.ndarray, np.ndarray]:
+        """The corridor box of ``cells`` (cached); raises :class:`NoFreeBox` when their
+        bounding box is not free."""
         if cells not in self._boxes:
             self._boxes[cells] = free_box(self.grid, set(cells), self.radius + BOX_MARGIN)
         return self._boxes[cells]
@@ -325,6 +326,12 @@ class FlightStage:
         another cell: its box also takes the drone's cell and the free neighbour cells
         the drone or its stopping point (moving at ``velocity``) is near, when their
         bounding box is free, and always holds the drone.
+
+        Raises
+        ------
+        NoFreeBox
+            If a segment's own two cells have no free box: the reference pulls a route
+            straight only through free boxes (:meth:`_shortcut`), so that is a defect.
         """
         grid = self.grid
         cells = self._cells(pts)
@@ -344,8 +351,8 @@ class FlightStage:
                     try:
                         lo, hi = self._box(pair | extra)
                         break
-                    except SceneError:
-                        continue
+                    except NoFreeBox:
+                        continue  # the extra cells' bounding box is not free: fewer
                 boxes[i, j] = (np.minimum(lo, start), np.maximum(hi, start))
             else:
                 boxes[i, j] = self._box(pair)
@@ -631,10 +638,7 @@ class FlightStage:
                     corner_deviation=CORNER_DEVIATION,
                     shortcut=shortcut,
                 )  # (P, S, 2)
-                try:
-                    lo, hi = self.sample_boxes(pts, move, state[0, :2], state[1, :2])
-                except SceneError:
-                    continue
+                lo, hi = self.sample_boxes(pts, move, state[0, :2], state[1, :2])
                 track_xy = ref_xy
                 if LEAD > 0.0 and slow == 1.0:
                     sched = np.stack([np.interp(ts, step_t, pts[:, c]) for c in (0, 1)], axis=-1)
