@@ -12,12 +12,13 @@ from __future__ import annotations
 
 import itertools
 from collections import deque
+from dataclasses import replace
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
-from test_mapf_properties import brute_force_soc
+from test_mapf_properties import KNOWN, brute_force_soc
 from test_mapf_properties import random_instance as moving_instance
 
 from filmplan.grid import Grid
@@ -31,6 +32,8 @@ from filmplan.mapf.validate import join_times, validate_paths
 DATA = f"{BENCHMARK_DIR}/"
 #: Optimal sum of costs of tunnel.scen, by A* over joint states (test_mapf_properties).
 TUNNEL_OPTIMUM = 53
+#: Expansions LaCAM gets in the property tests (a budget, not a clock: deterministic).
+LACAM_BUDGET = 20_000
 
 
 def movingai_env(map_name: str, scen_name: str, k: int) -> tuple[Grid, GridEnvironment]:
@@ -92,7 +95,7 @@ def random_instance(seed: int, max_side: int, max_agents: int):
 # ---------------------------------------------------------------- benchmark instances
 def test_tunnel_is_solved_and_valid():
     grid, env = movingai_env("tunnel.map", "tunnel.scen", 4)
-    r = solve_lacam(env, time_limit=30)
+    r = solve_lacam(env, time_limit=None)
     check_solved(grid, env, r)
     assert r.solver == "lacam" and r.lower_bound == 9
     assert r.soc >= TUNNEL_OPTIMUM
@@ -100,9 +103,9 @@ def test_tunnel_is_solved_and_valid():
 
 def test_tunnel_without_refinement_is_valid_too():
     grid, env = movingai_env("tunnel.map", "tunnel.scen", 4)
-    plain = solve_lacam(env, time_limit=30, refine=False)
+    plain = solve_lacam(env, time_limit=None, refine=False)
     check_solved(grid, env, plain)
-    assert plain.soc >= solve_lacam(env, time_limit=30).soc
+    assert plain.soc >= solve_lacam(env, time_limit=None).soc
 
 
 def test_pibt_alone_cannot_reverse_the_tunnel_but_stays_collision_free():
@@ -114,14 +117,36 @@ def test_pibt_alone_cannot_reverse_the_tunnel_but_stays_collision_free():
     assert errors and all("not on its goal" in e for e in errors)
 
 
-@pytest.mark.parametrize("solver", [solve_lacam, solve_pibt])
-def test_random_32_32_10_with_100_agents(solver):
+@pytest.mark.parametrize(
+    "solver, budget",
+    [(solve_lacam, {"node_limit": LACAM_BUDGET}), (solve_pibt, {"max_steps": 1000})],
+)
+def test_random_32_32_10_with_100_agents(solver, budget):
     grid, env = movingai_env("random-32-32-10.map", "random-32-32-10-random-1.scen", 100)
-    r = solver(env, time_limit=30)
+    r = solver(env, time_limit=None, **budget)
     check_solved(grid, env, r)
 
 
 # ---------------------------------------------------------------- small cases
+#: Agent 4 rests on its goal at the top of a one-cell corridor that agents 0 and 1 must
+#: pass: it has to step down the corridor and come back. Without PIBT's swap operation
+#: every configuration was new (the others kept moving), and the depth-first search
+#: wandered 400,000 expansions deep before it reached the goals.
+CORRIDOR_TOP = Grid.from_rows(["...", "@@.", "@..", "...", "..@", "..."])
+CORRIDOR_TOP_AGENTS = ([12, 7, 17, 16, 2], [[5], [1], [11], [10], [2]])
+
+
+def test_an_agent_resting_on_its_goal_makes_way_through_a_corridor():
+    env = GridEnvironment(CORRIDOR_TOP, *CORRIDOR_TOP_AGENTS)
+    assert solve_cbs(env, node_limit=200, time_limit=None).soc == 26
+    for seed in range(5):
+        r = solve_lacam(env, time_limit=None, seed=seed)
+        check_solved(CORRIDOR_TOP, env, r)
+        assert r.soc >= 26 and r.stats.nodes_expanded < 300
+    plain = solve_lacam(env, time_limit=None, node_limit=20_000, swap=False)
+    assert plain.status == "node_limit"  # the defect, measured: the swap is what fixes it
+
+
 def test_corridor_swap_uses_the_side_pocket():
     grid = Grid.from_rows(["@.@", "..."])
     env = GridEnvironment(grid, starts=[3, 5], goals=[[5], [3]])
@@ -376,6 +401,7 @@ def test_same_input_same_paths():
 # ---------------------------------------------------------------- properties
 @settings(max_examples=80)
 @given(seed=st.integers(0, 2**32 - 1))
+@example(seed=58560)  # CORRIDOR_TOP
 def test_lacam_solves_whatever_cbs_solves(seed):
     inst = random_instance(seed, max_side=6, max_agents=5)
     if inst is None:
@@ -388,7 +414,7 @@ def test_lacam_solves_whatever_cbs_solves(seed):
         return
     if cbs.status != "optimal":
         return
-    r = solve_lacam(env, time_limit=10)
+    r = solve_lacam(env, time_limit=None, node_limit=LACAM_BUDGET)
     check_solved(grid, env, r)
     assert r.soc >= cbs.soc
     p = solve_pibt(env, max_steps=100)
@@ -461,7 +487,7 @@ def test_lacam_solves_whatever_cbs_solves_with_moving_parts(seed):
         return
     grid, starts, goals, bv, be = inst
     env = GridEnvironment(grid, starts, goals, blocked_vertices=bv, blocked_edges=be)
-    r = solve_lacam(env, time_limit=10)
+    r = solve_lacam(env, time_limit=None, node_limit=LACAM_BUDGET)
     assert r.status in ("solved", "infeasible")
     if r.status == "solved":
         check_moving_solved(grid, env, r, bv, be)
@@ -472,7 +498,7 @@ def test_lacam_solves_whatever_cbs_solves_with_moving_parts(seed):
     if p.status == "solved":
         check_moving_solved(grid, env, p, bv, be)
         assert cbs.status != "optimal" or p.soc >= cbs.soc
-    again = solve_lacam(env, time_limit=10)
+    again = solve_lacam(env, time_limit=None, node_limit=LACAM_BUDGET)
     assert again.paths == r.paths and again.status == r.status
 
 
@@ -493,3 +519,58 @@ def test_lacam_is_complete_in_time_on_tiny_moving_worlds(seed):
     else:
         check_moving_solved(grid, env, r, bv, be)
         assert r.soc >= brute
+
+
+# ---------------------------------------------------------------- LaCAM* (anytime)
+#: Expansions LaCAM* gets to prove an optimum in these tests.
+STAR_BUDGET = 200_000
+
+
+@pytest.mark.parametrize("name", sorted(KNOWN))
+def test_lacam_star_proves_the_known_optima(name):
+    grid, starts, goals, bv, be, optimum = KNOWN[name]
+    env = GridEnvironment(grid, starts, goals, blocked_vertices=bv, blocked_edges=be)
+    r = solve_lacam(env, anytime=True, time_limit=None, node_limit=STAR_BUDGET)
+    expected = brute_force_soc(grid, starts, goals, bv, be) if optimum is None else optimum
+    assert r.status == "optimal" and r.soc == expected == r.lower_bound
+    check_moving_solved(grid, env, replace(r, status="solved"), bv, be)
+
+
+def test_lacam_star_charges_an_agent_that_leaves_its_goal_for_the_whole_time():
+    # Agent 1 starts on its goal (1) and must step aside (to 4) to let agent 0 pass:
+    # its join time is 2, not 1 (steps off its goal), so the optimum is 4 + 2 = 6.
+    grid = Grid.from_rows(["...", "@.@"])
+    env = GridEnvironment(grid, starts=[0, 1], goals=[[2], [1]])
+    r = solve_lacam(env, anytime=True, time_limit=None)
+    assert r.status == "optimal" and r.soc == brute_force_soc(grid, [0, 1], [[2], [1]])
+    assert list(r.costs) == join_times(env.goals, r.paths)
+
+
+def test_lacam_star_stopped_by_its_budget_keeps_its_best_solution():
+    env = GridEnvironment(CORRIDOR_TOP, *CORRIDOR_TOP_AGENTS)
+    first = solve_lacam(env, time_limit=None, refine=False)
+    r = solve_lacam(env, anytime=True, time_limit=None, node_limit=3_000)
+    assert r.status == "solved" and 26 <= r.soc and r.lower_bound <= 26
+    check_solved(CORRIDOR_TOP, env, r)
+    assert r.soc <= first.soc or r.stats.nodes_expanded == 3_000
+    assert solve_lacam(env, anytime=True, time_limit=None, node_limit=3_000).paths == r.paths
+
+
+@settings(max_examples=120)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_lacam_star_run_to_completion_is_optimal(seed):
+    inst = moving_instance(seed, max_side=4, max_agents=3)
+    if inst is None:
+        return
+    grid, starts, goals, bv, be = inst
+    if len(starts) == 3 and grid.n_vertices > 12:
+        starts, goals = starts[:2], goals[:2]
+    env = GridEnvironment(grid, starts, goals, blocked_vertices=bv, blocked_edges=be)
+    r = solve_lacam(env, anytime=True, time_limit=None, node_limit=STAR_BUDGET)
+    brute = brute_force_soc(grid, starts, goals, bv, be)
+    assert r.status in ("optimal", "infeasible")
+    if brute is None:
+        assert r.status == "infeasible"
+        return
+    assert r.status == "optimal" and r.soc == brute == r.lower_bound
+    check_moving_solved(grid, env, replace(r, status="solved"), bv, be)

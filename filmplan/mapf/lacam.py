@@ -1,39 +1,50 @@
-"""LaCAM: lazy constraints addition search over configurations (complete, fast).
+"""LaCAM and LaCAM*: lazy constraints addition search over configurations.
 
 The high level is a depth-first search over *configurations* (one vertex per agent).
 A configuration's successors are not enumerated up front (5^N of them); each
 high-level node keeps a breadth-first *constraint tree* whose node at depth ``d`` fixes
 the next vertices of the first ``d`` agents of the node's priority order. Expanding the
-node takes the next constraint off its tree, adds its children (the next agent's five
+node takes the next constraint off its tree, adds its children (the next agent's
 moves) and asks PIBT for a configuration that respects it
-(:class:`~filmplan.mapf.pibt.PIBTStepper`). A configuration already in the explored
-table is skipped; a node whose constraint tree is used up is popped. Since a full-depth
-constraint fixes every agent, every successor of every reached configuration is tried
-in the end, so the search is complete: it finds a solution whenever one exists and
-reports ``"infeasible"`` when the reachable configurations are exhausted. The solution
-is found by backtracking from the goal configuration; it is valid but not optimal
-(this is LaCAM, not the anytime LaCAM*). By default (``refine=True``) the backtracked
-path is then compared with the cheapest path, by LaCAM*'s edge cost, through every
-configuration step the search has seen (one Dijkstra run at the end, no more search),
-and the cheaper by sum of join times is returned.
+(:class:`~filmplan.mapf.pibt.PIBTStepper`, with its swap operation, without which
+PIBT cannot exchange two agents in a corridor and the search degenerates into a walk
+over the whole configuration space). A configuration reached again is pushed back on
+top of the stack (LaCAM*'s re-insertion). Since a full-depth constraint fixes every
+agent, every successor of every reached configuration is tried in the end: the search
+is complete, and says ``"infeasible"`` exactly when the reachable configurations are
+exhausted.
+
+``anytime=False`` (LaCAM) stops at the first solution, then picks the cheaper (by sum
+of join times) of the depth-first path and the cheapest path through the graph of
+configurations seen (one Dijkstra run by LaCAM*'s edge cost, no further search).
+
+``anytime=True`` (LaCAM*) searches on after the first solution, keeping the cheapest
+known path to every node (its parent is rewritten when a cheaper one is found) and
+pruning nodes whose cost plus an admissible heuristic reaches the best solution; when
+the stack empties the best solution is *optimal* in the sum of costs with join times,
+the objective of CBS. To make that objective additive over configuration steps, a node
+also holds the set of agents declared *done* (on their goal track, following it to its
+end and resting on its last vertex for good): a step costs one per agent not done, the
+constraint tree offers both "arrives" and "arrives and is done" for a move onto the
+track, and done agents' moves are fixed. (LaCAM*'s usual edge cost, agents not resting
+on their goal, undercounts an agent that leaves its goal and comes back.)
 
 Moving obstacles and goal tracks make the search *time-augmented*: a node is a
 configuration at a step ``k``, capped at the world's horizon ``K`` (the step from which
 obstacles no longer change and every goal track has ended; ``K = 0`` in a static
-world), and the explored table is keyed by ``(configuration, min(k, K))`` — two nodes
-with the same key have the same futures. PIBT and the constraint tree only propose
-moves legal from ``k`` to ``k + 1``. The goal is every agent on the last vertex of its
-track at a step ``>= K``. Completeness carries over to this graph: ``"infeasible"``
-means every reachable ``(configuration, k <= K)`` was explored (moves into states from
-which an agent *alone* can no longer reach its goal are never proposed; no plan uses
-them, see :class:`~filmplan.mapf.pibt.PIBTStepper`). Before ``K`` moves are
-not reversible, so the refinement's graph links nodes one way only (both ways from
-``K`` on).
+world), and the explored table is keyed by ``(configuration, min(k, K))`` (and the done
+set) — two nodes with the same key have the same futures. PIBT and the constraint tree
+only propose moves legal from ``k`` to ``k + 1``. The goal is every agent on the last
+vertex of its track at a step ``>= K``. Before ``K`` moves are not reversible, so
+configurations are linked one way only (both ways from ``K`` on, between nodes with the
+same done set).
 
 References
 ----------
 Okumura, "LaCAM: Search-based algorithm for quick multi-agent pathfinding",
 AAAI 2023.
+Okumura, "Improving LaCAM for scalable eventually optimal multi-agent pathfinding",
+IJCAI 2023 (LaCAM*, and the swap operation of PIBT).
 Okumura, Machida, Défago, Tamura, "Priority inheritance with backtracking for
 iterative multi-agent path finding", Artificial Intelligence 310 (2022) 103752.
 """
@@ -44,11 +55,13 @@ import heapq
 import logging
 import time
 from collections import deque
+from dataclasses import dataclass
 
 from filmplan.grid import UNREACHABLE
 from filmplan.mapf.env import Environment, MAPFResult, SearchStats
 from filmplan.mapf.pibt import (
     PIBTStepper,
+    World,
     _RecursionLimit,
     distance_tables,
     initial_priorities,
@@ -64,42 +77,321 @@ logger = logging.getLogger(__name__)
 
 #: Loop iterations between clock reads.
 _CLOCK_EVERY = 64
+#: Most agents that may start on their goal track in LaCAM* (each may be declared done
+#: at the start or not: one root per subset).
+MAX_DONE_AT_START = 12
+
+
+class _Low:
+    """A constraint-tree node: the next vertex of ``agent`` (and whether it is done
+    there) on top of ``parent``'s constraints."""
+
+    __slots__ = ("depth", "agent", "vertex", "done", "parent", "bound")
+
+    def __init__(
+        self,
+        depth: int,
+        agent: int,
+        vertex: int,
+        done: bool,
+        parent: _Low | None,
+        bound: int = 0,
+    ):
+        self.depth = depth
+        self.agent = agent
+        self.vertex = vertex
+        self.done = done
+        self.parent = parent
+        #: LaCAM*: lower bound on the cost from the node on of every solution through a
+        #: successor that keeps these constraints [agent-steps] (the node's own cost
+        #: ``g`` not included: a cheaper path to the node lowers every bound).
+        self.bound = bound
 
 
 class _High:
-    """A reached configuration: its parent, agent order, priorities and constraint tree.
+    """A reached configuration at a capped step, with its done set, search parent,
+    agent order, priorities, constraint tree and known successors."""
 
-    A constraint-tree node is a tuple ``(depth, agent, vertex, parent)``; the root is
-    ``(0, -1, -1, None)``.
-    """
-
-    __slots__ = ("config", "k", "parent", "order", "priorities", "tree", "links", "at_goal")
+    __slots__ = (
+        "config",
+        "k",
+        "done",
+        "parent",
+        "order",
+        "free",
+        "priorities",
+        "tree",
+        "later",
+        "links",
+        "g",
+        "h",
+        "cheapest",
+    )
 
     def __init__(
         self,
         config: tuple[int, ...],
         k: int,
+        done: int,
         parent: _High | None,
-        order: list[int],
         priorities: list[float],
-        at_goal: int,
+        order: list[int],
+        g: int,
+        h: int,
     ) -> None:
         self.config = config
         #: Step [steps], capped at the world's horizon.
         self.k = k
+        #: Bit ``a`` set when agent ``a`` is declared done (LaCAM* only).
+        self.done = done
         self.parent = parent
-        self.order = order
         self.priorities = priorities
-        self.tree: deque[tuple] = deque([(0, -1, -1, None)])
-        #: Nodes found one step later, by ``id`` in the order found (from the horizon
-        #: on moves are reversible and links go both ways).
+        self.order = order
+        #: Agents the constraint tree may place (the ones not done), in ``order``.
+        self.free = [a for a in order if not done >> a & 1]
+        self.tree: deque[_Low] = deque([_Low(0, -1, -1, False, None)])
+        #: LaCAM*: constraints that declare an agent done, taken once ``tree`` is used
+        #: up (a done agent is pinned for good, and pinning one too early can wall off
+        #: a whole region the depth-first search would then have to exhaust).
+        self.later: deque[_Low] = deque()
+        #: Nodes found one step later, by ``id`` in the order found.
         self.links: dict[int, _High] = {}
-        #: Bit ``a`` set when agent ``a`` is on its track (for the refinement's costs).
-        self.at_goal = at_goal
+        #: Cost of the cheapest known path from a root [agent-steps], and a lower
+        #: bound on the cost from here.
+        self.g = g
+        self.h = h
+        self.cheapest: list[int] | None = None
+
+    @property
+    def f(self) -> int:
+        return self.g + self.h
+
+
+@dataclass(slots=True)
+class _Counts:
+    expanded: int = 0
+    generated: int = 0
+    calls: int = 0
+    low: int = 0
+
+
+class _Search:
+    """One LaCAM / LaCAM* run over an environment (see :func:`solve_lacam`)."""
+
+    def __init__(self, env: Environment, world: World, stepper: PIBTStepper, anytime: bool):
+        self.env, self.world, self.stepper, self.anytime = env, world, stepper, anytime
+        self.n = len(world.starts)
+        self.horizon = world.horizon
+        self.goal_config = tuple(world.finals)
+        self.everyone = (1 << self.n) - 1
+        # Track vertex of every agent at each capped step.
+        self.on_track = [
+            tuple(world.goal(a, k) for a in range(self.n)) for k in range(self.horizon + 2)
+        ]
+        # Step from which each agent can follow its track to the end by legal moves
+        # (a track may jump; obstacles are checked when the moves are made).
+        self.followable = [self.follow_from(a) for a in range(self.n)]
+        self.counts = _Counts()
+        self.explored: dict[object, _High] = {}
+        self.stack: list[_High] = []
+        self.best: _High | None = None
+
+    def follow_from(self, agent: int) -> int:
+        cands = self.stepper.candidates
+        track = [self.world.goal(agent, k) for k in range(self.horizon + 1)]
+        k = self.horizon
+        while k > 0 and track[k] in cands[track[k - 1]]:
+            k -= 1
+        return k
+
+    # ---------------------------------------------------------------- nodes
+    def key(self, config: tuple[int, ...], k: int, done: int) -> object:
+        if self.anytime:
+            return (config, k, done)
+        return config if self.horizon == 0 else (config, k)
+
+    def h(self, config: tuple[int, ...], k: int, done: int) -> int:
+        if not self.anytime:
+            return 0
+        heuristic = self.env.heuristic
+        return sum(int(heuristic(a, config[a], k)) for a in range(self.n) if not done >> a & 1)
+
+    def node(
+        self, config: tuple[int, ...], k: int, done: int, parent: _High | None, prio: list[float]
+    ) -> _High:
+        g = 0 if parent is None else parent.g + self.step_cost(parent)
+        order = update_priorities(prio, config, self.stepper.dist) if parent else None
+        if order is None:
+            order = sorted(range(self.n), key=prio.__getitem__, reverse=True)
+        new = _High(config, k, done, parent, prio, order, g, self.h(config, k, done))
+        self.explored[self.key(config, k, done)] = new
+        self.counts.generated += 1
+        return new
+
+    def cheapest(self, node: _High, k1: int) -> list[int]:
+        """Per free agent of ``node`` (in its order), the least heuristic over its
+        legal moves at step ``k1`` (LaCAM*'s constraint-tree bounds)."""
+        if node.cheapest is None:
+            heuristic, moves = self.env.heuristic, self.stepper.moves
+            node.cheapest = [
+                min(
+                    (int(heuristic(a, u, k1)) for u in moves(a, node.config[a], node.k)),
+                    default=UNREACHABLE,
+                )
+                for a in node.free
+            ]
+        return node.cheapest
+
+    def step_cost(self, node: _High) -> int:
+        """Cost of any step out of ``node``: agents not done (LaCAM*), else agents not
+        resting on their goal track (LaCAM's edge cost, for the refinement only)."""
+        return self.n - node.done.bit_count()
+
+    def is_goal(self, config: tuple[int, ...], k: int) -> bool:
+        return k == self.horizon and config == self.goal_config
+
+    def roots(self, priorities: list[float]) -> list[_High]:
+        """The start configuration; in LaCAM* once per set of agents declared done
+        already at the start (the empty set last, so it is searched first)."""
+        starts = tuple(self.world.starts)
+        if not self.anytime:
+            return [self.node(starts, 0, 0, None, priorities)]
+        on = [
+            a for a in range(self.n) if starts[a] == self.on_track[0][a] and self.followable[a] == 0
+        ]
+        if len(on) > MAX_DONE_AT_START:
+            raise ValueError(
+                f"LaCAM* takes at most {MAX_DONE_AT_START} agents starting on their goal "
+                f"track, got {len(on)}"
+            )
+        masks = [sum(1 << on[b] for b in range(len(on)) if s >> b & 1) for s in range(1 << len(on))]
+        return [self.node(starts, 0, m, None, priorities.copy()) for m in reversed(masks)]
+
+    # ---------------------------------------------------------------- one expansion
+    def expand(self, node: _High) -> None:
+        """Take one constraint off ``node``'s tree and follow the configuration PIBT
+        finds for it."""
+        c = self.counts
+        low = node.tree.popleft() if node.tree else node.later.popleft()
+        k = node.k
+        k1 = k + 1 if k < self.horizon else self.horizon
+        best = self.best.g if self.best is not None else None
+        if low.depth == 0 and self.anytime:
+            low.bound = self.step_cost(node) + sum(self.cheapest(node, k1))
+        if best is not None and node.g + low.bound >= best:
+            return  # no successor under these constraints can lead to a cheaper solution
+        c.expanded += 1
+        if low.depth < len(node.free):
+            # Lazily add the next free agent's legal moves to the constraint tree.
+            i = node.free[low.depth]
+            moves = self.stepper.moves(i, node.config[i], k)
+            d1 = low.depth + 1
+            if not self.anytime:
+                for u in self.stepper.shuffled(moves):
+                    node.tree.append(_Low(d1, i, u, False, low))
+            else:
+                target = self.on_track[k1][i] if k1 >= self.followable[i] else -1
+                rest = low.bound - self.cheapest(node, k1)[low.depth]
+                heuristic = self.env.heuristic
+                for u in self.stepper.shuffled(moves):
+                    bound = rest + int(heuristic(i, u, k1))
+                    if best is None or node.g + bound < best:
+                        node.tree.append(_Low(d1, i, u, False, low, bound))
+                    if u == target and (best is None or node.g + rest < best):
+                        node.later.append(_Low(d1, i, u, True, low, rest))
+            c.low += len(moves)
+        fixed, done = self.constraints(node, low, k)
+        c.calls += 1
+        q = self.stepper.step(node.config, node.order, fixed, strict=True, k=k)
+        if q is None:
+            return
+        config = tuple(q)
+        if self.is_goal(config, k1):
+            done = self.everyone if self.anytime else 0
+        old = self.explored.get(self.key(config, k1, done))
+        if old is not None:
+            if old is not node:
+                self.link(node, old, k)
+                if self.anytime:
+                    self.rewrite(node)
+                self.stack.append(old)
+            return
+        new = self.node(config, k1, done, node, node.priorities.copy())
+        self.link(node, new, k)
+        if self.is_goal(config, k1):
+            if self.best is None or new.g < self.best.g:
+                self.best = new
+            return
+        self.stack.append(new)
+
+    def constraints(self, node: _High, low: _Low, k: int) -> tuple[list[tuple[int, int]], int]:
+        """Fixed next vertices (done agents follow their track, then the tree's
+        constraints, root first) and the done set of the successor."""
+        done = node.done
+        fixed = []
+        if done:
+            nxt = self.on_track[min(k + 1, self.horizon)]
+            fixed = [(a, nxt[a]) for a in range(self.n) if done >> a & 1]
+        chain = []
+        c: _Low | None = low
+        while c is not None and c.depth > 0:
+            chain.append((c.agent, c.vertex))
+            if c.done:
+                done |= 1 << c.agent
+            c = c.parent
+        chain.reverse()
+        return fixed + chain, done
+
+    def link(self, u: _High, v: _High, k: int) -> None:
+        u.links[id(v)] = v
+        if k == self.horizon and u.done == v.done:  # on the horizon the move can be undone
+            v.links[id(u)] = u
+
+    def rewrite(self, start: _High) -> None:
+        """Propagate cheaper paths from ``start`` through the known links (LaCAM*);
+        nodes that become worth searching again go back on the stack."""
+        queue = deque([start])
+        while queue:
+            u = queue.popleft()
+            g = u.g + self.step_cost(u)
+            for w in u.links.values():
+                if g < w.g:
+                    w.g, w.parent = g, u
+                    queue.append(w)
+                    if self.best is not None and w.f < self.best.g:
+                        self.stack.append(w)
+
+    # ---------------------------------------------------------------- the loop
+    def run(self, roots: list[_High], node_limit: int | None, deadline: float | None) -> str:
+        """Search until done or a limit; the status word."""
+        self.stack.extend(roots)
+        c = self.counts
+        while self.stack:
+            node = self.stack[-1]
+            if self.best is not None and (not self.anytime or node.f >= self.best.g):
+                if not self.anytime:
+                    return "solved"
+                self.stack.pop()
+                continue
+            if not node.tree and not node.later:
+                self.stack.pop()
+                continue
+            if node_limit is not None and c.expanded >= node_limit:
+                return "node_limit"
+            if (
+                deadline is not None
+                and c.expanded % _CLOCK_EVERY == 0
+                and time.perf_counter() > deadline
+            ):
+                return "time_limit"
+            self.expand(node)
+        if self.best is None:
+            return "infeasible"
+        return "optimal" if self.anytime else "solved"
 
 
 def _backtrack(node: _High, parents: dict[int, _High] | None) -> list[tuple[int, ...]]:
-    """Configurations from the root to ``node``, by search parents or ``parents``."""
+    """Configurations from a root to ``node``, by search parents or ``parents``."""
     configs = []
     cur: _High | None = node
     while cur is not None:
@@ -110,14 +402,19 @@ def _backtrack(node: _High, parents: dict[int, _High] | None) -> list[tuple[int,
 
 
 def _shortest_tree(
-    root: _High, target: _High, n: int, deadline: float | None
+    root: _High, target: _High, on_track: list[tuple[int, ...]]
 ) -> dict[int, _High] | None:
-    """Dijkstra parents from ``root`` over the ``links`` graph, stopped at ``target``;
-    None if ``deadline`` [s, ``time.perf_counter``] passes first.
+    """Dijkstra parents from ``root`` over the ``links`` graph, stopped at ``target``.
 
-    Edge cost ``u -> v``: agents not on their goal in both ``u`` and ``v`` (LaCAM*'s
-    sum-of-costs edge weight).
+    Edge cost ``u -> v``: agents not on their goal track in both ``u`` and ``v``
+    (LaCAM*'s sum-of-loss edge weight). Bounded by the graph the search built.
     """
+    n = len(root.config)
+
+    def resting(node: _High) -> int:
+        track = on_track[node.k]
+        return sum(1 << a for a in range(n) if node.config[a] == track[a])
+
     best = {id(root): 0}
     parents: dict[int, _High] = {}
     heap: list[tuple[int, int, _High]] = [(0, 0, root)]
@@ -128,11 +425,9 @@ def _shortest_tree(
             return parents
         if d > best[id(u)]:
             continue
-        if deadline is not None and tick % _CLOCK_EVERY == 0 and time.perf_counter() > deadline:
-            return None
-        mu = u.at_goal
+        mu = resting(u)
         for v in u.links.values():
-            nd = d + n - (mu & v.at_goal).bit_count()
+            nd = d + n - (mu & resting(v)).bit_count()
             if nd < best.get(id(v), nd + 1):
                 best[id(v)] = nd
                 parents[id(v)] = u
@@ -147,9 +442,11 @@ def solve_lacam(
     time_limit: float | None = 60.0,
     node_limit: int | None = None,
     seed: int = 0,
+    anytime: bool = False,
     refine: bool = True,
+    swap: bool = True,
 ) -> MAPFResult:
-    """Collision-free paths by LaCAM with PIBT as configuration generator.
+    """Collision-free paths by LaCAM (or LaCAM*) with PIBT as configuration generator.
 
     Parameters
     ----------
@@ -159,41 +456,54 @@ def solve_lacam(
         Wall-clock budget [s]; None for none.
     node_limit : int or None
         Budget of high-level expansions (``stats.nodes_expanded``, see Returns); None
-        for none. Deterministic: same input, seed and limit, same answer.
+        for none. Deterministic: same input, seed and limit, same answer. With neither
+        limit firing the answer does not depend on the clock.
     seed : int
         Seed of the random tie-breaking (PIBT candidates, constraint-tree children).
+    anytime : bool
+        False (LaCAM): stop at the first solution. True (LaCAM*): search on for
+        cheaper ones until the search space (pruned by cost) is exhausted, then the
+        answer is optimal in the sum of costs; a limit returns the best one found.
     refine : bool
-        Once the goal configuration is reached, also search the graph of
-        configurations met so far (every step PIBT found between two of them) for the
-        path with least LaCAM* edge cost (agents not on their goal track), and return
-        it when its sum of join times is smaller than the depth-first path's (skipped
-        if the time limit passes meanwhile). The depth-first search itself is
-        unchanged.
+        LaCAM only: once the goal is reached, also take the cheapest path, by LaCAM*'s
+        edge cost (agents not resting on their goal track), through every
+        configuration step the search has seen, when its sum of join times is
+        smaller than the depth-first path's. The search itself is unchanged.
+    swap : bool
+        Let PIBT swap two agents in a corridor (LaCAM2's swap operation); False is
+        plain PIBT, kept for measurements.
 
     Returns
     -------
     MAPFResult
-        ``status`` ``"solved"`` (valid paths ending on the last track vertex, each cut
-        after its last move, so at its join time for a static goal; not optimal),
-        ``"time_limit"``, ``"node_limit"`` or ``"infeasible"`` (every reachable
-        configuration explored at every step up to the horizon, a goal unreachable even
-        alone, a start covered at step 0 or a final goal blocked forever), the last
-        three with no paths. ``soc`` is the sum of join times, ``lower_bound`` the sum of
-        single-agent bounds (distances; ``env.heuristic`` for a track; None if a goal is
-        unreachable). Stats:
+        ``status``:
+
+        - ``"solved"``: valid paths ending on the last track vertex, each cut after
+          its last move (so at its join time for a static goal); from LaCAM*, when a
+          limit stopped the search after a solution was found;
+        - ``"optimal"`` (LaCAM* only): the same, and no cheaper solution exists;
+        - ``"time_limit"``, ``"node_limit"``: a limit fired before any solution;
+        - ``"infeasible"``: every reachable configuration explored at every step up to
+          the horizon, a goal unreachable even alone, a start covered at step 0 or a
+          final goal blocked forever.
+
+        The last three carry no paths. ``soc`` is the sum of join times,
+        ``lower_bound`` the sum of single-agent bounds (distances; ``env.heuristic``
+        for a track; None if a goal is unreachable), or the optimum when proven. Stats:
         ``nodes_expanded`` counts expansions (one constraint taken off a node's tree
-        and one configuration asked of PIBT), ``nodes_generated`` the distinct
-        ``(configuration, capped step)`` nodes reached, ``low_level_calls`` the PIBT calls and
-        ``low_level_expansions`` the constraint-tree nodes created.
+        and one configuration asked of PIBT), ``nodes_generated`` the distinct nodes
+        reached, ``low_level_calls`` the PIBT calls and ``low_level_expansions`` the
+        constraint-tree nodes created.
 
     Raises
     ------
     ValueError
-        If a limit is negative.
+        If a limit is negative, or (LaCAM*) more than :data:`MAX_DONE_AT_START`
+        agents start on their goal track.
 
     Examples
     --------
-    Two agents swap ends of a corridor with a side pocket at its middle:
+    Two agents swap ends of a corridor with a side pocket at its middle (7 is optimal):
 
     >>> from filmplan.grid import Grid
     >>> from filmplan.mapf.env import GridEnvironment
@@ -202,6 +512,9 @@ def solve_lacam(
     >>> r = solve_lacam(env)
     >>> r.status, r.soc >= 7
     ('solved', True)
+    >>> best = solve_lacam(env, anytime=True)
+    >>> best.status, best.soc
+    ('optimal', 7)
     """
     if time_limit is not None and not time_limit >= 0:
         raise ValueError(f"time_limit must be >= 0 s or None, got {time_limit}")
@@ -210,31 +523,33 @@ def solve_lacam(
     t0 = time.perf_counter()
     deadline = None if time_limit is None else t0 + time_limit
     world = read_world(env)
-    starts, goals, horizon = world.starts, world.finals, world.horizon
+    starts, goals = world.starts, world.finals
     n = len(starts)
     dist = distance_tables(env, goals)
-    counts = {"expanded": 0, "generated": 0, "calls": 0, "low": 0}
+    search: _Search | None = None
 
-    def finish(
-        status: str, node: _High | None, lower_bound: int | None, message: str
-    ) -> MAPFResult:
+    def finish(status: str, lower_bound: int | None, message: str) -> MAPFResult:
+        c = search.counts if search is not None else _Counts()
         stats = SearchStats(
-            nodes_expanded=counts["expanded"],
-            nodes_generated=counts["generated"],
-            low_level_calls=counts["calls"],
-            low_level_expansions=counts["low"],
+            nodes_expanded=c.expanded,
+            nodes_generated=c.generated,
+            low_level_calls=c.calls,
+            low_level_expansions=c.low,
             runtime_s=time.perf_counter() - t0,
         )
+        best = search.best if search is not None else None
         logger.debug("lacam: %s", message)
-        if node is None:
+        if best is None:
             return MAPFResult.without_paths(
                 status=status, solver="lacam", stats=stats, lower_bound=lower_bound, message=message
             )
-        paths, costs = paths_from_configs(_backtrack(node, None), world.tracks)
-        if refine and node is not root:
-            parents = _shortest_tree(root, node, n, deadline)
+        assert search is not None
+        paths, costs = paths_from_configs(_backtrack(best, None), world.tracks)
+        if refine and not anytime and best.parent is not None:
+            root = _backtrack_root(best)
+            parents = _shortest_tree(root, best, search.on_track)
             if parents is not None:
-                rpaths, rcosts = paths_from_configs(_backtrack(node, parents), world.tracks)
+                rpaths, rcosts = paths_from_configs(_backtrack(best, parents), world.tracks)
                 if sum(rcosts) < sum(costs):  # type: ignore[arg-type]
                     paths, costs = rpaths, rcosts
         soc = sum(c for c in costs if c is not None)
@@ -242,7 +557,7 @@ def solve_lacam(
             paths=paths,
             costs=costs,
             soc=soc,
-            lower_bound=lower_bound,
+            lower_bound=soc if status == "optimal" else lower_bound,
             makespan=max(len(p) for p in paths) - 1,
             status=status,
             solver="lacam",
@@ -253,108 +568,43 @@ def solve_lacam(
     unreachable = [a for a in range(n) if dist[a][starts[a]] >= UNREACHABLE]
     if unreachable:
         return finish(
-            "infeasible", None, None, f"agent {unreachable[0]} cannot reach its goal even alone"
+            "infeasible", None, f"agent {unreachable[0]} cannot reach its goal even alone"
         )
     lower_bound = track_lower_bound(env, world, dist)
     trapped = world.trapped()
     if trapped:
-        return finish("infeasible", None, None, trapped)
-
-    stepper = PIBTStepper(env, goals, dist, seed=seed)
+        return finish("infeasible", None, trapped)
+    stepper = PIBTStepper(env, goals, dist, seed=seed, swap=swap)
     doomed = [a for a in range(n) if starts[a] in stepper.dead(a, 0)]
     if doomed:
-        return finish(
-            "infeasible", None, None, f"agent {doomed[0]} cannot reach its goal even alone"
-        )
+        return finish("infeasible", None, f"agent {doomed[0]} cannot reach its goal even alone")
+    search = _Search(env, world, stepper, anytime)
     # Steer by the stepper's distances (they see obstacles that stay for good).
-    dist = stepper.dist
-    moves_of = stepper.moves
-    shuffled = stepper.shuffled
-    goal_config = tuple(goals)
-    # Track vertex of every agent at each capped step, for the refinement's costs.
-    on_track = [tuple(world.goal(a, k) for a in range(n)) for k in range(horizon + 1)]
-
-    def mask(config: tuple[int, ...], k: int) -> int:
-        if not refine:
-            return 0
-        target = on_track[k]
-        return sum(1 << a for a in range(n) if config[a] == target[a])
-
-    priorities = initial_priorities(starts, dist, env.n_vertices)
-    order = sorted(range(n), key=priorities.__getitem__, reverse=True)
-    root = _High(tuple(starts), 0, None, order, priorities, mask(starts, 0))
-    counts["generated"] = 1
-    if root.config == goal_config and horizon == 0:
-        return finish("solved", root, lower_bound, "every agent starts on its goal")
-    # A static world (K = 0) keys by configuration alone, as plain LaCAM does.
-    explored: dict[object, _High] = {root.config if horizon == 0 else (root.config, 0): root}
-    stack = [root]
-    fixed: list[tuple[int, int]] = []
-
+    priorities = initial_priorities(starts, stepper.dist, env.n_vertices)
+    if search.is_goal(tuple(starts), 0):
+        done = search.everyone if anytime else 0
+        search.best = search.node(tuple(starts), 0, done, None, priorities)
+        return finish(
+            "optimal" if anytime else "solved", lower_bound, "every agent starts on its goal"
+        )
+    roots = search.roots(priorities)
     with _RecursionLimit(4 * n + 200):
-        while stack:
-            node = stack[-1]
-            if not node.tree:
-                stack.pop()
-                continue
-            if node_limit is not None and counts["expanded"] >= node_limit:
-                return finish("node_limit", None, lower_bound, f"node limit {node_limit} reached")
-            if (
-                deadline is not None
-                and counts["expanded"] % _CLOCK_EVERY == 0
-                and time.perf_counter() > deadline
-            ):
-                return finish("time_limit", None, lower_bound, f"time limit {time_limit} s reached")
-            counts["expanded"] += 1
-            low = node.tree.popleft()
-            depth = low[0]
-            k = node.k
-            if depth < n:
-                # Lazily add the next agent's legal moves to the constraint tree.
-                i = node.order[depth]
-                d1 = depth + 1
-                moves = moves_of(i, node.config[i], k)
-                for u in shuffled(moves):
-                    node.tree.append((d1, i, u, low))
-                counts["low"] += len(moves)
-            fixed.clear()
-            c = low
-            while c[0] > 0:
-                fixed.append((c[1], c[2]))
-                c = c[3]
-            fixed.reverse()
-            counts["calls"] += 1
-            q = stepper.step(node.config, node.order, fixed, strict=True, k=k)
-            if q is None:
-                continue
-            config = tuple(q)
-            k1 = k + 1 if k < horizon else horizon
-            key = config if horizon == 0 else (config, k1)
-            old = explored.get(key)
-            if old is not None:
-                if refine and old is not node:
-                    node.links[id(old)] = old
-                    if k == horizon:  # both on the horizon: the move can be undone
-                        old.links[id(node)] = node
-                continue
-            prio = node.priorities.copy()
-            new = _High(
-                config, k1, node, update_priorities(prio, config, dist), prio, mask(config, k1)
-            )
-            counts["generated"] += 1
-            if refine:
-                node.links[id(new)] = new
-                if k == horizon:
-                    new.links[id(node)] = node
-            if config == goal_config and k1 == horizon:
-                return finish(
-                    "solved", new, lower_bound, f"solved with {counts['generated']} configurations"
-                )
-            explored[key] = new
-            stack.append(new)
-    return finish(
-        "infeasible",
-        None,
-        None,
-        f"all {counts['generated']} reachable configurations explored without reaching the goals",
-    )
+        status = search.run(roots, node_limit, deadline)
+    c = search.counts
+    messages = {
+        "solved": f"solved with {c.generated} configurations",
+        "optimal": f"optimal after {c.expanded} expansions",
+        "node_limit": f"node limit {node_limit} reached",
+        "time_limit": f"time limit {time_limit} s reached",
+        "infeasible": f"all {c.generated} reachable nodes explored without reaching the goals",
+    }
+    if status in ("node_limit", "time_limit") and search.best is not None:
+        return finish("solved", lower_bound, f"{messages[status]} with a solution")
+    return finish(status, None if status == "infeasible" else lower_bound, messages[status])
+
+
+def _backtrack_root(node: _High) -> _High:
+    """The root ``node`` descends from by search parents."""
+    while node.parent is not None:
+        node = node.parent
+    return node

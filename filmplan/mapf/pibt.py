@@ -8,6 +8,10 @@ construction: an agent never moves into the vertex of an agent that already move
 into its own, and it sets its own next vertex *before* pushing the occupant, so the
 occupant cannot pick the vertex it comes from either.
 
+The *swap operation* (Okumura 2023) exchanges two agents over several steps where PIBT
+alone would push one ahead of the other down a corridor forever: the agent that would
+push steps back instead and pulls the other after it, until the corridor opens.
+
 :class:`PIBTStepper` is the configuration generator that :mod:`filmplan.mapf.lacam`
 calls with some agents' next vertices fixed by its constraint tree;
 :func:`solve_pibt` repeats unconstrained steps until every agent is on its goal.
@@ -26,6 +30,8 @@ References
 ----------
 Okumura, Machida, Défago, Tamura, "Priority inheritance with backtracking for
 iterative multi-agent path finding", Artificial Intelligence 310 (2022) 103752.
+Okumura, "Improving LaCAM for scalable eventually optimal multi-agent pathfinding",
+IJCAI 2023 (the swap operation).
 """
 
 from __future__ import annotations
@@ -243,6 +249,11 @@ class PIBTStepper:
         ``dist[a][v]``: distance [steps] from ``v`` to agent ``a``'s goal.
     seed : int
         Seed of the random tie-breaker between equally close candidates.
+    swap : bool
+        The swap operation of LaCAM2 (Okumura 2023): an agent whose best move is held
+        by an agent that must pass it in a corridor, where pushing would drive the
+        other ahead for good, steps back instead and pulls the other after it, until
+        the corridor opens and the two can pass. False is plain PIBT.
 
     Notes
     -----
@@ -270,15 +281,29 @@ class PIBTStepper:
         "_goals",
         "_dead",
         "_dead_next",
+        "_swap",
+        "_nbrs",
+        "_pinned",
     )
 
     def __init__(
-        self, env: Environment, goals: Sequence[int], dist: list[list[int]], *, seed: int = 0
+        self,
+        env: Environment,
+        goals: Sequence[int],
+        dist: list[list[int]],
+        *,
+        seed: int = 0,
+        swap: bool = True,
     ) -> None:
         nv = env.n_vertices
         # Candidate moves of each vertex, waiting first (an environment may list the
         # wait among its neighbours too; keep it once).
         self._cands = [(v, *(w for w in env.neighbours(v) if w != v)) for v in range(nv)]
+        self._nbrs = [c[1:] for c in self._cands]
+        self._swap = swap
+        # Dead-end vertices that are some agent's goal: an agent resting there needs not
+        # move, so the swap's corridor walk treats it as a wall (Okumura 2023).
+        self._pinned = {g: a for a, g in enumerate(goals) if len(self._nbrs[g]) == 1}
         self._dist = dist
         self._n = len(goals)
         self._occ_now = [-1] * nv
@@ -430,6 +455,68 @@ class PIBTStepper:
         keyed = sorted((self.random(), x) for x in items)
         return [x for _, x in keyed]
 
+    def _swap_partner(
+        self, i: int, vi: int, best: int, q_from: Sequence[int], q_to: list[int]
+    ) -> int:
+        """The agent ``i`` should swap with instead of pushing, or -1 (LaCAM2's swap).
+
+        PIBT alone cannot exchange two agents in a corridor: the pusher drives the other
+        ahead of it. When agent ``i``'s best move ``best`` is held by an undecided agent
+        whose way lies back through ``i``, and the corridor opens further on so that the
+        two can pass, ``i`` moves *away* (its candidates reversed) and pulls the other
+        behind it; the same when an agent next to ``i`` needs the vertex ``i`` is heading
+        into (the clear operation).
+        """
+        occ = self._occ_now
+        j = occ[best]
+        if j != -1 and j != i and q_to[j] == -1:
+            if self._swap_required(i, j, vi, best) and self._swap_possible(best, vi):
+                return j
+        for u in self._nbrs[vi]:
+            k = occ[u]
+            if k == -1 or k == i or best == q_from[k]:
+                continue
+            if self._swap_required(k, i, vi, best) and self._swap_possible(best, vi):
+                return k
+        return -1
+
+    def _blocks_walk(self, u: int, behind: int) -> bool:
+        # ``behind`` is where the walk comes from; a pinned agent on its dead end stays.
+        if u == behind:
+            return True
+        a = self._pinned.get(u, -1)
+        return a != -1 and self._occ_now[u] == a
+
+    def _swap_required(self, pusher: int, puller: int, v_pusher: int, v_puller: int) -> bool:
+        """Whether pushing ``puller`` ahead (towards the pusher's goal) along the
+        corridor never lets the two pass, while each wants the other's side."""
+        dp, dq, nbrs = self._dist[pusher], self._dist[puller], self._nbrs
+        for _ in range(len(nbrs)):
+            if dp[v_puller] >= dp[v_pusher]:
+                break
+            ways = [u for u in nbrs[v_puller] if not self._blocks_walk(u, v_pusher)]
+            if len(ways) >= 2:
+                return False  # room to pass at v_puller
+            if not ways:
+                break
+            v_pusher, v_puller = v_puller, ways[0]
+        return dq[v_pusher] < dq[v_puller] and (dp[v_pusher] == 0 or dp[v_puller] < dp[v_pusher])
+
+    def _swap_possible(self, v_pusher: int, v_puller: int) -> bool:
+        """Whether pulling back from ``v_puller`` (away from ``v_pusher``) reaches a
+        vertex with room for the two to pass before the walk returns."""
+        origin, nbrs = v_pusher, self._nbrs
+        for _ in range(len(nbrs)):
+            if v_puller == origin:
+                return False
+            ways = [u for u in nbrs[v_puller] if not self._blocks_walk(u, v_pusher)]
+            if len(ways) >= 2:
+                return True
+            if not ways:
+                return False
+            v_pusher, v_puller = v_puller, ways[0]
+        return False
+
     def step(
         self,
         q_from: Sequence[int],
@@ -494,7 +581,7 @@ class PIBTStepper:
             occ_now[v] = i
         ok = True
         for i, v in fixed:
-            if occ_nxt[v] != -1 or (moving and v not in moves(i, q_from[i])):
+            if occ_nxt[v] != -1 or v not in moves(i, q_from[i]):
                 ok = False
                 break
             j = occ_now[v]
@@ -508,13 +595,31 @@ class PIBTStepper:
         # Set when an agent had to stay where a moving obstacle forbids staying.
         stuck = [False]
 
+        swap = self._swap
+
+        def pull(i: int, vi: int, puller: int) -> None:
+            # The swap: the agent ``i`` made way for follows into ``i``'s vertex.
+            if (
+                puller != -1
+                and q_to[puller] == -1
+                and occ_nxt[vi] == -1
+                and (not moving or vi in moves(puller, q_from[puller]))
+            ):
+                q_to[puller] = vi
+                occ_nxt[vi] = puller
+
         def push(i: int) -> bool:
             # Candidates by distance to goal, ties broken at random (Okumura et al. 2022).
             vi = q_from[i]
             di = dist[i]
             mine = moves(i, vi) if moving else cands[vi]
-            keyed = sorted((di[u] + rand(), u) for u in mine)
-            for _, u in keyed:
+            keyed = [u for _, u in sorted((di[u] + rand(), u) for u in mine)]
+            puller = -1
+            if swap and keyed and keyed[0] != vi:
+                puller = self._swap_partner(i, vi, keyed[0], q_from, q_to)
+                if puller != -1:
+                    keyed.reverse()
+            for rank, u in enumerate(keyed):
                 if occ_nxt[u] != -1:
                     continue
                 j = occ_now[u]
@@ -523,9 +628,13 @@ class PIBTStepper:
                 occ_nxt[u] = i
                 q_to[i] = u
                 if j == -1 or j == i:
+                    if rank == 0:
+                        pull(i, vi, puller)
                     return True
                 if q_to[j] == -1 and not push(j):
                     continue  # j could not leave u and took it back
+                if rank == 0:
+                    pull(i, vi, puller)
                 return True
             # Nothing worked: stay. Safe unless a fixed agent takes this vertex, which
             # the caller (strict) or the parent (u reserved before the push) handles,
@@ -620,6 +729,7 @@ def solve_pibt(
     time_limit: float | None = None,
     max_steps: int | None = None,
     seed: int = 0,
+    swap: bool = True,
 ) -> MAPFResult:
     """Collision-free paths by repeated PIBT steps (fast, incomplete).
 
@@ -635,6 +745,8 @@ def solve_pibt(
         change).
     seed : int
         Seed of the random tie-breaker; same seed, same paths.
+    swap : bool
+        The swap operation (see :class:`PIBTStepper`); False for plain PIBT.
 
     Returns
     -------
@@ -701,7 +813,7 @@ def solve_pibt(
             lower_bound=None,
             message=trapped or f"agent {unreachable[0]} cannot reach its goal even alone",
         )
-    stepper = PIBTStepper(env, goals, dist, seed=seed)
+    stepper = PIBTStepper(env, goals, dist, seed=seed, swap=swap)
     doomed = [a for a in range(n) if starts[a] in stepper.dead(a, 0)]
     if doomed:
         return MAPFResult.without_paths(
