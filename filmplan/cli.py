@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import sys
 from dataclasses import replace
 from importlib import resources
@@ -81,7 +82,7 @@ def _plan_to_dir(scene: Scene, out: Path, png: bool) -> tuple[Plan, dict]:
 def _cmd_plan(args: argparse.Namespace) -> int:
     from filmplan.scene import load_scene
 
-    scene = load_scene(args.scene)
+    scene = load_scene(args.scene, limits=_limit_overrides(args))
     if args.assignment:
         scene = replace(scene, planner=replace(scene.planner, assignment=args.assignment))
     planned, doc = _plan_to_dir(scene, Path(args.out), not args.no_png)
@@ -97,6 +98,20 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     print(_summary(doc))
     print(f"wrote {Path(args.out) / 'plan.json'}")
     return 0
+
+
+def _limit_overrides(args: argparse.Namespace) -> dict[str, float | None]:
+    """``planner.limits`` overrides from ``--no-limits``, ``--max-memory-gb``, ``--max-time-s``."""
+    if args.no_limits:
+        return {"max_memory_gb": None, "max_time_s": None}
+    out: dict[str, float | None] = {}
+    for flag, name in (("--max-memory-gb", "max_memory_gb"), ("--max-time-s", "max_time_s")):
+        value = getattr(args, name)
+        if value is not None:
+            if not (value > 0 and math.isfinite(value)):
+                raise FilmplanError(f"{flag} must be a positive number, got {value:g}")
+            out[name] = value
+    return out
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
@@ -186,6 +201,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
+    from filmplan.limits import DEFAULT_MAX_MEMORY_GB, DEFAULT_MAX_TIME_S
     from filmplan.mapf.movingai import add_mapf_arguments, mapf_command
 
     p = argparse.ArgumentParser(prog="filmplan", description=__doc__.splitlines()[0])
@@ -204,6 +220,25 @@ def _parser() -> argparse.ArgumentParser:
         "--export-crazyswarm",
         metavar="DIR",
         help="also write one Crazyswarm / uav_trajectories CSV per drone into DIR",
+    )
+    pp.add_argument(
+        "--max-memory-gb",
+        type=float,
+        metavar="GB",
+        help="override planner.limits.max_memory_gb, the bound on the estimated peak memory "
+        f"(default {DEFAULT_MAX_MEMORY_GB:g}; docs/limits.md)",
+    )
+    pp.add_argument(
+        "--max-time-s",
+        type=float,
+        metavar="S",
+        help="override planner.limits.max_time_s, the bound on the estimated planning time "
+        f"(default {DEFAULT_MAX_TIME_S:g})",
+    )
+    pp.add_argument(
+        "--no-limits",
+        action="store_true",
+        help="plan even when the estimated time or memory is above the limits",
     )
     pp.set_defaults(func=_cmd_plan)
 

@@ -13,18 +13,68 @@ from collections import deque
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 
 from filmplan.errors import SceneError
 
-__all__ = ["Grid", "UNREACHABLE", "BLOCKED_SYMBOLS", "FREE_SYMBOLS"]
+__all__ = ["Grid", "UNREACHABLE", "BLOCKED_SYMBOLS", "FREE_SYMBOLS", "MAX_MOVINGAI_CELLS"]
 
 #: Distance-map value for a cell that cannot be reached.
 UNREACHABLE = 1 << 30
 #: MovingAI symbols for blocked cells; ``.`` (and ``G``, ``S``) are free.
 BLOCKED_SYMBOLS = frozenset("@TOW")
 FREE_SYMBOLS = frozenset(".GS")
+
+
+#: Largest map, in cells, that :meth:`Grid.from_movingai` reads by default (4096 x 4096).
+MAX_MOVINGAI_CELLS = 4096 * 4096
+#: Longest header line of a MovingAI map [bytes].
+_HEADER_LINE = 256
+
+
+def _text(raw: bytes, path: Path, line: int) -> str:
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise SceneError(
+            f"{path}: line {line} is not UTF-8 text (0x{raw[exc.start]:02x} at column "
+            f"{exc.start + 1})"
+        ) from None
+
+
+def _movingai_header(f: BinaryIO, path: Path) -> tuple[int, int, int]:
+    """Read a MovingAI header up to its ``map`` line: ``(width, height, lines read)``."""
+    header: dict[str, str] = {}
+    line = 0
+    while True:
+        raw = f.readline(_HEADER_LINE + 1)
+        line += 1
+        if not raw:
+            raise SceneError(f"{path}: no 'map' line before the map body")
+        if len(raw) > _HEADER_LINE:
+            raise SceneError(
+                f"{path}: line {line}: header line longer than {_HEADER_LINE} characters"
+            )
+        words = _text(raw, path, line).split()
+        if not words:
+            continue
+        if words[0] == "map":
+            break
+        if len(words) != 2:
+            raise SceneError(f"{path}: line {line}: header line must be 'key value'")
+        header[words[0]] = words[1]
+    try:
+        height, width = int(header["height"]), int(header["width"])
+    except (KeyError, ValueError):
+        raise SceneError(f"{path}: header needs integer 'height' and 'width'") from None
+    if height < 1 or width < 1:
+        raise SceneError(
+            f"{path}: header 'height' and 'width' must be at least 1, got height {height}, "
+            f"width {width}"
+        )
+    return width, height, line
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -79,44 +129,77 @@ class Grid:
         return cls(blocked=blocked, cell_size=cell_size)
 
     @classmethod
-    def from_movingai(cls, path: str | Path, cell_size: float = 1.0) -> Grid:
+    def from_movingai(
+        cls, path: str | Path, cell_size: float = 1.0, *, max_cells: int | None = MAX_MOVINGAI_CELLS
+    ) -> Grid:
         """Read a MovingAI ``.map`` file (``type``, ``height``, ``width``, ``map``, rows).
+
+        The file is read line by line, each line bounded, and the header's size is checked
+        against ``max_cells`` before the body is read, so neither an absurd header nor a
+        huge file is read into memory.
+
+        Parameters
+        ----------
+        path : str or Path
+            The map file (ASCII / UTF-8 text).
+        cell_size : float
+            Side of a cell [m].
+        max_cells : int or None
+            Largest ``width * height`` read (default :data:`MAX_MOVINGAI_CELLS`); None
+            reads any size (the scene loader checks its own limits first).
 
         Raises
         ------
         SceneError
-            If the file is missing or its header or body is malformed.
+            If the file is missing or not text, its header or body is malformed, or the
+            map has more than ``max_cells`` cells.
         """
         path = Path(path)
         try:
-            lines = path.read_text().splitlines()
+            with open(path, "rb") as f:
+                width, height, line = _movingai_header(f, path)
+                if max_cells is not None and width * height > max_cells:
+                    raise SceneError(
+                        f"{path}: map of {width} x {height} = {width * height} cells is larger "
+                        f"than the {max_cells} cells filmplan reads from a MovingAI file"
+                    )
+                rows = []
+                for _ in range(height):
+                    raw = f.readline(width + 3)
+                    line += 1
+                    symbols = raw.rstrip(b"\r\n")
+                    if len(symbols) != width:
+                        got = "no row" if not raw else f"{len(symbols)} symbols"
+                        more = " or more" if len(raw) == width + 3 and raw[-1:] != b"\n" else ""
+                        raise SceneError(
+                            f"{path}: body must be {height} rows of {width} symbols "
+                            f"(line {line} has {got}{more})"
+                        )
+                    row = _text(symbols, path, line)
+                    rows.append(row)
         except OSError as exc:
-            raise SceneError(f"{path}: cannot read map file ({exc.strerror})") from None
-        header: dict[str, str] = {}
-        body_at = None
-        for n, line in enumerate(lines):
-            words = line.split()
-            if not words:
-                continue
-            if words[0] == "map":
-                body_at = n + 1
-                break
-            if len(words) != 2:
-                raise SceneError(f"{path}: line {n + 1}: header line must be 'key value'")
-            header[words[0]] = words[1]
-        if body_at is None:
-            raise SceneError(f"{path}: no 'map' line before the map body")
-        try:
-            height, width = int(header["height"]), int(header["width"])
-        except (KeyError, ValueError):
-            raise SceneError(f"{path}: header needs integer 'height' and 'width'") from None
-        rows = [ln.rstrip("\r\n") for ln in lines[body_at : body_at + height]]
-        if len(rows) != height or any(len(r) != width for r in rows):
-            raise SceneError(f"{path}: body must be {height} rows of {width} symbols")
+            raise SceneError(f"{path}: cannot read map file ({exc.strerror or exc})") from None
         try:
             return cls.from_rows(rows, cell_size)
         except ValueError as exc:
             raise SceneError(f"{path}: {exc}") from None
+
+    @staticmethod
+    def movingai_size(path: str | Path) -> tuple[int, int]:
+        """``(width, height)`` from a MovingAI ``.map`` file's header, without its body.
+
+        Raises
+        ------
+        SceneError
+            If the file cannot be read or its header is malformed.
+        """
+        path = Path(path)
+        try:
+            with open(path, "rb") as f:
+                width, height, _ = _movingai_header(f, path)
+        except OSError as exc:
+            raise SceneError(f"{path}: cannot read map file ({exc.strerror or exc})") from None
+        return width, height
 
     @classmethod
     def random(

@@ -9,9 +9,11 @@ e.g. ``scene.yaml: drones.starts[2] (3.5, 7.5) lies in a blocked cell``.
 from __future__ import annotations
 
 import math
+import os
 import re
+import reprlib
 from collections.abc import Mapping, Set
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +22,7 @@ import yaml
 
 from filmplan.errors import SceneError
 from filmplan.grid import Grid
+from filmplan.limits import Limits, check_limits, estimate_map, estimate_scene
 
 __all__ = [
     "FORMAT",
@@ -29,7 +32,12 @@ __all__ = [
     "Drones",
     "Actor",
     "PlannerSettings",
+    "Limits",
     "Scene",
+    "MAX_FILE_BYTES",
+    "MAX_DEPTH",
+    "MAX_NODES",
+    "MAX_STEPS",
     "load_scene",
     "parse_scene",
     "scene_to_dict",
@@ -41,6 +49,22 @@ _NAME = re.compile(r"^[a-z0-9._-]+$")
 # free of vertex and swap conflicts keep drones apart (two drones moving at right angles
 # into / out of one cell come within s/sqrt(2)) and clear of blocked cells (s/2).
 MAX_RADIUS_FRACTION = math.sqrt(2.0) / 4.0
+#: Largest scene (or batch config) file read [bytes], 8 MiB: a larger map belongs in a
+#: MovingAI ``map.file`` (PyYAML reads map rows at about 1.5 MB/s, numbers at about
+#: 100,000 nodes/s, so reading is bounded at seconds).
+MAX_FILE_BYTES = 8 * 2**20
+#: Deepest nesting a YAML document may use, in levels below its root (a scene needs 4:
+#: ``actors[0].waypoints[0][0]``); deeper documents are refused before they are read on.
+MAX_DEPTH = 16
+#: Most YAML nodes a document may hold, counted with every alias expanded: bounds the
+#: work of reading it and refuses alias bombs ("billion laughs") before any expansion.
+MAX_NODES = 500_000
+#: Most steps of ``time.dt`` a shot or a horizon may have (far beyond any limit of
+#: ``docs/limits.md``: it keeps step counts exact integers).
+MAX_STEPS = 10**12
+#: Longest integer literal read [characters]: PyYAML's base-60 integers (``1:30:00``)
+#: cost quadratic time in their length.
+_MAX_INT_CHARS = 100
 
 
 def _frozen(a: Any, dtype: Any = float) -> np.ndarray:
@@ -275,6 +299,9 @@ class Scene:
     lattice : Lattice
     time : TimeSettings
     planner : PlannerSettings
+    limits : Limits
+        The resource limits the scene was checked against at load (``planner.limits``,
+        see ``docs/limits.md``); defaults when the scene gives none.
     source : str
         Where the scene came from (file name for messages).
     """
@@ -288,6 +315,7 @@ class Scene:
     lattice: Lattice = Lattice()
     time: TimeSettings = TimeSettings()
     planner: PlannerSettings = PlannerSettings()
+    limits: Limits = Limits()
     source: str = "<scene>"
 
 
@@ -308,7 +336,7 @@ class _Check:
             raise self.fail(key or "scene", f"must be a mapping, got {_kind(value)}")
         for k in value:
             if k not in allowed:
-                where = f"{key}.{k}" if key else str(k)
+                where = f"{key}.{_key_text(k)}" if key else _key_text(k)
                 raise self.fail(
                     where, f"is not a known key (allowed: {', '.join(sorted(allowed))})"
                 )
@@ -326,13 +354,14 @@ class _Check:
         minimum: float | None = None,
         maximum: float | None = None,
     ) -> float:
-        if (
-            isinstance(value, bool)
-            or not isinstance(value, (int, float))
-            or not math.isfinite(value)
-        ):
-            raise self.fail(key, f"must be a finite number, got {value!r}")
-        value = float(value)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.fail(key, f"must be a finite number, got {_show(value)}")
+        try:
+            value = float(value)
+        except OverflowError:  # an integer beyond the float range
+            raise self.fail(key, f"must be a finite number, got {_show(value)}") from None
+        if not math.isfinite(value):
+            raise self.fail(key, f"must be a finite number, got {_show(value)}")
         if positive and value <= 0:
             raise self.fail(key, f"must be positive, got {_fmt(value)}")
         if minimum is not None and value < minimum:
@@ -343,9 +372,9 @@ class _Check:
 
     def integer(self, value: Any, key: str, *, minimum: int | None = None) -> int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise self.fail(key, f"must be an integer, got {value!r}")
+            raise self.fail(key, f"must be an integer, got {_show(value)}")
         if minimum is not None and value < minimum:
-            raise self.fail(key, f"must be at least {minimum}, got {value}")
+            raise self.fail(key, f"must be at least {minimum}, got {_show(value)}")
         return int(value)
 
     def seq(self, value: Any, key: str, *, min_len: int = 0, length: int | None = None) -> list:
@@ -366,7 +395,7 @@ class _Check:
 
     def string(self, value: Any, key: str) -> str:
         if not isinstance(value, str) or not value:
-            raise self.fail(key, f"must be a non-empty string, got {value!r}")
+            raise self.fail(key, f"must be a non-empty string, got {_show(value)}")
         return value
 
 
@@ -378,13 +407,46 @@ def _fmt(x: float) -> str:
     return f"{x:g}"
 
 
-def load_scene(path: str | Path) -> Scene:
+class _Short(reprlib.Repr):
+    """``repr`` cut short, for values quoted in one-line messages."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.maxstring = self.maxother = 60
+        self.maxlist = self.maxtuple = self.maxdict = self.maxset = self.maxfrozenset = 6
+        self.maxlevel = 3
+
+    def repr_int(self, x: int, level: int) -> str:
+        # repr() itself refuses integers of more than 4300 digits.
+        return repr(x) if x.bit_length() <= 200 else f"<an integer of {x.bit_length()} bits>"
+
+
+_SHORT = _Short()
+_PLAIN_KEY = re.compile(r"[A-Za-z0-9_-]{1,60}")
+
+
+def _show(value: Any) -> str:
+    """A short one-line ``repr`` of ``value`` for error messages."""
+    return _SHORT.repr(value)
+
+
+def _key_text(key: Any) -> str:
+    """A mapping key as written in a message: plain names as they are, others quoted."""
+    return key if isinstance(key, str) and _PLAIN_KEY.fullmatch(key) else _show(key)
+
+
+def load_scene(path: str | Path, *, limits: Mapping[str, float | None] | None = None) -> Scene:
     """Load and check a scene file.
 
     Parameters
     ----------
     path : str or Path
-        The YAML scene file; a MovingAI ``map.file`` is read relative to it.
+        The YAML scene file (UTF-8, at most :data:`MAX_FILE_BYTES`); a MovingAI
+        ``map.file`` is read relative to its folder and must lie inside it.
+    limits : mapping, optional
+        Overrides of the scene's ``planner.limits``, field by field (see
+        :class:`~filmplan.limits.Limits`), e.g. ``{"max_memory_gb": 32}``; a value of
+        None lifts that limit.
 
     Returns
     -------
@@ -397,25 +459,234 @@ def load_scene(path: str | Path) -> Scene:
     """
     path = Path(path)
     data, _ = read_yaml(path, "scene")
-    return parse_scene(data, source=str(path), base_dir=path.parent)
+    return parse_scene(data, source=str(path), base_dir=path.parent, limits=limits)
 
 
 def read_yaml(path: Path, kind: str) -> tuple[Any, str]:
-    """The parsed YAML document in ``path`` and its text; a ``kind`` file (``scene``,
-    ``config``) that cannot be read or parsed is a one-line SceneError."""
+    """The parsed YAML document in ``path`` and its text.
+
+    A ``kind`` file (``scene``, ``config``) that cannot be read, is larger than
+    :data:`MAX_FILE_BYTES`, is not UTF-8 (or UTF-16 with a byte-order mark), is not valid
+    YAML, gives a key twice in one mapping, nests deeper than :data:`MAX_DEPTH` or holds
+    more than :data:`MAX_NODES` nodes with its aliases expanded is a one-line SceneError
+    naming the file, the key (or line) and the rule.
+    """
     source = str(path)
     try:
-        text = path.read_text()
+        with open(path, "rb") as f:
+            raw = f.read(MAX_FILE_BYTES + 1)
     except OSError as exc:
-        raise SceneError(f"{source}: cannot read {kind} file ({exc.strerror})") from None
+        raise SceneError(f"{source}: cannot read {kind} file ({exc.strerror or exc})") from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise SceneError(
+            f"{source}: file is larger than {MAX_FILE_BYTES // 2**20} MiB, the most filmplan "
+            f"reads as a {kind} file (filmplan rule; a large map belongs in a MovingAI map.file)"
+        )
+    text = _decode(raw, source)
+    return yaml_document(text, source), text
+
+
+def _decode(raw: bytes, source: str) -> str:
+    """``raw`` as text: UTF-16 with its byte-order mark, else UTF-8 (YAML's encodings)."""
+    encoding = "utf-16" if raw[:2] in (b"\xff\xfe", b"\xfe\xff") else "utf-8"
     try:
-        data = yaml.safe_load(text)
+        return raw.decode(encoding)
+    except UnicodeDecodeError as exc:
+        line = raw[: exc.start].count(b"\n") + 1
+        raise SceneError(
+            f"{source}: line {line} is not {encoding.upper()} text (byte {exc.start} is "
+            f"0x{raw[exc.start]:02x}; filmplan reads YAML files as UTF-8)"
+        ) from None
+
+
+def yaml_document(text: str, source: str = "<scene>") -> Any:
+    r"""The one YAML document in ``text``, read with filmplan's load rules.
+
+    PyYAML's safe loader, plus: a key given twice in one mapping is refused (PyYAML
+    would keep the last one silently), and so are documents nested deeper than
+    :data:`MAX_DEPTH`, holding more than :data:`MAX_NODES` nodes with every alias
+    expanded (checked as they are read, so an alias bomb is refused before it is
+    expanded), recursive aliases and integer literals over 100 characters.
+
+    Parameters
+    ----------
+    text : str
+        The YAML text.
+    source : str
+        Name used in error messages.
+
+    Raises
+    ------
+    SceneError
+        One line: ``<source>: <key or line> <rule>``.
+
+    Examples
+    --------
+    >>> yaml_document("a: 1\nb: [2, 3]")
+    {'a': 1, 'b': [2, 3]}
+    >>> yaml_document("a: 1\na: 2", "s.yaml")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    filmplan.errors.SceneError: s.yaml: a is given twice (lines 1 and 2): YAML would keep...
+    """
+    loader = None
+    try:
+        loader = _SceneLoader(text)  # checks the characters already
+        return loader.get_single_data()
+    except _Refused as exc:
+        raise SceneError(f"{source}: {exc.key} {exc.rule}") from None
+    except yaml.reader.ReaderError as exc:
+        line = text[: exc.position].count("\n") + 1
+        raise SceneError(
+            f"{source}: line {line} holds character #x{exc.character:04x}, which YAML does "
+            f"not allow ({exc.reason})"
+        ) from None
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark
+        problem = " ".join(str(exc.problem or "not valid YAML").split())
+        if mark is None:
+            raise SceneError(f"{source}: scene is not valid YAML ({problem})") from None
+        raise SceneError(f"{source}: line {mark.line + 1} {problem}") from None
     except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"line {mark.line + 1}" if mark is not None else "YAML"
-        problem = getattr(exc, "problem", None) or "not valid YAML"
-        raise SceneError(f"{source}: {where} {problem}") from None
-    return data, text
+        why = " ".join(str(exc).split())[:100]
+        raise SceneError(f"{source}: scene is not valid YAML ({why})") from None
+    finally:
+        if loader is not None:
+            loader.dispose()
+
+
+_MERGE_TAG = "tag:yaml.org,2002:merge"
+
+
+class _Refused(yaml.YAMLError):
+    """A load rule broken while reading YAML; ``key`` and ``rule`` make the message."""
+
+    def __init__(self, key: str, rule: str) -> None:
+        super().__init__(f"{key} {rule}")
+        self.key, self.rule = key or "scene", rule
+
+
+class _SceneLoader(yaml.SafeLoader):
+    """PyYAML's safe loader with filmplan's load rules (see :func:`yaml_document`).
+
+    Composition is watched node by node: each node's path (``drones.starts[2]``) is
+    recorded for messages, the nesting depth and the count of nodes read are bounded, and
+    the size of every collection with its aliases expanded is added up from its children
+    as soon as it is complete (shared nodes are counted each time they are used, but
+    never walked again), so a bomb is refused at the first collection that is too big.
+    """
+
+    def __init__(self, stream: str) -> None:
+        super().__init__(stream)
+        self._stack: list[str] = []
+        self._read = 0
+        self._sizes: dict[int, int] = {}
+        self._paths: dict[int, str] = {}
+
+    def _child_path(self, index: Any) -> str:
+        if not self._stack:
+            return ""
+        base = self._stack[-1]
+        if isinstance(index, int):
+            return f"{base}[{index}]"
+        if isinstance(index, yaml.ScalarNode):
+            key = _key_text(index.value)
+            return f"{base}.{key}" if base else key
+        return base  # a key, or the value of a key that is itself a collection
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        path = self._child_path(index)
+        line = self.peek_event().start_mark.line + 1
+        self._read += 1
+        if self._read > MAX_NODES:
+            raise _Refused(
+                path,
+                f"(line {line}) makes the document longer than {MAX_NODES} YAML nodes "
+                "(filmplan rule)",
+            )
+        if self.check_event(yaml.AliasEvent):
+            node = super().compose_node(parent, index)
+            if id(node) not in self._sizes:
+                raise _Refused(
+                    path,
+                    f"(line {line}) is an alias of a collection that contains it "
+                    "(filmplan rule: no recursive aliases)",
+                )
+            return node
+        if len(self._stack) > MAX_DEPTH:
+            raise _Refused(
+                path, f"(line {line}) is nested deeper than {MAX_DEPTH} levels (filmplan rule)"
+            )
+        self._stack.append(path)
+        try:
+            node = super().compose_node(parent, index)
+        finally:
+            self._stack.pop()
+        if isinstance(node, yaml.SequenceNode):
+            size = 1 + sum(self._sizes[id(c)] for c in node.value)
+        elif isinstance(node, yaml.MappingNode):
+            size = 1 + sum(self._sizes[id(k)] + self._sizes[id(v)] for k, v in node.value)
+        else:
+            size = 1
+        if size > MAX_NODES:
+            raise _Refused(
+                path,
+                f"(line {line}) expands to {size} YAML nodes with its aliases, more than "
+                f"{MAX_NODES} (filmplan rule against alias bombs)",
+            )
+        self._sizes[id(node)] = size
+        self._paths[id(node)] = path
+        return node
+
+    def construct_object(self, node: Any, deep: bool = False) -> Any:
+        try:
+            return super().construct_object(node, deep=deep)
+        except yaml.YAMLError:
+            raise
+        except Exception as exc:  # a scalar PyYAML cannot convert (e.g. 2001-13-45)
+            kind = str(node.tag).rsplit(":", 1)[-1]
+            why = " ".join(str(exc).split())[:100]
+            raise _Refused(
+                self._paths.get(id(node), ""),
+                f"(line {node.start_mark.line + 1}) {_show(node.value)} cannot be read as "
+                f"{kind} ({why})",
+            ) from None
+
+    def construct_yaml_int(self, node: Any) -> Any:
+        if isinstance(node.value, str) and len(node.value) > _MAX_INT_CHARS:
+            raise _Refused(
+                self._paths.get(id(node), ""),
+                f"(line {node.start_mark.line + 1}) is an integer literal of "
+                f"{len(node.value)} characters, more than {_MAX_INT_CHARS} (filmplan rule)",
+            )
+        return super().construct_yaml_int(node)
+
+    def construct_mapping(self, node: Any, deep: bool = False) -> Any:
+        if isinstance(node, yaml.MappingNode):
+            seen: dict[Any, int] = {}
+            for key_node, _ in node.value:
+                if key_node.tag == _MERGE_TAG:
+                    continue  # keys merged in with << may be overridden; that is their use
+                key = self.construct_object(key_node)
+                line = key_node.start_mark.line + 1
+                try:
+                    first = seen.get(key)
+                except TypeError:  # unhashable: PyYAML refuses it below
+                    continue
+                if first is not None:
+                    where = self._paths.get(id(node), "")
+                    name = f"{where}.{_key_text(key)}" if where else _key_text(key)
+                    lines = f"lines {first} and {line}" if first != line else f"line {line}"
+                    raise _Refused(
+                        name,
+                        f"is given twice ({lines}): YAML would keep only the last, so a "
+                        "typo would go unseen (filmplan rule: each key once per mapping)",
+                    )
+                seen[key] = line
+        return super().construct_mapping(node, deep=deep)
+
+
+_SceneLoader.add_constructor("tag:yaml.org,2002:int", _SceneLoader.construct_yaml_int)
 
 
 _TOP = {
@@ -432,7 +703,13 @@ _TOP = {
 }
 
 
-def parse_scene(data: Any, *, source: str = "<scene>", base_dir: str | Path | None = None) -> Scene:
+def parse_scene(
+    data: Any,
+    *,
+    source: str = "<scene>",
+    base_dir: str | Path | None = None,
+    limits: Mapping[str, float | None] | None = None,
+) -> Scene:
     """Check a scene given as a mapping (e.g. parsed YAML) and build the :class:`Scene`.
 
     Parameters
@@ -442,28 +719,36 @@ def parse_scene(data: Any, *, source: str = "<scene>", base_dir: str | Path | No
     source : str
         Name used in error messages.
     base_dir : str or Path, optional
-        Folder that ``map.file`` is relative to (default: the working directory).
+        Folder that ``map.file`` is relative to, and must lie inside (default: the working
+        directory).
+    limits : mapping, optional
+        Overrides of the scene's ``planner.limits``, field by field (see
+        :class:`~filmplan.limits.Limits`); a value of None lifts that limit.
 
     Raises
     ------
     SceneError
-        At the first broken rule, naming ``source``, the key and the rule.
+        At the first broken rule, naming ``source``, the key and the rule; also when the
+        estimated planning time or peak memory is above the limits (``docs/limits.md``).
     """
     c = _Check(source)
     d = c.mapping(data, "", _TOP, {"format", "name", "drones", "actors"})
     if d["format"] != FORMAT:
-        raise c.fail("format", f"must be {FORMAT!r}, got {d['format']!r}")
+        raise c.fail("format", f"must be {FORMAT!r}, got {_show(d['format'])}")
     name = d["name"]
-    if not isinstance(name, str) or not _NAME.match(name):
-        raise c.fail("name", f"must match [a-z0-9._-]+, got {name!r}")
+    if not isinstance(name, str) or not _NAME.fullmatch(name):
+        raise c.fail("name", f"must match [a-z0-9._-]+, got {_show(name)}")
     seed = c.integer(d.get("seed", 0), "seed", minimum=0)
-    grid = _parse_map(c, d.get("map", {}), seed, base_dir)
+    # The planner (with its limits) first: the map's size is checked before it is built.
+    planner = _parse_planner(c, d.get("planner", {}))
+    scene_limits = _parse_limits(c, d.get("planner", {}))
+    active = _override(c, scene_limits, limits)
+    grid = _parse_map(c, d.get("map", {}), seed, base_dir, active)
     drones = _parse_drones(c, d["drones"], grid)
     actors = _parse_actors(c, d["actors"], grid)
     camera = _parse_camera(c, d.get("camera", {}))
     lattice = _parse_lattice(c, d.get("viewpoints", {}))
     time = _parse_time(c, d.get("time", {}))
-    planner = _parse_planner(c, d.get("planner", {}))
     if grid.cell_size / time.dt > drones.max_speed * (1 + 1e-9):
         raise c.fail(
             "time.dt",
@@ -479,7 +764,7 @@ def parse_scene(data: Any, *, source: str = "<scene>", base_dir: str | Path | No
             f"({_fmt(MAX_RADIUS_FRACTION * grid.cell_size)} m), the largest radius grid routes "
             "keep collision-free (filmplan rule)",
         )
-    return Scene(
+    scene = Scene(
         name=name,
         seed=seed,
         grid=grid,
@@ -489,11 +774,75 @@ def parse_scene(data: Any, *, source: str = "<scene>", base_dir: str | Path | No
         lattice=lattice,
         time=time,
         planner=planner,
+        limits=scene_limits,
         source=source,
+    )
+    if active.max_time_s is not None and planner.cbs_time_limit > active.max_time_s:
+        raise c.fail(
+            "planner.cbs_time_limit",
+            f"{_fmt(planner.cbs_time_limit)} s is above planner.limits.max_time_s "
+            f"{_fmt(active.max_time_s)} s: one route search could outlast the whole budget "
+            "(filmplan rule; see docs/limits.md)",
+        )
+    broken = check_limits(estimate_scene(scene), active)
+    if broken is not None:
+        raise c.fail(*broken)
+    _check_clear_of_actors(c, drones, actors)
+    return scene
+
+
+def _parse_limits(c: _Check, planner: Any) -> Limits:
+    """``planner.limits``: a mapping of :class:`Limits` fields (None lifts one), or false."""
+    value = planner.get("limits", {}) if isinstance(planner, Mapping) else {}
+    if value is False:
+        return Limits(max_memory_gb=None, max_time_s=None)
+    names = {f.name for f in fields(Limits)}
+    m = c.mapping(value, "planner.limits", names)
+    given = {
+        k: None if v is None else c.number(v, f"planner.limits.{k}", positive=True)
+        for k, v in sorted(m.items())
+    }
+    return replace(Limits(), **given)
+
+
+def _override(c: _Check, limits: Limits, overrides: Mapping[str, float | None] | None) -> Limits:
+    """``limits`` with the caller's overrides (e.g. the command line's) applied."""
+    if not overrides:
+        return limits
+    names = {f.name for f in fields(Limits)}
+    for k, v in overrides.items():
+        if k not in names:
+            raise SceneError(f"unknown limit {k!r}; known: {', '.join(sorted(names))}")
+        if v is not None and not (isinstance(v, (int, float)) and v > 0 and math.isfinite(v)):
+            raise SceneError(f"limit {k} must be a positive number or None, got {v!r}")
+    return replace(limits, **overrides)
+
+
+def _check_clear_of_actors(c: _Check, drones: Drones, actors: tuple[Actor, ...]) -> None:
+    """No drone starts inside an actor (discs touching at t = 0): a plan cannot start in a
+    collision."""
+    first: tuple[int, int, float] | None = None  # (drone, actor, gap)
+    for k, a in enumerate(actors):
+        gap = np.hypot(*(drones.starts - a.position(0.0)).T)
+        hit = np.flatnonzero(gap < drones.radius + a.radius)
+        if hit.size and (first is None or hit[0] < first[0]):
+            first = (int(hit[0]), k, float(gap[hit[0]]))
+    if first is None:
+        return
+    d, k, gap = first
+    x, y = drones.starts[d]
+    raise c.fail(
+        f"drones.starts[{d}]",
+        f"({_fmt(x)}, {_fmt(y)}) is {gap:.3g} m from actor {_show(actors[k].id)} "
+        f"(actors[{k}]) at t = 0, closer than drones.radius + actors[{k}].radius = "
+        f"{_fmt(drones.radius + actors[k].radius)} m: a plan cannot start in a collision "
+        "(filmplan rule)",
     )
 
 
-def _parse_map(c: _Check, value: Any, seed: int, base_dir: str | Path | None) -> Grid:
+def _parse_map(
+    c: _Check, value: Any, seed: int, base_dir: str | Path | None, limits: Limits
+) -> Grid:
     m = c.mapping(value, "map", {"cell_size", "rows", "file", "random"})
     cell = c.number(m.get("cell_size", 1.0), "map.cell_size", positive=True)
     sources = [k for k in ("rows", "file", "random") if k in m]
@@ -503,7 +852,7 @@ def _parse_map(c: _Check, value: Any, seed: int, base_dir: str | Path | None) ->
         rows = c.seq(m["rows"], "map.rows", min_len=1)
         for n, r in enumerate(rows):
             if not isinstance(r, str) or not r:
-                raise c.fail(f"map.rows[{n}]", f"must be a non-empty string, got {r!r}")
+                raise c.fail(f"map.rows[{n}]", f"must be a non-empty string, got {_show(r)}")
             if len(r) != len(rows[0]):
                 raise c.fail(
                     f"map.rows[{n}]", f"has length {len(r)}, not {len(rows[0])} like map.rows[0]"
@@ -513,14 +862,14 @@ def _parse_map(c: _Check, value: Any, seed: int, base_dir: str | Path | None) ->
                 raise c.fail(
                     f"map.rows[{n}]", f"uses unknown symbol {bad[0]!r} (known: . G S @ T O W)"
                 )
+        _check_map_size(c, "map.rows", len(rows[0]), len(rows), limits)
         return Grid.from_rows(rows, cell)
     if "file" in m:
-        f = c.string(m["file"], "map.file")
-        path = Path(base_dir or ".") / f
-        if not path.is_file():
-            raise c.fail("map.file", f"{f!r} not found (looked for {path})")
+        path = _map_file(c, m["file"], base_dir)
         try:
-            return Grid.from_movingai(path, cell)
+            width, height = Grid.movingai_size(path)
+            _check_map_size(c, "map.file", width, height, limits)
+            return Grid.from_movingai(path, cell, max_cells=None)
         except SceneError as exc:
             raise c.fail("map.file", f"is not a valid MovingAI map: {exc}") from None
     r = c.mapping(
@@ -531,7 +880,39 @@ def _parse_map(c: _Check, value: Any, seed: int, base_dir: str | Path | None) ->
     density = c.number(r.get("obstacle_density", 0.0), "map.random.obstacle_density", minimum=0.0)
     if density >= 1.0:
         raise c.fail("map.random.obstacle_density", f"must be below 1, got {_fmt(density)}")
+    _check_map_size(c, "map.random", width, height, limits)
     return Grid.random(width, height, density, np.random.default_rng(seed), cell)
+
+
+def _check_map_size(c: _Check, key: str, width: int, height: int, limits: Limits) -> None:
+    """Refuse a map whose grid alone is above the limits, before it is built."""
+    broken = check_limits(estimate_map(width, height), limits, what=f"{key} ({width} x {height})")
+    if broken is not None:
+        raise c.fail(*broken)
+
+
+def _map_file(c: _Check, value: Any, base_dir: str | Path | None) -> Path:
+    """The ``map.file`` path: relative, inside the scene's folder, a regular file."""
+    f = c.string(value, "map.file")
+    shown = _show(f)
+    if "\0" in f:
+        raise c.fail("map.file", f"{shown} holds a NUL character")
+    base = Path(base_dir) if base_dir is not None else Path(".")
+    norm = os.path.normpath(f)
+    if os.path.isabs(f) or norm == os.pardir or norm.startswith(os.pardir + os.sep):
+        raise c.fail(
+            "map.file",
+            f"{shown} lies outside the scene's folder {_show(str(base))} (filmplan rule: a "
+            "scene reads only files in its own folder and below, by relative paths)",
+        )
+    path = base / norm
+    if path.is_dir():
+        raise c.fail("map.file", f"{shown} is a folder, not a MovingAI .map file ({path})")
+    if not path.exists():
+        raise c.fail("map.file", f"{shown} not found (looked for {_show(str(path))})")
+    if not path.is_file():
+        raise c.fail("map.file", f"{shown} is not a regular file ({_show(str(path))})")
+    return path
 
 
 def _check_inside(c: _Check, grid: Grid, p: tuple[float, ...], key: str) -> None:
@@ -603,9 +984,9 @@ def _parse_actors(c: _Check, value: Any, grid: Grid) -> tuple[Actor, ...]:
         a = c.mapping(item, key, {"id", "radius", "waypoints"}, {"id", "waypoints"})
         aid = a["id"]
         if not isinstance(aid, str) or not aid:
-            raise c.fail(f"{key}.id", f"must be a non-empty string, got {aid!r}")
+            raise c.fail(f"{key}.id", f"must be a non-empty string, got {_show(aid)}")
         if aid in ids:
-            raise c.fail(f"{key}.id", f"{aid!r} is not unique")
+            raise c.fail(f"{key}.id", f"{_show(aid)} is not unique")
         ids.add(aid)
         radius = c.number(a.get("radius", 0.3), f"{key}.radius", positive=True)
         wps = c.seq(a["waypoints"], f"{key}.waypoints", min_len=1)
@@ -656,11 +1037,22 @@ def _parse_time(c: _Check, value: Any) -> TimeSettings:
     horizon = c.number(m.get("horizon", 10.0), "time.horizon", positive=True)
     every = c.number(m.get("replan_every", 2.0), "time.replan_every", positive=True)
     duration = c.number(m.get("duration", 30.0), "time.duration", positive=True)
+    for key, v in (("time.duration", duration), ("time.horizon", horizon)):
+        if v / dt > MAX_STEPS:
+            raise c.fail(
+                key,
+                f"{_fmt(v)} is {v / dt:.3g} steps of time.dt ({_fmt(dt)} s), more than "
+                f"{MAX_STEPS:.0e} (filmplan rule)",
+            )
     for key, v in (("time.horizon", horizon), ("time.replan_every", every)):
         if abs(v / dt - round(v / dt)) > 1e-6:
             raise c.fail(
                 key,
                 f"{_fmt(v)} must be a whole number of time.dt steps ({_fmt(dt)} s) (filmplan rule)",
+            )
+        if round(v / dt) < 1:
+            raise c.fail(
+                key, f"{_fmt(v)} must be at least one time.dt step ({_fmt(dt)} s) (filmplan rule)"
             )
     if every > horizon + 1e-9:
         raise c.fail(
@@ -681,6 +1073,7 @@ def _parse_planner(c: _Check, value: Any) -> PlannerSettings:
         "trajectory",
         "refine",
         "max_yaw_rate",
+        "limits",  # read by _parse_limits
     }
     m = c.mapping(value, "planner", keys)
     choices = {
@@ -692,7 +1085,7 @@ def _parse_planner(c: _Check, value: Any) -> PlannerSettings:
         got = m.get(key, allowed[0])
         if got not in allowed:
             names = " or ".join(repr(a) for a in allowed)
-            raise c.fail(f"planner.{key}", f"must be {names}, got {got!r}")
+            raise c.fail(f"planner.{key}", f"must be {names}, got {_show(got)}")
     method = m.get("assignment", "ilp")
     return PlannerSettings(
         assignment=method,
@@ -723,10 +1116,11 @@ def _parse_planner(c: _Check, value: Any) -> PlannerSettings:
 def scene_to_dict(scene: Scene) -> dict:
     """The scene as a `filmplan.scene/1` mapping (the map written as ``rows``).
 
-    ``parse_scene(scene_to_dict(s))`` gives back an equal scene.
+    ``parse_scene(scene_to_dict(s))`` gives back an equal scene. ``planner.limits`` is
+    written only when the scene's limits are not the defaults.
     """
     p = scene.planner
-    return {
+    doc: dict[str, Any] = {
         "format": FORMAT,
         "name": scene.name,
         "seed": scene.seed,
@@ -771,3 +1165,6 @@ def scene_to_dict(scene: Scene) -> dict:
             "max_yaw_rate": p.max_yaw_rate,
         },
     }
+    if scene.limits != Limits():
+        doc["planner"]["limits"] = {f.name: getattr(scene.limits, f.name) for f in fields(Limits)}
+    return doc

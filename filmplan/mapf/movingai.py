@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -96,8 +97,15 @@ class ScenarioAgent:
     optimal_length: float
 
 
+#: Longest line of a ``.scen`` file read [bytes].
+_SCEN_LINE = 4096
+
+
 def read_scenario(path: str | Path, k: int) -> list[ScenarioAgent]:
     """The first ``k`` agents of a MovingAI ``.scen`` file (version 1).
+
+    The file is read line by line (each line at most 4096 bytes) and only up to the
+    ``k``-th agent, so a huge file costs no more than its first ``k`` rows.
 
     Parameters
     ----------
@@ -114,35 +122,62 @@ def read_scenario(path: str | Path, k: int) -> list[ScenarioAgent]:
     Raises
     ------
     SceneError
-        If the file is missing or malformed, or has fewer than ``k`` agents.
+        If the file is missing or malformed (not UTF-8 text, a line too long, a row
+        without 9 columns, coordinates that are not integers, an optimal length that is
+        not a finite number >= 0), or has fewer than ``k`` agents.
     """
     path = Path(path)
     if k < 1:
         raise SceneError(f"{path}: number of agents must be at least 1, got {k}")
+    agents: list[ScenarioAgent] = []
     try:
-        lines = path.read_text().splitlines()
+        with open(path, "rb") as f:
+            n, version = 0, False
+            while len(agents) < k:
+                raw = f.readline(_SCEN_LINE + 1)
+                if not raw:
+                    break
+                n += 1
+                if len(raw) > _SCEN_LINE:
+                    raise SceneError(f"{path}: line {n}: longer than {_SCEN_LINE} characters")
+                try:
+                    line = raw.decode("utf-8").rstrip("\r\n")
+                except UnicodeDecodeError:
+                    raise SceneError(f"{path}: line {n}: not UTF-8 text") from None
+                if not line.strip():
+                    continue
+                if not version:
+                    if line.split() != ["version", "1"]:
+                        raise SceneError(f"{path}: line {n}: scenario must start with 'version 1'")
+                    version = True
+                    continue
+                agents.append(_scenario_row(path, n, line))
     except OSError as exc:
-        raise SceneError(f"{path}: cannot read scenario file ({exc.strerror})") from None
-    lines = [ln for ln in lines if ln.strip()]
-    if not lines or lines[0].split() != ["version", "1"]:
+        raise SceneError(f"{path}: cannot read scenario file ({exc.strerror or exc})") from None
+    if not version:
         raise SceneError(f"{path}: line 1: scenario must start with 'version 1'")
-    body = lines[1:]
-    if len(body) < k:
-        raise SceneError(f"{path}: asked for {k} agents but the scenario has {len(body)}")
-    agents = []
-    for n, line in enumerate(body[:k], start=2):
-        cols = line.split("\t")
-        if len(cols) != 9:
-            cols = line.split()
-        if len(cols) != 9:
-            raise SceneError(f"{path}: line {n}: expected 9 tab-separated columns, got {len(cols)}")
-        try:
-            sx, sy, gx, gy = (int(c) for c in cols[4:8])
-            length = float(cols[8])
-        except ValueError:
-            raise SceneError(f"{path}: line {n}: start, goal and length must be numbers") from None
-        agents.append(ScenarioAgent(start=(sx, sy), goal=(gx, gy), optimal_length=length))
+    if len(agents) < k:
+        raise SceneError(f"{path}: asked for {k} agents but the scenario has {len(agents)}")
     return agents
+
+
+def _scenario_row(path: Path, n: int, line: str) -> ScenarioAgent:
+    """One agent from line ``n`` of a scenario."""
+    cols = line.split("\t")
+    if len(cols) != 9:
+        cols = line.split()
+    if len(cols) != 9:
+        raise SceneError(f"{path}: line {n}: expected 9 tab-separated columns, got {len(cols)}")
+    try:
+        sx, sy, gx, gy = (int(c) for c in cols[4:8])
+        length = float(cols[8])
+    except ValueError:
+        raise SceneError(f"{path}: line {n}: start, goal and length must be numbers") from None
+    if not (math.isfinite(length) and length >= 0):
+        raise SceneError(
+            f"{path}: line {n}: optimal length must be a finite number >= 0, got {cols[8]!r}"
+        )
+    return ScenarioAgent(start=(sx, sy), goal=(gx, gy), optimal_length=length)
 
 
 def _environment(grid: Grid, agents: Sequence[ScenarioAgent], scen: Path) -> GridEnvironment:
