@@ -1,22 +1,18 @@
 """Property tests: random small worlds give valid plans, and CBS is optimal.
 
 Optimality is checked against an independent joint-state search over all agents at
-once (it shares no code with the planners): a state is the step, every agent's vertex
-and which agents have *committed* to their goal track (joined it for good). Each step
-costs one per uncommitted agent, so the cheapest way to commit everyone is the minimum
-sum of join times.
+once (``mapf_oracles.brute_force_soc``, which shares no code with the planners).
 """
 
 from __future__ import annotations
 
-import heapq
 import itertools
-from collections import deque
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from mapf_oracles import brute_force_soc
 
 from filmplan.grid import Grid
 from filmplan.mapf.cbs import solve_cbs
@@ -25,123 +21,6 @@ from filmplan.mapf.prioritized import solve_prioritized
 from filmplan.mapf.validate import join_times, validate_paths
 
 INF = float("inf")
-
-
-# ---------------------------------------------------------------- the brute force
-def _grid_moves(grid: Grid, passable) -> list[tuple[int, ...]]:
-    w, h = grid.width, grid.height
-    ok = [
-        not grid.blocked[v // w, v % w] and (passable is None or passable[v]) for v in range(w * h)
-    ]
-    moves = []
-    for v in range(w * h):
-        i, j = v % w, v // w
-        if not ok[v]:
-            moves.append(())
-            continue
-        nb = [v]
-        for a, b in ((i + 1, j), (i - 1, j), (i, j + 1), (i, j - 1)):
-            if 0 <= a < w and 0 <= b < h and ok[b * w + a]:
-                nb.append(b * w + a)
-        moves.append(tuple(nb))
-    return moves
-
-
-def _bfs(moves, src):
-    d = {src: 0} if moves[src] else {}
-    q = deque(d)
-    while q:
-        u = q.popleft()
-        for x in moves[u]:
-            if x not in d:
-                d[x] = d[u] + 1
-                q.append(x)
-    return d
-
-
-def brute_force_soc(grid, starts, goals, blocked_vertices=(), blocked_edges=(), passable=None):
-    """Minimum sum of join times by A* over joint states; None if there is no plan."""
-    moves = _grid_moves(grid, passable)
-    m = len(starts)
-    bv = [frozenset(s) for s in blocked_vertices]
-    be = [frozenset(e) | frozenset((b, a) for a, b in e) for e in blocked_edges]
-    horizon = max([len(t) - 1 for t in goals] + [len(bv) - 1, len(be) - 1, 0])
-
-    def g(i, k):
-        t = goals[i]
-        return t[k] if k < len(t) else t[-1]
-
-    def vblocked(v, k):
-        return bool(bv) and v in bv[min(k, len(bv) - 1)]
-
-    def eblocked(u, v, k):
-        return bool(be) and (u, v) in be[min(k, len(be) - 1)]
-
-    dists = [[_bfs(moves, g(i, k)) for k in range(len(goals[i]))] for i in range(m)]
-
-    def lb(i, v, k):
-        """Earliest step at which agent i alone can stand on its track, minus k."""
-        t = len(goals[i]) - 1
-        for kk in range(k, t):
-            if dists[i][kk].get(v, INF) <= kk - k:
-                return kk - k
-        return max(t - k, dists[i][t].get(v, INF))
-
-    def h(pos, mask, k):
-        return sum(lb(i, pos[i], k) for i in range(m) if not mask >> i & 1)
-
-    def commits(pos, mask, k):
-        free = [i for i in range(m) if not mask >> i & 1 and pos[i] == g(i, k)]
-        for r in range(len(free) + 1):
-            for sub in itertools.combinations(free, r):
-                yield mask | sum(1 << i for i in sub)
-
-    if any(not moves[s] or vblocked(s, 0) for s in starts):
-        return None
-    full = (1 << m) - 1
-    heap, best = [], {}
-    for mask in commits(tuple(starts), 0, 0):
-        state = (0, tuple(starts), mask)
-        best[state] = 0
-        heapq.heappush(heap, (h(state[1], mask, 0), 0, state))
-    while heap:
-        f, cost, state = heapq.heappop(heap)
-        if f == INF:
-            return None
-        if best.get(state, INF) < cost:
-            continue
-        k, pos, mask = state
-        if mask == full and k >= horizon:
-            return cost
-        step = m - bin(mask).count("1")
-        options = []
-        for i in range(m):
-            if mask >> i & 1:
-                nxt = g(i, k + 1)
-                options.append((nxt,) if nxt in moves[pos[i]] else ())
-            else:
-                options.append(moves[pos[i]])
-        for new in itertools.product(*options):
-            if len(set(new)) < m:
-                continue
-            if any(vblocked(x, k + 1) for x in new):
-                continue
-            if any(pos[i] != new[i] and eblocked(pos[i], new[i], k) for i in range(m)):
-                continue
-            if any(
-                pos[i] == new[j] and pos[j] == new[i] and pos[i] != new[i]
-                for i in range(m)
-                for j in range(i + 1, m)
-            ):
-                continue
-            k1 = min(k + 1, horizon)
-            for nmask in commits(new, mask, k + 1):
-                nstate = (k1, new, nmask)
-                ncost = cost + step
-                if ncost < best.get(nstate, INF):
-                    best[nstate] = ncost
-                    heapq.heappush(heap, (ncost + h(new, nmask, k + 1), ncost, nstate))
-    return None
 
 
 # ---------------------------------------------------------------- fixed instances

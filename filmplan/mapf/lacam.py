@@ -126,6 +126,7 @@ class _High:
         "g",
         "h",
         "cheapest",
+        "_at",
     )
 
     def __init__(
@@ -161,10 +162,17 @@ class _High:
         self.g = g
         self.h = h
         self.cheapest: list[int] | None = None
+        self._at: dict[int, int] | None = None
 
     @property
     def f(self) -> int:
         return self.g + self.h
+
+    def agent_at(self) -> dict[int, int]:
+        """The agent on each occupied vertex."""
+        if self._at is None:
+            self._at = {v: a for a, v in enumerate(self.config)}
+        return self._at
 
 
 @dataclass(slots=True)
@@ -178,8 +186,16 @@ class _Counts:
 class _Search:
     """One LaCAM / LaCAM* run over an environment (see :func:`solve_lacam`)."""
 
-    def __init__(self, env: Environment, world: World, stepper: PIBTStepper, anytime: bool):
+    def __init__(
+        self,
+        env: Environment,
+        world: World,
+        stepper: PIBTStepper,
+        anytime: bool,
+        reinsert: bool = True,
+    ):
         self.env, self.world, self.stepper, self.anytime = env, world, stepper, anytime
+        self.reinsert = reinsert
         self.n = len(world.starts)
         self.horizon = world.horizon
         self.goal_config = tuple(world.finals)
@@ -281,10 +297,21 @@ class _Search:
         if best is not None and node.g + low.bound >= best:
             return  # no successor under these constraints can lead to a cheaper solution
         c.expanded += 1
+        fixed, done = self.constraints(node, low, k)
         if low.depth < len(node.free):
-            # Lazily add the next free agent's legal moves to the constraint tree.
+            # Lazily add the next free agent's moves to the constraint tree: the legal
+            # ones that clash with no fixed move (a clash dooms every extension too, and
+            # without this cut proving a world infeasible costs 5^N calls a node).
             i = node.free[low.depth]
-            moves = self.stepper.moves(i, node.config[i], k)
+            vi = node.config[i]
+            target_of = dict(fixed)
+            at = node.agent_at()
+            moves = [
+                u
+                for u in self.stepper.moves(i, vi, k)
+                if u not in target_of.values()
+                and (u == vi or target_of.get(at.get(u, -1), -1) != vi)
+            ]
             d1 = low.depth + 1
             if not self.anytime:
                 for u in self.stepper.shuffled(moves):
@@ -300,7 +327,6 @@ class _Search:
                     if u == target and (best is None or node.g + rest < best):
                         node.later.append(_Low(d1, i, u, True, low, rest))
             c.low += len(moves)
-        fixed, done = self.constraints(node, low, k)
         c.calls += 1
         q = self.stepper.step(node.config, node.order, fixed, strict=True, k=k)
         if q is None:
@@ -314,7 +340,8 @@ class _Search:
                 self.link(node, old, k)
                 if self.anytime:
                     self.rewrite(node)
-                self.stack.append(old)
+                if self.reinsert:
+                    self.stack.append(old)
             return
         new = self.node(config, k1, done, node, node.priorities.copy())
         self.link(node, new, k)
@@ -445,6 +472,7 @@ def solve_lacam(
     anytime: bool = False,
     refine: bool = True,
     swap: bool = True,
+    reinsert: bool = True,
 ) -> MAPFResult:
     """Collision-free paths by LaCAM (or LaCAM*) with PIBT as configuration generator.
 
@@ -472,6 +500,9 @@ def solve_lacam(
     swap : bool
         Let PIBT swap two agents in a corridor (LaCAM2's swap operation); False is
         plain PIBT, kept for measurements.
+    reinsert : bool
+        Push a configuration reached again back on top of the stack (LaCAM*'s
+        re-insertion); False is the original LaCAM, kept for measurements.
 
     Returns
     -------
@@ -578,7 +609,7 @@ def solve_lacam(
     doomed = [a for a in range(n) if starts[a] in stepper.dead(a, 0)]
     if doomed:
         return finish("infeasible", None, f"agent {doomed[0]} cannot reach its goal even alone")
-    search = _Search(env, world, stepper, anytime)
+    search = _Search(env, world, stepper, anytime, reinsert)
     # Steer by the stepper's distances (they see obstacles that stay for good).
     priorities = initial_priorities(starts, stepper.dist, env.n_vertices)
     if search.is_goal(tuple(starts), 0):

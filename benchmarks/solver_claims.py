@@ -1,0 +1,417 @@
+"""The long property run: every MAPF solver's claim checked on many random draws.
+
+Each draw (``tests/mapf_oracles.claim_draw``) is a grid of at most 6 x 6 cells with at
+least 20 % obstacles and 2-8 agents, static or time-augmented (goal tracks and an
+actor walking the map). On each, every solver runs within a node budget (never a
+clock), every answer is checked by the independent validator, and each claim is
+checked against the others and against oracles that share no code with the planners
+(a joint breadth-first search for feasibility, a joint A* for the optimum, both with a
+state budget):
+
+- ``cbs optimal``: an ``optimal`` CBS answer is valid, equals the joint A* optimum
+  (draws with at most ``--brute-agents`` agents), equals LaCAM*'s proven optimum, and
+  is no dearer than any valid answer of another solver; CBS is never ``optimal`` on a
+  draw the joint search proves infeasible.
+- ``ecbs/eecbs bounded``: a ``solved`` answer is valid, costs at most ``w`` times the
+  optimum, and its lower bound is at most the optimum.
+- ``lacam complete``: LaCAM solves every draw CBS solves (within its node budget), its
+  answers are valid and cost at least the optimum, and it says ``infeasible`` exactly
+  when the joint breadth-first search does (checked whenever LaCAM says infeasible or
+  runs out of budget).
+- ``lacam* optimal``: a LaCAM* answer it calls ``optimal`` is valid and equals the
+  optimum (joint A*, or CBS's).
+- ``pibt / prioritized valid``: PIBT's ``solved`` paths and prioritized planning's safe
+  paths break no rule.
+
+Prints (and with ``--out`` writes, with the command) a table per claim: draws on which
+it was checked, failures, undecided draws (an oracle's budget ran out), the histogram
+of CBS high-level nodes (how many draws needed a split), the spread of LaCAM's first
+solution over the optimum, and the time taken. Every failure is listed with its seed
+and world kind (reproduce it with ``claim_draw(seed, moving)``).
+
+Usage::
+
+    python benchmarks/solver_claims.py --draws 100000 --workers 2 \\
+        --out results/solver_claims/README.md
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing as mp
+import shlex
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+
+from mapf_oracles import (  # noqa: E402
+    Draw,
+    OracleBudget,
+    brute_force_soc,
+    claim_draw,
+    joint_feasible,
+)
+
+from filmplan.mapf.cbs import solve_cbs  # noqa: E402
+from filmplan.mapf.ecbs import solve_ecbs, solve_eecbs  # noqa: E402
+from filmplan.mapf.env import GridEnvironment  # noqa: E402
+from filmplan.mapf.lacam import solve_lacam  # noqa: E402
+from filmplan.mapf.pibt import solve_pibt  # noqa: E402
+from filmplan.mapf.prioritized import solve_prioritized  # noqa: E402
+from filmplan.mapf.validate import join_times, validate_paths  # noqa: E402
+
+CLAIMS = (
+    "cbs optimal",
+    "ecbs bounded",
+    "eecbs bounded",
+    "lacam complete",
+    "lacam* optimal",
+    "pibt valid",
+    "prioritized valid",
+)
+#: Node budgets per solver (deterministic); the joint BFS's budget counts joint moves
+#: generated, the joint A*'s joint states.
+BUDGETS = {
+    "cbs": 2_000,
+    "ecbs": 2_000,
+    "lacam": 100_000,
+    "lacam*": 5_000,
+    "pibt": 300,
+    "bfs": 500_000,
+    "brute": 100_000,
+}
+W = 1.2
+#: Histogram bins of CBS high-level nodes expanded.
+SPLIT_BINS = ((1, 1), (2, 3), (4, 10), (11, 100), (101, 10**9))
+
+
+def _valid(d: Draw, r) -> list[str]:
+    return validate_paths(
+        d.grid,
+        d.starts,
+        d.goals,
+        r.paths,
+        blocked_vertices=d.blocked_vertices,
+        blocked_edges=d.blocked_edges,
+    )
+
+
+def _cost_errors(d: Draw, r) -> list[str]:
+    errors = _valid(d, r)
+    if not errors and list(r.costs) != join_times(d.goals, r.paths):
+        errors.append(f"costs {r.costs} are not the join times")
+    if not errors and r.soc != sum(r.costs):
+        errors.append(f"soc {r.soc} is not the sum of the costs")
+    return errors
+
+
+def check_draw(seed: int, moving: bool, brute_agents: int) -> dict | None:
+    """Run every solver on one draw; the claims it checked and any failure."""
+    d = claim_draw(seed, moving)
+    if d is None:
+        return None
+    env = GridEnvironment(
+        d.grid,
+        d.starts,
+        d.goals,
+        blocked_vertices=d.blocked_vertices,
+        blocked_edges=d.blocked_edges,
+    )
+    out: dict = {
+        "seed": seed,
+        "moving": moving,
+        "agents": len(d.starts),
+        "checked": Counter(),
+        "undecided": Counter(),
+        "failures": [],
+    }
+
+    def fail(claim: str, why: str) -> None:
+        out["failures"].append((claim, why))
+
+    cbs = solve_cbs(env, node_limit=BUDGETS["cbs"], time_limit=None)
+    out["cbs_nodes"] = cbs.stats.nodes_expanded if cbs.status == "optimal" else -1
+    lacam = solve_lacam(env, node_limit=BUDGETS["lacam"], time_limit=None)
+    star = solve_lacam(env, anytime=True, node_limit=BUDGETS["lacam*"], time_limit=None)
+    bounded = {
+        "ecbs": solve_ecbs(env, w=W, node_limit=BUDGETS["ecbs"], time_limit=None),
+        "eecbs": solve_eecbs(env, w=W, node_limit=BUDGETS["ecbs"], time_limit=None),
+    }
+    pibt = solve_pibt(env, max_steps=BUDGETS["pibt"])
+    safe = solve_prioritized(env, safe=True)
+
+    # The optimum: the joint A* where affordable, else the proven optima of CBS and
+    # LaCAM* (each solver's optimality is checked against the other's, never its own).
+    brute: int | None = None
+    brute_known = False
+    if len(d.starts) <= brute_agents:
+        try:
+            brute = brute_force_soc(
+                d.grid,
+                d.starts,
+                d.goals,
+                d.blocked_vertices,
+                d.blocked_edges,
+                budget=BUDGETS["brute"],
+            )
+            brute_known = True
+        except OracleBudget:
+            pass
+    proven = {name: r.soc for name, r in (("cbs", cbs), ("lacam*", star)) if r.status == "optimal"}
+
+    def reference(besides: str) -> tuple[bool, int | None]:
+        """Whether the optimum is known without ``besides``'s word, and its value."""
+        if brute_known:
+            return True, brute
+        others = [v for k, v in proven.items() if k != besides]
+        return (True, min(others)) if others else (False, None)
+
+    # Feasibility: any valid answer proves it; the oracles decide the rest.
+    answers = [
+        r
+        for r in (cbs, lacam, star, *bounded.values(), pibt)
+        if r.status in ("optimal", "solved") and not _valid(d, r)
+    ]
+    feasible: bool | None = True if answers else (brute is not None if brute_known else None)
+    if feasible is None and lacam.status in ("infeasible", "node_limit"):
+        try:
+            feasible = joint_feasible(
+                d.grid,
+                d.starts,
+                d.goals,
+                d.blocked_vertices,
+                d.blocked_edges,
+                budget=BUDGETS["bfs"],
+            )
+        except OracleBudget:
+            pass
+    cheapest = min((r.soc for r in answers), default=None)
+
+    # CBS: optimal means valid, the optimum, and no dearer than any valid answer.
+    claim = "cbs optimal"
+    if cbs.status == "optimal":
+        out["checked"][claim] += 1
+        known, optimum = reference("cbs")
+        errors = _cost_errors(d, cbs)
+        if errors:
+            fail(claim, errors[0])
+        elif known and optimum != cbs.soc:
+            fail(claim, f"soc {cbs.soc}, optimum {optimum}")
+        elif cheapest is not None and cheapest < cbs.soc:
+            fail(claim, f"soc {cbs.soc} but a valid answer costs {cheapest}")
+    elif cbs.status == "infeasible":
+        out["checked"][claim] += 1
+        if feasible:
+            fail(claim, "infeasible on a feasible draw")
+    # ECBS / EECBS: bounded by w.
+    known, optimum = reference("")
+    for name, r in bounded.items():
+        claim = f"{name} bounded"
+        if r.status == "infeasible":
+            out["checked"][claim] += 1
+            if feasible:
+                fail(claim, "infeasible on a feasible draw")
+            continue
+        if r.status != "solved":
+            continue
+        errors = _cost_errors(d, r)
+        if errors:
+            out["checked"][claim] += 1
+            fail(claim, errors[0])
+        elif not known or optimum is None:
+            out["undecided"][claim] += 1
+        else:
+            out["checked"][claim] += 1
+            if r.soc > W * optimum + 1e-9:
+                fail(claim, f"soc {r.soc} > {W} x optimum {optimum}")
+            elif r.lower_bound is not None and r.lower_bound > optimum:
+                fail(claim, f"lower bound {r.lower_bound} > optimum {optimum}")
+    # LaCAM: complete.
+    claim = "lacam complete"
+    if lacam.status == "solved":
+        out["checked"][claim] += 1
+        errors = _cost_errors(d, lacam)
+        if errors:
+            fail(claim, errors[0])
+        elif known and optimum is not None:
+            if lacam.soc < optimum:
+                fail(claim, f"soc {lacam.soc} below the optimum {optimum}")
+            elif optimum > 0:
+                out["lacam_ratio"] = lacam.soc / optimum
+                out["lacam_excess"] = lacam.soc - optimum
+    elif feasible is None:
+        out["undecided"][claim] += 1
+    else:
+        out["checked"][claim] += 1
+        if lacam.status == "infeasible" and feasible:
+            fail(claim, "infeasible, but the draw has a plan")
+        elif lacam.status == "node_limit" and feasible:
+            fail(claim, f"no solution within {BUDGETS['lacam']} expansions on a feasible draw")
+        elif lacam.status == "node_limit":
+            fail(claim, "node limit on an infeasible draw (should say infeasible)")
+    # LaCAM*: optimal when it says so.
+    claim = "lacam* optimal"
+    known, optimum = reference("lacam*")
+    if star.status in ("optimal", "solved"):
+        errors = _cost_errors(d, star)
+        if errors:
+            out["checked"][claim] += 1
+            fail(claim, errors[0])
+        elif star.status == "optimal" and known:
+            out["checked"][claim] += 1
+            if star.soc != optimum:
+                fail(claim, f"soc {star.soc}, optimum {optimum}")
+        else:
+            out["undecided"][claim] += 1
+    elif star.status == "infeasible":
+        out["checked"][claim] += 1
+        if feasible:
+            fail(claim, "infeasible, but the draw has a plan")
+    else:
+        out["undecided"][claim] += 1
+    out["star_done"] = star.status in ("optimal", "infeasible")
+    # PIBT and prioritized: valid paths.
+    if pibt.status == "solved":
+        out["checked"]["pibt valid"] += 1
+        errors = _cost_errors(d, pibt)
+        if errors:
+            fail("pibt valid", errors[0])
+    out["checked"]["prioritized valid"] += 1
+    bad = [e for e in _valid(d, safe) if not _excused(e, safe)]
+    if bad:
+        fail("prioritized valid", bad[0])
+    out["feasible"] = feasible
+    return out
+
+
+def _excused(error: str, r) -> bool:
+    """Validator lines prioritized planning reports itself: goals of failed agents,
+    anything of agents it says cannot be kept safe."""
+    words = error.split()
+    agent = int(words[1].rstrip(":")) if len(words) > 1 and words[1].rstrip(":").isdigit() else -1
+    if "ends on" in error and agent in r.failed_agents:
+        return True
+    return agent in r.unsafe_agents
+
+
+def _work(args: tuple[int, int, bool, int]) -> list[dict]:
+    lo, hi, moving, brute_agents = args
+    rows = []
+    for seed in range(lo, hi):
+        row = check_draw(seed, moving, brute_agents)
+        if row is not None:
+            rows.append(row)
+    return rows
+
+
+def run(draws: int, workers: int, brute_agents: int, first_seed: int) -> tuple[list[dict], float]:
+    t0 = time.perf_counter()
+    half = draws // 2
+    chunk = 200
+    jobs = [
+        (s, min(s + chunk, first_seed + n), moving, brute_agents)
+        for moving, n in ((False, draws - half), (True, half))
+        for s in range(first_seed, first_seed + n, chunk)
+    ]
+    rows: list[dict] = []
+    if workers <= 1:
+        for job in jobs:
+            rows += _work(job)
+    else:
+        with mp.Pool(workers) as pool:
+            for part in pool.imap_unordered(_work, jobs):
+                rows += part
+                print(f"  {len(rows)} draws done, {time.perf_counter() - t0:.0f} s", flush=True)
+    return rows, time.perf_counter() - t0
+
+
+def report(rows: list[dict], seconds: float, command: str) -> str:
+    lines = [f"Made by `{command}` on the 2-core machine in {seconds / 60:.1f} min.", ""]
+    for title, sel in (("static", False), ("time-augmented", True), ("all", None)):
+        part = [r for r in rows if sel is None or r["moving"] == sel]
+        lines += [f"## {title} worlds: {len(part)} draws", ""]
+        lines += ["| claim | checked | failures | undecided (oracle budget) |", "|---|---|---|---|"]
+        for claim in CLAIMS:
+            checked = sum(r["checked"][claim] for r in part)
+            failed = sum(1 for r in part for c, _ in r["failures"] if c == claim)
+            undecided = sum(r["undecided"][claim] for r in part)
+            lines.append(f"| {claim} | {checked} | {failed} | {undecided} |")
+        lines.append("")
+    lines += ["## CBS high-level nodes expanded (draws CBS solved within its budget)", ""]
+    solved = [r["cbs_nodes"] for r in rows if r["cbs_nodes"] > 0]
+    lines += ["| nodes | draws | share |", "|---|---|---|"]
+    for lo, hi in SPLIT_BINS:
+        n = sum(lo <= x <= hi for x in solved)
+        label = f"{lo}" if lo == hi else (f"{lo}-{hi}" if hi < 10**9 else f">= {lo}")
+        lines.append(f"| {label} | {n} | {n / max(len(solved), 1):.1%} |")
+    split = sum(x > 1 for x in solved)
+    lines += [
+        "",
+        f"Draws that needed a CBS split: {split} of {len(rows)} ({split / max(len(rows), 1):.1%}); "
+        f"CBS stopped by its budget on {sum(r['cbs_nodes'] < 0 for r in rows)}.",
+        "",
+    ]
+    ratios = np.array([r["lacam_ratio"] for r in rows if "lacam_ratio" in r])
+    excess = np.array([r["lacam_excess"] for r in rows if "lacam_excess" in r])
+    if ratios.size:
+        q = np.percentile(ratios, [50, 90, 99])
+        lines += [
+            "## LaCAM's first solution over the optimum",
+            "",
+            "| draws | optimal | median | p90 | p99 | max | mean excess [steps] |",
+            "|---|---|---|---|---|---|---|",
+            f"| {ratios.size} | {np.mean(excess == 0):.1%} | {q[0]:.3f} | {q[1]:.3f} | {q[2]:.3f} "
+            f"| {ratios.max():.3f} | {excess.mean():.2f} |",
+            "",
+        ]
+    by_agents = Counter(r["agents"] for r in rows)
+    done = Counter(r["agents"] for r in rows if r["star_done"])
+    lines += [
+        "## LaCAM* run to completion within its budget, by agents",
+        "",
+        "| agents | draws | completed |",
+        "|---|---|---|",
+    ]
+    for m in sorted(by_agents):
+        lines.append(f"| {m} | {by_agents[m]} | {done[m]} ({done[m] / by_agents[m]:.0%}) |")
+    failures = [(r["seed"], r["moving"], c, why) for r in rows for c, why in r["failures"]]
+    lines += ["", f"## Failures: {len(failures)}", ""]
+    for seed, moving, claim, why in sorted(failures)[:200]:
+        lines.append(f"- `claim_draw({seed}, moving={moving})`: {claim}: {why}")
+    budgets = ", ".join(f"{k} {v}" for k, v in BUDGETS.items())
+    lines += ["", f"Budgets (node or state counts, never a clock): {budgets}; w = {W}.", ""]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--draws", type=int, default=1000, help="draws (half static, half moving)")
+    ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--first-seed", type=int, default=0)
+    ap.add_argument(
+        "--brute-agents",
+        type=int,
+        default=4,
+        help="run the joint A* on draws with at most this many agents",
+    )
+    ap.add_argument("--out", type=Path)
+    args = ap.parse_args(argv)
+    command = "python benchmarks/solver_claims.py " + shlex.join(
+        argv if argv is not None else sys.argv[1:]
+    )
+    rows, seconds = run(args.draws, args.workers, args.brute_agents, args.first_seed)
+    text = f"# Solver claims on {len(rows)} random draws\n\n" + report(rows, seconds, command)
+    print(text)
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(text)
+    return 1 if any(r["failures"] for r in rows) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
