@@ -81,16 +81,26 @@ OPEN_PLAN_OBJECTS = (
 
 # --------------------------------------------------------------------------- helpers
 def _repository_files() -> list[Path]:
-    """Tracked files, and new files not ignored, of the working tree."""
-    if shutil.which("git") is None:
-        pytest.skip("git is not installed")
-    done = subprocess.run(
-        ["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
-        cwd=ROOT,
-        capture_output=True,
+    """Tracked files, and new files not ignored, of the working tree; outside a git
+    checkout (an unpacked sdist), every file but the ignored kinds."""
+    done = (
+        subprocess.run(
+            ["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"],
+            cwd=ROOT,
+            capture_output=True,
+        )
+        if shutil.which("git")
+        else None
     )
-    if done.returncode != 0:
-        pytest.skip("not a git checkout")
+    if done is None or done.returncode != 0:
+        skip = {".git", ".venv", "__pycache__", ".hypothesis", ".pytest_cache", "build", "dist"}
+        return sorted(
+            p
+            for p in ROOT.rglob("*")
+            if p.is_file()
+            and not skip & set(p.relative_to(ROOT).parts)
+            and not any(part.endswith(".egg-info") for part in p.parts)
+        )
     names = sorted({n for n in done.stdout.decode().split("\0") if n})
     return [ROOT / n for n in names if (ROOT / n).is_file()]
 
