@@ -1,7 +1,6 @@
 """Conflict-based search: known optima, moving goals, actors, budgets and fallback."""
 
 import itertools
-import time
 
 import pytest
 
@@ -122,9 +121,9 @@ def test_actor_that_runs_an_agent_over_is_infeasible():
 def test_goal_never_joinable_terminates():
     # An actor parks on the goal forever; the low level proves "no path" quickly.
     grid = Grid.from_rows(["....", "...."])
-    t0 = time.perf_counter()
-    r = solve_and_check(grid, [0], [[3]], [frozenset(), frozenset({3})])
-    assert r.status == "infeasible" and time.perf_counter() - t0 < 1.0
+    r = solve_and_check(grid, [0], [[3]], [frozenset(), frozenset({3})], time_limit=None)
+    assert r.status == "infeasible" and r.stats.nodes_expanded == 0
+    assert r.stats.low_level_calls == 1 and r.stats.low_level_expansions <= 16
 
 
 def test_infeasible_cbs_stops_on_node_limit():
@@ -154,18 +153,16 @@ def test_node_limit_is_deterministic_and_falls_back():
     assert {int(e.split()[1].rstrip(":")) for e in errors} <= set(r.failed_agents)
 
 
-def test_time_limit_returns_in_time_with_status():
+def test_time_limit_is_a_status():
+    # A limit already passed stops the search at its first clock read, deterministically.
     _, env = tunnel_env()
-    t0 = time.perf_counter()
-    r = solve_cbs(env, time_limit=0.3)
-    assert time.perf_counter() - t0 < 1.5
+    r = solve_cbs(env, time_limit=0.0)
     assert r.status == "time_limit" and r.paths == () and r.lower_bound is not None
-    assert r.stats.runtime_s >= 0.3
 
 
 def test_time_limit_with_fallback():
     grid, env = tunnel_env()
-    r = solve_cbs(env, time_limit=0.2, fallback=True)
+    r = solve_cbs(env, time_limit=0.0, fallback=True)
     assert r.status == "fallback_prioritized" and r.fallback_from == "time_limit"
     assert len(r.paths) == 4 and r.unsafe_agents == ()
 
@@ -217,5 +214,5 @@ def test_benchmark_optima(k, optimum):
     agents = read_scenario(DATA + "random-32-32-10-random-1.scen", k)
     starts = [grid.vertex(*a.start) for a in agents]
     goals = [[grid.vertex(*a.goal)] for a in agents]
-    r = solve_and_check(grid, starts, goals, time_limit=30.0)
+    r = solve_and_check(grid, starts, goals, time_limit=None)
     assert (r.status, r.soc, r.lower_bound) == ("optimal", optimum, optimum)

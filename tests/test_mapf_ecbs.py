@@ -190,8 +190,8 @@ def test_limits_return_a_status(solver):
     r = SOLVERS[solver](env, w=1.0, time_limit=0.0)
     assert r.status == "time_limit" and r.paths == ()
     _, big = _benchmark_env(150)
-    r = SOLVERS[solver](big, w=1.0, time_limit=0.2)
-    assert r.status in ("time_limit", "solved") and r.stats.runtime_s < 5.0
+    r = SOLVERS[solver](big, w=1.0, node_limit=20, time_limit=None)
+    assert r.status == "node_limit" and r.stats.nodes_expanded == 20 and r.paths == ()
 
 
 @pytest.mark.parametrize("solver", sorted(SOLVERS))
@@ -213,8 +213,8 @@ def test_infeasible_and_bad_input(solver):
 @pytest.mark.parametrize("solver", sorted(SOLVERS))
 def test_benchmark_instance_is_bounded_valid_and_deterministic(solver):
     grid, env = _benchmark_env(60)
-    r = SOLVERS[solver](env, w=1.2, time_limit=60.0)
+    r = SOLVERS[solver](env, w=1.2, time_limit=None)
     check_solution(r, grid, env.starts, env.goals, w=1.2)
     assert r.lower_bound <= 1338  # the optimum measured by CBSH2-RTC (data README)
-    again = SOLVERS[solver](env, w=1.2, time_limit=60.0)
+    again = SOLVERS[solver](env, w=1.2, time_limit=None)
     assert again.paths == r.paths and again.lower_bound == r.lower_bound

@@ -98,9 +98,9 @@ def test_run_mapf_prioritized():
 
 
 def test_run_mapf_unsolved_reports_null_soc():
-    out = run_mapf(DATA + "tunnel.map", DATA + "tunnel.scen", 4, time_limit=0.3)
+    out = run_mapf(DATA + "tunnel.map", DATA + "tunnel.scen", 4, node_limit=30)
     assert out["solved"] is False and out["soc"] is None and out["makespan"] is None
-    assert out["runtime_s"] >= 0.3
+    assert out["nodes_expanded"] == 30
 
 
 @pytest.mark.parametrize(
