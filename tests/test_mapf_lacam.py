@@ -556,6 +556,19 @@ def test_lacam_star_stopped_by_its_budget_keeps_its_best_solution():
     assert solve_lacam(env, anytime=True, time_limit=None, node_limit=3_000).paths == r.paths
 
 
+def test_lacam_star_searches_again_what_it_set_aside_when_a_node_gets_cheaper():
+    # Found by benchmarks/solver_claims.py (claim_draw(185, False)): a constraint pruned
+    # while its node was reached by a dear path was lost, and when a cheaper path to the
+    # node turned up, LaCAM* called 17 optimal (the optimum is 16).
+    grid = Grid.from_rows(["@.@", "...", "@.."])
+    starts, goals = [1, 3, 7, 8], [[8], [4], [3], [1]]
+    env = GridEnvironment(grid, starts, goals)
+    r = solve_lacam(env, anytime=True, time_limit=None, node_limit=STAR_BUDGET)
+    assert brute_force_soc(grid, starts, goals) == 16
+    assert r.status == "optimal" and r.soc == 16
+    check_solved(grid, env, replace(r, status="solved"))
+
+
 @settings(max_examples=120)
 @given(seed=st.integers(0, 2**32 - 1))
 def test_lacam_star_run_to_completion_is_optimal(seed):

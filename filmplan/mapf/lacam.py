@@ -122,6 +122,7 @@ class _High:
         "priorities",
         "tree",
         "later",
+        "pruned",
         "links",
         "g",
         "h",
@@ -155,6 +156,9 @@ class _High:
         #: up (a done agent is pinned for good, and pinning one too early can wall off
         #: a whole region the depth-first search would then have to exhaust).
         self.later: deque[_Low] = deque()
+        #: LaCAM*: constraints set aside by their bound, searched again should a
+        #: cheaper path to this node lower it.
+        self.pruned: list[_Low] = []
         #: Nodes found one step later, by ``id`` in the order found.
         self.links: dict[int, _High] = {}
         #: Cost of the cheapest known path from a root [agent-steps], and a lower
@@ -295,7 +299,10 @@ class _Search:
         if low.depth == 0 and self.anytime:
             low.bound = self.step_cost(node) + sum(self.cheapest(node, k1))
         if best is not None and node.g + low.bound >= best:
-            return  # no successor under these constraints can lead to a cheaper solution
+            # No successor under these constraints leads to a cheaper solution, unless a
+            # cheaper path to the node is found later: kept for that.
+            node.pruned.append(low)
+            return
         c.expanded += 1
         fixed, done = self.constraints(node, low, k)
         if low.depth < len(node.free):
@@ -321,11 +328,17 @@ class _Search:
                 rest = low.bound - self.cheapest(node, k1)[low.depth]
                 heuristic = self.env.heuristic
                 for u in self.stepper.shuffled(moves):
-                    bound = rest + int(heuristic(i, u, k1))
-                    if best is None or node.g + bound < best:
-                        node.tree.append(_Low(d1, i, u, False, low, bound))
-                    if u == target and (best is None or node.g + rest < best):
-                        node.later.append(_Low(d1, i, u, True, low, rest))
+                    child = _Low(d1, i, u, False, low, rest + int(heuristic(i, u, k1)))
+                    if best is None or node.g + child.bound < best:
+                        node.tree.append(child)
+                    else:
+                        node.pruned.append(child)
+                    if u == target:
+                        done_child = _Low(d1, i, u, True, low, rest)
+                        if best is None or node.g + rest < best:
+                            node.later.append(done_child)
+                        else:
+                            node.pruned.append(done_child)
             c.low += len(moves)
         c.calls += 1
         q = self.stepper.step(node.config, node.order, fixed, strict=True, k=k)
@@ -385,6 +398,9 @@ class _Search:
                 if g < w.g:
                     w.g, w.parent = g, u
                     queue.append(w)
+                    if w.pruned:  # their bounds may now be below the best solution
+                        w.tree.extend(w.pruned)
+                        w.pruned.clear()
                     if self.best is not None and w.f < self.best.g:
                         self.stack.append(w)
 
