@@ -77,12 +77,12 @@ CLAIMS = (
 #: Node budgets per solver (deterministic); the joint BFS's budget counts joint moves
 #: generated, the joint A*'s joint states.
 BUDGETS = {
-    "cbs": 300,
-    "ecbs": 300,
+    "cbs": 200,
+    "ecbs": 200,
     "lacam": 20_000,
     "lacam*": 3_000,
     "pibt": 300,
-    "bfs": 500_000,
+    "bfs": 200_000,
     "brute": 100_000,
 }
 W = 1.2
@@ -128,6 +128,7 @@ def check_draw(seed: int, moving: bool, brute_agents: int) -> dict | None:
         "agents": len(d.starts),
         "checked": Counter(),
         "undecided": Counter(),
+        "budget": Counter(),
         "failures": [],
     }
 

@@ -142,7 +142,7 @@ def animate_plan(
     Parameters
     ----------
     plan : Plan or dict
-        A :class:`~filmplan.pipeline.Plan`, or the parsed ``plan.json`` (spec/plan.md).
+        A :class:`~filmplan.pipeline.Plan`, or the parsed ``plan.json`` (docs/formats/plan.md).
     path : str or Path
         Where to write the GIF, atomically (a temp file in the same folder, then rename).
     fps : float

@@ -619,7 +619,7 @@ def certify(
         loop certifies one new trajectory against the accepted ones this way.
     planar : bool
         Check drones against drones and actors in the horizontal plane only (drone discs
-        and actor discs, whatever the altitudes: spec/plan.md's collision rule), so a
+        and actor discs, whatever the altitudes: docs/formats/plan.md's collision rule), so a
         drone may not pass above another drone or an actor. Obstacles are columns
         either way.
 

@@ -324,7 +324,7 @@ def scene_sizes_of(
     altitude: tuple[float, float] = (2.0, 6.0),
     camera_range: tuple[float, float] = (1.0, 8.0),
 ) -> Sizes:
-    """:class:`Sizes` from a scene's numbers (the defaults of ``spec/scene.md``).
+    """:class:`Sizes` from a scene's numbers (the defaults of ``docs/formats/scene.md``).
 
     Parameters
     ----------

@@ -1,4 +1,5 @@
-"""Metrics of a sampled shot, exactly as ``spec/plan.md`` and ``spec/scene.md`` define them.
+"""Metrics of a sampled shot, exactly as the plan and scene formats define them
+(``docs/formats/plan.md``, ``docs/formats/scene.md``).
 
 All functions work on the sampled arrays that ``plan.json`` holds, so what is reported is
 what anyone can recompute from the file alone.

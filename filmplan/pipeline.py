@@ -46,7 +46,7 @@ class Plan:
     actors : numpy.ndarray
         ``(n, T, 3)`` samples ``[t, x, y]``.
     metrics : dict
-        spec/plan.md's metrics plus filmplan's (see docs/plan-extensions.md).
+        docs/formats/plan.md's metrics plus filmplan's (see docs/plan-extensions.md).
     """
 
     scene: Scene
@@ -105,7 +105,7 @@ def _metrics(
 def _certificate(
     scene: Scene, ex: Execution, drones: np.ndarray, actors: np.ndarray, radii: np.ndarray
 ) -> Certificate:
-    """FCL certificate of what was flown, in the plane (spec/plan.md's collision rule).
+    """FCL certificate of what was flown, in the plane (docs/formats/plan.md's collision rule).
 
     Flown splines are sampled every ``CERT_DT`` and the chords between samples widened
     by ``max_accel CERT_DT^2 / 4``, which bounds how far two splines whose acceleration

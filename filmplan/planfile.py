@@ -1,4 +1,4 @@
-"""The plan file: `filmplan.plan/1` (spec/plan.md), written atomically.
+"""The plan file: `filmplan.plan/1` (docs/formats/plan.md), written atomically.
 
 filmplan writes every key of the spec and a few more, documented in
 ``docs/plan-extensions.md``: per-re-plan records (``replans``), the planner settings, and

@@ -1,6 +1,6 @@
 """Pictures of a plan in the style of the seed paper's results figure.
 
-Everything is drawn from a plan dict alone (the parsed ``plan.json``, spec/plan.md), so a
+Everything is drawn from a plan dict alone (the parsed ``plan.json``, docs/formats/plan.md), so a
 plan can be looked at without the scene file or the planner. As in the paper: obstacles
 are grey squares, actors are stars, drones are circles of their radius with a
 translucent pie sector for the camera's field of view, and the traced paths show where
@@ -335,7 +335,7 @@ def plot_plan(
     Parameters
     ----------
     plan : dict
-        The parsed ``plan.json`` (spec/plan.md).
+        The parsed ``plan.json`` (docs/formats/plan.md).
     path : str or Path, optional
         Where to write the picture (PNG unless the suffix is ``.pdf`` or ``.svg``),
         atomically. Nothing is written when omitted.
@@ -409,7 +409,7 @@ def plot_snapshots(
     Parameters
     ----------
     plan : dict
-        The parsed ``plan.json`` (spec/plan.md).
+        The parsed ``plan.json`` (docs/formats/plan.md).
     path : str or Path or None
         Where to write the picture (atomically); ``None`` writes nothing.
     times : sequence of float, optional

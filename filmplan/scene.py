@@ -1,6 +1,6 @@
 """Scenes: the `filmplan.scene/1` input format, loaded and checked before any planning.
 
-Every rule of ``spec/scene.md`` (and each documented filmplan extension, see
+Every rule of ``docs/formats/scene.md`` (and each documented filmplan extension, see
 ``docs/scene-extensions.md``) is checked here, up front. A broken rule raises
 :class:`~filmplan.errors.SceneError` with one line naming the file, the key and the rule,
 e.g. ``scene.yaml: drones.starts[2] (3.5, 7.5) lies in a blocked cell``.

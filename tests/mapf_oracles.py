@@ -270,6 +270,11 @@ def joint_feasible(
     start = (tuple(starts), 0)
     if any(not moves[s] or vblocked(s, 0) for s in starts) or len(set(starts)) < m:
         return False
+    if m > 1 and not all(
+        joint_feasible(grid, [s], [t], blocked_vertices, blocked_edges)
+        for s, t in zip(starts, goals, strict=True)
+    ):
+        return False  # some agent cannot make it even alone
 
     def successors(q, k):
         """Joint moves from ``q`` at step ``k``, agent by agent: a vertex taken or a

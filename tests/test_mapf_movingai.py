@@ -1,4 +1,4 @@
-"""MovingAI scenarios and the ``filmplan mapf`` command contract (spec/mapf.md)."""
+"""MovingAI scenarios and the ``filmplan mapf`` command contract (docs/formats/mapf.md)."""
 
 import argparse
 import json

@@ -1,5 +1,5 @@
 # The scene `filmplan demo` plans: two groups of actors cross a courtyard with pillars and
-# a wall; four camera drones film them. Written from spec/scene.md only.
+# a wall; four camera drones film them. Written from docs/formats/scene.md only.
 format: filmplan.scene/1
 name: demo-courtyard
 seed: 7

@@ -24,7 +24,7 @@ Both split the earliest conflict, and both bypass (Li et al. 2021, after Boyarsk
 al. 2015): when the better child of an expansion has fewer conflicts and stays within
 the bounds, the expanded node takes its paths and goes back on the lists instead.
 There are no MDD, cardinal-conflict or WDG improvements here (yet), so the lower bound
-rises only through the agents' own bounds; see ``spec/mapf.md`` for the benchmark.
+rises only through the agents' own bounds; see ``docs/formats/mapf.md`` for the benchmark.
 
 Budgets are as in :func:`~filmplan.mapf.cbs.solve_cbs`: ``node_limit`` counts
 high-level expansions (deterministic), ``time_limit`` [s] is a wall-clock safety net;

@@ -1,6 +1,6 @@
 """MovingAI MAPF benchmark runs: ``.scen`` files and the ``filmplan mapf`` command.
 
-Implements the contract of ``spec/mapf.md``: take the first ``K`` agents of a
+Implements the contract of ``docs/formats/mapf.md``: take the first ``K`` agents of a
 scenario on a MovingAI map, solve, and report one JSON object (optionally the paths).
 
 References
@@ -71,7 +71,7 @@ def benchmark_file(name: str) -> Path:
     return path
 
 
-#: Solver names of spec/mapf.md.
+#: Solver names of docs/formats/mapf.md.
 SOLVERS = ("cbs", "ecbs", "eecbs", "lacam", "pibt", "prioritized")
 #: CBS improvement switches and their defaults (``--no-<name>`` on the command line).
 CBS_SWITCHES = {
@@ -225,7 +225,7 @@ def run_mapf(
     paths_out: str | Path | None = None,
     **switches: Any,
 ) -> dict[str, Any]:
-    """Solve the first ``k`` agents of a MovingAI scenario; the JSON object of spec/mapf.md.
+    """Solve the first ``k`` agents of a MovingAI scenario; the JSON object of docs/formats/mapf.md.
 
     Parameters
     ----------
@@ -324,7 +324,7 @@ def run_mapf(
 
 
 def add_mapf_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add the arguments of ``filmplan mapf`` (spec/mapf.md) to ``parser``."""
+    """Add the arguments of ``filmplan mapf`` (docs/formats/mapf.md) to ``parser``."""
     parser.add_argument("map", help="MovingAI .map file")
     parser.add_argument("scen", help="MovingAI .scen file (version 1)")
     parser.add_argument(

@@ -2,7 +2,7 @@
 
 This module deliberately shares no code with the planners (it imports only the grid):
 it recomputes adjacency from cell coordinates, walks time step by step, and reports
-every broken rule as one line of text. Rules (spec/mapf.md, plus the filming loop):
+every broken rule as one line of text. Rules (docs/formats/mapf.md, plus the filming loop):
 
 - a path starts on its agent's start and ends on its last goal-track vertex;
 - every step is a wait or a move to one of the 4 neighbouring cells;
