@@ -5,8 +5,9 @@ The pipeline, one module per stage, data flowing one way::
     scene -> viewpoints -> assign -> mapf -> simulate -> metrics -> plot
 
 >>> import filmplan
->>> p = filmplan.plan(filmplan.random_scene(2, 2, 0.05, size=12, seed=3))  # doctest: +SKIP
->>> p.metrics["coverage"]  # doctest: +SKIP
+>>> p = filmplan.plan(filmplan.random_scene(2, 2, 0.05, size=12, seed=3))
+>>> 0 <= p.metrics["coverage"] <= 1, p.metrics["collisions"]
+(True, 0)
 
 Names are imported on first use, so ``import filmplan`` stays light (cvxpy and
 matplotlib load only when a stage that needs them runs).
@@ -17,7 +18,24 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-__version__ = "0.1.0"
+
+def _version() -> str:
+    """The version of the installed distribution: ``project.version`` of pyproject.toml,
+    its one source. From a source tree that is not installed, that file's value."""
+    from importlib import metadata
+
+    try:
+        return metadata.version("filmplan")
+    except metadata.PackageNotFoundError:
+        import tomllib
+        from pathlib import Path
+
+        pyproject = Path(__file__).resolve().parents[1] / "pyproject.toml"
+        try:
+            return str(tomllib.loads(pyproject.read_text())["project"]["version"])
+        except (OSError, KeyError, tomllib.TOMLDecodeError):
+            return "0+unknown"
+
 
 _EXPORTS = {
     # errors
@@ -66,6 +84,9 @@ __all__ = sorted(_EXPORTS) + ["__version__"]
 
 
 def __getattr__(name: str) -> Any:
+    if name == "__version__":  # looked up on first use, like the names above
+        globals()[name] = version = _version()
+        return version
     module = _EXPORTS.get(name)
     if module is None:
         raise AttributeError(f"module 'filmplan' has no attribute {name!r}")

@@ -3,8 +3,8 @@
 :func:`assign_ilp` solves the assignment exactly as an integer program (cvxpy, solved by
 HiGHS): it covers as many actors as possible, then uses as many drones as possible, then
 minimises the summed per-drone cost, with the cameras on one actor spread out in bearing.
-:func:`assign_ring_greedy` is the paper's greedy scheme on the 12-point rings, kept as a
-baseline. :func:`assignment_problems` is the independent validator of either result.
+:func:`assign_ring_greedy` is the paper's [1]_ greedy scheme on the 12-point rings, kept
+as a baseline. :func:`assignment_problems` is the independent validator of either result.
 
 This is the only module that imports cvxpy.
 

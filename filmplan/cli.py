@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import logging
 import math
+import re
 import sys
 from dataclasses import replace
 from importlib import resources
@@ -26,6 +27,29 @@ if TYPE_CHECKING:
 __all__ = ["main"]
 
 log = logging.getLogger("filmplan")
+
+
+_ROLE = re.compile(r":[a-z]+(?::[a-z]+)?:`(~?)([^`<]*?)\s*(?:<[^`>]*>)?`")
+
+
+def _plain(rst: str) -> str:
+    """``rst`` (docstring markup) as plain text for ``--help``: a role becomes its title
+    (the last dotted part after ``~``), literals and interpreted text lose their backticks.
+
+    >>> _plain("Run :func:`~filmplan.pipeline.plan` on ``scene`` (:mod:`a.b <filmplan>`).")
+    'Run plan on scene (a.b).'
+    """
+    text = _ROLE.sub(lambda m: m.group(2).rsplit(".", 1)[-1] if m.group(1) else m.group(2), rst)
+    return re.sub(r"``(.+?)``|`([^`]+)`", lambda m: m.group(1) or m.group(2), text)
+
+
+def _subcommand(
+    sub: argparse._SubParsersAction, name: str, summary: str
+) -> argparse.ArgumentParser:
+    """Add subcommand ``name``: ``summary`` is its line in ``filmplan --help`` and,
+    capitalised, the description of ``filmplan NAME --help``."""
+    summary = _plain(summary)
+    return sub.add_parser(name, help=summary, description=summary[0].upper() + summary[1:])
 
 
 def _summary(doc: dict) -> str:
@@ -201,14 +225,16 @@ def _cmd_batch(args: argparse.Namespace) -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
+    from filmplan import __version__
     from filmplan.limits import DEFAULT_MAX_MEMORY_GB, DEFAULT_MAX_TIME_S
     from filmplan.mapf.movingai import add_mapf_arguments, mapf_command
 
-    p = argparse.ArgumentParser(prog="filmplan", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="filmplan", description=_plain(__doc__.splitlines()[0]))
     p.add_argument("-v", "--verbose", action="store_true", help="log progress to standard error")
+    p.add_argument("--version", action="version", version=f"filmplan {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
 
-    pp = sub.add_parser("plan", help="plan a scene file, write DIR/plan.json and pictures")
+    pp = _subcommand(sub, "plan", "plan a scene file, write DIR/plan.json and pictures")
     pp.add_argument("scene", help="scene file (filmplan.scene/1 YAML)")
     pp.add_argument("--out", required=True, help="output folder")
     pp.add_argument(
@@ -242,11 +268,11 @@ def _parser() -> argparse.ArgumentParser:
     )
     pp.set_defaults(func=_cmd_plan)
 
-    pd = sub.add_parser("demo", help="plan the scene shipped with filmplan into results/demo/")
+    pd = _subcommand(sub, "demo", "plan the scene shipped with filmplan into results/demo/")
     pd.add_argument("--out", default="results/demo", help="output folder (default results/demo)")
     pd.set_defaults(func=_cmd_demo)
 
-    pg = sub.add_parser("generate", help="write a random scene file")
+    pg = _subcommand(sub, "generate", "write a random scene file")
     pg.add_argument("--drones", type=int, required=True)
     pg.add_argument("--actors", type=int, required=True)
     pg.add_argument("--density", type=float, default=0.1, help="obstacle density in [0, 1)")
@@ -256,8 +282,8 @@ def _parser() -> argparse.ArgumentParser:
     pg.add_argument("--out", default="-", help="scene file to write (default: standard output)")
     pg.set_defaults(func=_cmd_generate)
 
-    pb = sub.add_parser(
-        "batch", help="run random scenes x methods x seeds from a config, resumably, into OUT/"
+    pb = _subcommand(
+        sub, "batch", "run random scenes x methods x seeds from a config, resumably, into OUT/"
     )
     pb.add_argument("config", help="batch config (YAML; see docs/batch.md)")
     pb.add_argument("--out", required=True, help="output folder, e.g. results/NAME")
@@ -275,7 +301,7 @@ def _parser() -> argparse.ArgumentParser:
     pb.add_argument("--no-progress", action="store_true", help="no progress bar")
     pb.set_defaults(func=_cmd_batch)
 
-    pm = sub.add_parser("mapf", help="run the path-finding core on a MovingAI instance")
+    pm = _subcommand(sub, "mapf", "run the path-finding core on a MovingAI instance")
     add_mapf_arguments(pm)
     pm.set_defaults(func=mapf_command)
     return p

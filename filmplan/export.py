@@ -66,8 +66,9 @@ def crazyswarm_csv(spline: PiecewisePolynomial, path: str | Path) -> Path:
     --------
     >>> import tempfile, pathlib
     >>> pp = PiecewisePolynomial.linear([0.0, 2.0], [[0, 0, 1, 0], [2, 0, 1, 0]])
-    >>> f = crazyswarm_csv(pp, pathlib.Path(tempfile.mkdtemp()) / "traj.csv")
-    >>> f.read_text().splitlines()[1].split(",")[:3]
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     f = crazyswarm_csv(pp, pathlib.Path(tmp) / "traj.csv")
+    ...     f.read_text().splitlines()[1].split(",")[:3]
     ['2', '0', '1']
     """
     if not isinstance(spline, PiecewisePolynomial):

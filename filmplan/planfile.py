@@ -1,4 +1,4 @@
-"""The plan file: `filmplan.plan/1` (docs/formats/plan.md), written atomically.
+"""The plan file: ``filmplan.plan/1`` (docs/formats/plan.md), written atomically.
 
 filmplan writes every key of the spec and a few more, documented in
 ``docs/plan-extensions.md``: per-re-plan records (``replans``), the planner settings, and
@@ -42,7 +42,7 @@ def _clean(obj: Any) -> Any:
 
 
 def plan_to_dict(p: Plan) -> dict:
-    """The plan as a `filmplan.plan/1` document (a JSON-ready dict)."""
+    """The plan as a ``filmplan.plan/1`` document (a JSON-ready dict)."""
     sc = p.scene
     ids = sc.drones.ids
     actor_ids = [a.id for a in sc.actors]

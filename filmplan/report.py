@@ -351,18 +351,18 @@ def paper_markdown(config: BatchConfig, rows: Sequence[dict]) -> str:
         ]
         for d, a, dens, method in sweep:
             group = groups[(d, a, dens, method)]
-            paper = next(v for p, v in paper_density.items() if abs(dens - p) < 1e-9)
+            tracking = next(v for p, v in paper_density.items() if abs(dens - p) < 1e-9)
             cells = []
             for col in ("tracking_accuracy", "coverage"):
                 v = _ok_values(group, col)
                 cells.append(
-                    f"{v.mean():.3f} ± {v.std():.3f} · {np.mean(v >= paper - 1e-9):.0%}"
+                    f"{v.mean():.3f} ± {v.std():.3f} · {np.mean(v >= tracking - 1e-9):.0%}"
                     if v.size
                     else "–"
                 )
             n_ok = sum(r["status"] == "ok" for r in group)
             lines.append(
-                f"| {d}/{a} | {100 * dens:g} % | {method} | {n_ok} | {paper:.2f} | "
+                f"| {d}/{a} | {100 * dens:g} % | {method} | {n_ok} | {tracking:.2f} | "
                 + " | ".join(cells)
                 + " |"
             )

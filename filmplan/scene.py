@@ -1,4 +1,4 @@
-"""Scenes: the `filmplan.scene/1` input format, loaded and checked before any planning.
+"""Scenes: the ``filmplan.scene/1`` input format, loaded and checked before any planning.
 
 Every rule of ``docs/formats/scene.md`` (and each documented filmplan extension, see
 ``docs/scene-extensions.md``) is checked here, up front. A broken rule raises
@@ -1114,7 +1114,7 @@ def _parse_planner(c: _Check, value: Any) -> PlannerSettings:
 
 
 def scene_to_dict(scene: Scene) -> dict:
-    """The scene as a `filmplan.scene/1` mapping (the map written as ``rows``).
+    """The scene as a ``filmplan.scene/1`` mapping (the map written as ``rows``).
 
     ``parse_scene(scene_to_dict(s))`` gives back an equal scene. ``planner.limits`` is
     written only when the scene's limits are not the defaults.

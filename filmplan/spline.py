@@ -1,4 +1,4 @@
-"""Piecewise polynomials in time: the continuous trajectory type (issue 4).
+"""Piecewise polynomials in time: the continuous trajectory type.
 
 A :class:`PiecewisePolynomial` holds ``P`` pieces of degree ``n`` in ``D`` dimensions.
 Piece ``p`` covers ``[breaks[p], breaks[p + 1]]`` and is written in the power basis of

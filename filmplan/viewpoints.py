@@ -1,10 +1,10 @@
 """Task creation: candidate camera viewpoints around each actor.
 
-Each actor is surrounded by the paper's discrete spherical lattice of camera positions
-(16 yaws x 6 tilts x 6 distances = 576 by default). Every lattice point is projected onto
-the grid cell below it and kept only if a drone can film the actor from that cell's
-centre now; the survivors are scored by how long they stay usable over the horizon.
-:func:`ring_viewpoints` builds the paper's own 12-point ring as a baseline, and
+Each actor is surrounded by the paper's [1]_ discrete spherical lattice of camera
+positions (16 yaws x 6 tilts x 6 distances = 576 by default). Every lattice point is
+projected onto the grid cell below it and kept only if a drone can film the actor from
+that cell's centre now; the survivors are scored by how long they stay usable over the
+horizon. :func:`ring_viewpoints` builds the paper's own 12-point ring as a baseline, and
 :func:`viewpoint_track` turns a viewpoint, which moves with its actor, into a vertex
 track a drone can follow one cell per step.
 

@@ -358,6 +358,7 @@ def test_error_inside_plan_is_one_line_and_retry_failed_appends(tmp_path, monkey
 # --------------------------------------------------------------------------- dask
 def test_dask_cluster_gives_the_same_rows(tiny_batch, tmp_path):
     import distributed
+
     cfg, local = tiny_batch
     with distributed.LocalCluster(
         n_workers=1,

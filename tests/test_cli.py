@@ -1,12 +1,16 @@
+import argparse
 import json
+import re
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import pytest
 import yaml
 
-from filmplan.cli import main
+import filmplan
+from filmplan.cli import _parser, main
 from filmplan.mapf.movingai import BENCHMARK_DIR
 
 HERE = Path(__file__).parent
@@ -221,3 +225,27 @@ def test_plan_exports_crazyswarm_trajectories(tmp_path, capsys):
     files = sorted(p.name for p in (out / "cs").iterdir())
     assert files == ["d1.csv", "d2.csv", "d3.csv"]
     assert (out / "cs" / "d1.csv").read_text().startswith("Duration,x^0,")
+
+
+def test_version_is_the_one_in_pyproject(capsys):
+    pyproject = tomllib.loads((HERE.parent / "pyproject.toml").read_text())
+    with pytest.raises(SystemExit) as done:
+        main(["--version"])
+    assert done.value.code == 0
+    assert capsys.readouterr().out == f"filmplan {pyproject['project']['version']}\n"
+    assert filmplan.__version__ == pyproject["project"]["version"]
+
+
+def _subcommands() -> list[str]:
+    (sub,) = (a for a in _parser()._actions if isinstance(a, argparse._SubParsersAction))
+    return sorted(sub.choices)
+
+
+@pytest.mark.parametrize("command", [[], *([c] for c in _subcommands())], ids=" ".join)
+def test_help_is_plain_text(command, capsys):
+    with pytest.raises(SystemExit) as done:
+        main([*command, "--help"])
+    assert done.value.code == 0
+    text = capsys.readouterr().out
+    assert text.startswith(f"usage: filmplan {' '.join(command)}".rstrip())
+    assert "``" not in text and not re.search(r":[a-z]+:`", text), text

@@ -3,6 +3,8 @@
 - No file of the repository refers to a place outside it that a clone does not have.
 - Every relative Markdown link in README.md and docs/ leads to a file of the repository
   (and, with a ``#fragment`` into a Markdown file, to one of its headings).
+- docs/api.rst, the API reference's source, lists every public module and every name
+  of ``filmplan.__all__``.
 - docs/formats/scene.md names every key the scene parser accepts, docs/formats/plan.md
   every key of a real plan.json, docs/formats/mapf.md every key ``filmplan mapf``
   writes; the scene examples in docs/formats/scene.md load.
@@ -14,7 +16,9 @@ A key is documented when a table row starts with its full path in backticks, e.g
 from __future__ import annotations
 
 import copy
+import importlib
 import json
+import pkgutil
 import re
 import shutil
 import subprocess
@@ -24,6 +28,7 @@ from typing import Any
 import pytest
 import yaml
 
+import filmplan
 from filmplan.cli import main
 from filmplan.errors import SceneError
 from filmplan.mapf.movingai import benchmark_file, run_mapf
@@ -94,6 +99,7 @@ def _repository_files() -> list[Path]:
     )
     if done is None or done.returncode != 0:
         skip = {".git", ".venv", "__pycache__", ".hypothesis", ".pytest_cache", "build", "dist"}
+        skip |= {"_build", ".mypy_cache", ".ruff_cache"}  # docs/_build, the tools' caches
         return sorted(
             p
             for p in ROOT.rglob("*")
@@ -301,3 +307,37 @@ def test_mapf_doc_names_every_key_the_command_writes(tmp_path):
     assert line["solved"]
     keys = _key_paths(line) + _key_paths(json.loads(paths.read_text()))
     assert _missing(keys, FORMATS / "mapf.md") == []
+
+
+def _api_entries() -> tuple[list[str], list[str]]:
+    """docs/api.rst's two kinds of autosummary entries: the names of ``filmplan`` (as
+    ``~module.name``) and the modules (under ``:recursive:``), relative to ``filmplan``."""
+    text = (ROOT / "docs" / "api.rst").read_text()
+    names = re.findall(r"^   ~([\w.]+)$", text, flags=re.M)
+    (listing,) = re.findall(r":recursive:\n\n((?:   \w+\n)+)", text)
+    return names, listing.split()
+
+
+def test_api_reference_lists_every_public_module():
+    _, listed = _api_entries()
+    public = {
+        m.name
+        for m in pkgutil.walk_packages(filmplan.__path__, "filmplan.")
+        if not any(part.startswith("_") for part in m.name.split("."))
+    }
+    # A listed package's page lists its modules (autosummary :recursive:).
+    assert {m.split(".")[1] for m in public} == set(listed)
+    assert len(listed) == len(set(listed))
+
+
+def test_api_reference_lists_every_top_level_name_where_it_is_defined():
+    names, _ = _api_entries()
+    assert sorted(n.rsplit(".", 1)[1] for n in names) == sorted(
+        set(filmplan.__all__) - {"__version__"}
+    )
+    for entry in names:
+        module_name, name = f"filmplan.{entry}".rsplit(".", 1)
+        module = importlib.import_module(module_name)
+        assert getattr(module, name) is getattr(filmplan, name), entry
+        # autodoc documents a module's __all__: the name gets its entry on that page.
+        assert name in module.__all__, entry
