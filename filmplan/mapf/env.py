@@ -765,9 +765,10 @@ class GridEnvironment:
             track = None
         last = 0 if track is None else len(track) - 1
 
-        cons = list(constraints)
-        if self._first[agent] is not None:
-            cons.append(self._first[agent])
+        cons: list[Constraint | PositiveConstraint] = list(constraints)
+        first = self._first[agent]
+        if first is not None:
+            cons.append(first)
         horizon = max(last, self._obs_horizon)
         for c in cons:
             # A prescribed move also pins step k + 1, which must stay below S.

@@ -48,6 +48,7 @@ logger = logging.getLogger(__name__)
 
 #: The MovingAI benchmark maps and scenarios shipped with filmplan (package data; their
 #: source is in ``README.md`` there).
+#: :meta hide-value:
 BENCHMARK_DIR = Path(__file__).resolve().parent.parent / "data" / "movingai"
 
 

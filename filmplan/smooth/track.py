@@ -174,7 +174,7 @@ def _layout(
         for p in range(pieces):
             q[p : p + k1, p : p + k1] += w * per_piece
         blocks_p.append(q)
-    P = sp.block_diag(blocks_p, format="csc")
+    P = sp.csc_matrix(sp.block_diag(blocks_p, format="csc"))
 
     rows: list[tuple[str, np.ndarray, np.ndarray]] = []
 
@@ -256,7 +256,7 @@ def _layout(
     exact_rows = np.concatenate([np.arange(r0)[blocks[b]] for b in _EXACT])
     exact_A = A[exact_rows].toarray()
     return _Layout(
-        P=sp.triu(P, format="csc"),
+        P=sp.csc_matrix(sp.triu(P, format="csc")),
         A=A,
         blocks=blocks,
         sep_data_index=sep_index.reshape(-1, 2 * k1),
