@@ -1,4 +1,4 @@
-"""The smoothing stage: grid routes -> flyable piecewise polynomials .
+"""The smoothing stage: grid routes -> flyable piecewise polynomials.
 
 Only this subpackage imports osqp and casadi.
 """
