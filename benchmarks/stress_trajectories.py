@@ -14,11 +14,28 @@ own metrics:
   over-states it): a violation is ``> bound * (1 + 1e-6)``;
 * altitude band, finite values, and the first sample at the drone's start.
 
+Every drone-actor contact is classified by ``tests/plancheck.py``'s independent rule
+(:func:`plancheck.actor_contacts`): *unavoidable* when at some time of the contact the
+disc of every position the drone could have reached from rest at its start lies inside
+the actor's disc grown by the drone's radius, else a *planner failure*. The rule ignores
+the obstacles; for each planner failure the generator's start test
+(:func:`filmplan.generate.start_can_escape`, without its margin) also says whether the
+drone had an explicit way out of its first encounter with the obstacles in place.
+
+Scene families (``--family``): ``default`` as above; ``fast-actors`` the same draws with
+the actors faster than the drones, ``actor_speed`` = 1.0-1.5 x ``max_speed`` (one more
+draw per set, so every other parameter is the default family's). ``--starts`` picks the
+generator's start rule: ``safe`` (``random_scene``'s default: drones start where they
+can get out of the actors' way) or ``any`` (by distance alone); the default is ``safe``
+for ``default`` and ``any`` for ``fast-actors``.
+
 Also records filmplan's certificate, trajectory sources (held, uncertified) and the wall
 time of ``plan()``. Prints a summary table and one reproduction line per faulty scene.
 Usage::
 
-    python benchmarks/stress_trajectories.py --n 1000 --workers 2 --out results/issue4/stress.md
+    python benchmarks/stress_trajectories.py --n 1000 --workers 2 --out results/stress/stress.md
+    python benchmarks/stress_trajectories.py --family fast-actors --n 300 --workers 2 \
+        --out results/stress/fast_actors.md
 """
 
 from __future__ import annotations
@@ -29,15 +46,18 @@ import sys
 import time
 import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from filmplan.errors import FilmplanError
-from filmplan.generate import random_scene
+from filmplan.generate import random_scene, start_can_escape
 from filmplan.pipeline import DIGITS, plan
+from filmplan.planfile import plan_to_dict
 from filmplan.scene import Scene, TimeSettings
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+import plancheck  # noqa: E402  (the independent plan checker of the test suite)
 
 #: Relative tolerance of the dynamics checks (the brief's).
 REL_TOL = 1e-6
@@ -48,10 +68,15 @@ ROUND = 0.5 * 10.0**-DIGITS
 START_TOL = 1e-4
 
 
-def draw(master: int, index: int) -> dict:
+FAMILIES = ("default", "fast-actors")
+#: Actor speed of the fast-actors family, as shares of the drones' max_speed.
+FAST_ACTORS = (1.0, 1.5)
+
+
+def draw(master: int, index: int, family: str = "default", starts: str = "safe") -> dict:
     """The ``index``-th parameter set of the run seeded ``master`` (independent of ``--n``)."""
     rng = np.random.default_rng([master, index])
-    return {
+    p = {
         "index": index,
         "drones": int(rng.integers(1, 7)),
         "actors": int(rng.integers(1, 6)),
@@ -63,11 +88,15 @@ def draw(master: int, index: int) -> dict:
         "max_accel": round(float(rng.uniform(2.0, 6.0)), 2),
         "duration": round(float(rng.uniform(6.0, 10.0)), 1),
     }
+    if family == "fast-actors":
+        p["actor_speed"] = round(float(rng.uniform(*FAST_ACTORS)) * p["max_speed"], 2)
+    p["safe_starts"] = starts == "safe"
+    return p
 
 
 def build(p: dict) -> Scene:
     """The scene of parameter set ``p`` (raises filmplan's errors when it cannot be built)."""
-    sc = random_scene(
+    return random_scene(
         p["drones"],
         p["actors"],
         p["density"],
@@ -75,20 +104,21 @@ def build(p: dict) -> Scene:
         seed=p["seed"],
         actor_speed=p["actor_speed"],
         max_speed=p["max_speed"],
+        max_accel=p["max_accel"],
         time=TimeSettings(duration=p["duration"]),
+        safe_starts=p["safe_starts"],
     )
-    return replace(sc, drones=replace(sc.drones, max_accel=p["max_accel"]))
 
 
 def repro(p: dict) -> str:
     """A Python line that rebuilds and plans the scene of ``p``."""
     return (
-        "from dataclasses import replace; from filmplan import plan; "
+        "from filmplan import plan; "
         "from filmplan.generate import random_scene; from filmplan.scene import TimeSettings; "
         f"s = random_scene({p['drones']}, {p['actors']}, {p['density']}, size={p['size']}, "
         f"seed={p['seed']}, actor_speed={p['actor_speed']}, max_speed={p['max_speed']}, "
-        f"time=TimeSettings(duration={p['duration']})); "
-        f"s = replace(s, drones=replace(s.drones, max_accel={p['max_accel']})); p = plan(s)"
+        f"max_accel={p['max_accel']}, time=TimeSettings(duration={p['duration']}), "
+        f"safe_starts={p['safe_starts']}); p = plan(s)"
     )
 
 
@@ -174,9 +204,9 @@ def check(scene: Scene, drones: np.ndarray) -> dict:
     return out
 
 
-def run_one(master: int, index: int) -> dict:
+def run_one(master: int, index: int, family: str = "default", starts: str = "safe") -> dict:
     """Build, plan and check one scene (in a worker process)."""
-    p = draw(master, index)
+    p = draw(master, index, family, starts)
     rec: dict = {"params": p}
     try:
         scene = build(p)
@@ -193,6 +223,21 @@ def run_one(master: int, index: int) -> dict:
         return rec
     rec["wall"] = time.perf_counter() - t0
     rec["check"] = check(scene, pl.drones)
+    rec["contacts"] = plancheck.actor_contacts(plan_to_dict(pl))
+    if any(not k["unavoidable"] for k in rec["contacts"]):
+        # Did the drone have a way out of its first encounter, obstacles included (the
+        # generator's start test without its margin)?
+        times = np.linspace(0.0, scene.time.duration, math.ceil(scene.time.duration / 0.01) + 1)
+        actor_xy = np.stack([a.positions(times) for a in scene.actors])
+        radii = np.array([a.radius for a in scene.actors])
+        dr = scene.drones
+        for k in rec["contacts"]:
+            if not k["unavoidable"]:
+                start = dr.starts[list(dr.ids).index(k["drone"])]
+                k["start_escape"] = start_can_escape(
+                    scene.grid, start, times, actor_xy, radii, dr.radius, dr.max_speed,
+                    dr.max_accel, margin=0.0,
+                )  # fmt: skip
     m = pl.metrics
     src = m.get("trajectory_sources", {})
     rec["filmplan"] = {
@@ -202,6 +247,7 @@ def run_one(master: int, index: int) -> dict:
         "accel_violations": int(m["dynamics"]["accel_violations"]),
         "held": int(src.get("held", 0)),
         "escape": int(src.get("escape", 0)),
+        "dash": int(src.get("dash", 0)),
         "uncertified": int(src.get("uncertified", 0)),
         "flights": int(sum(v for k, v in src.items() if k != "uncertified")),
         "sources": src,
@@ -243,6 +289,16 @@ def faults(rec: dict) -> list[str]:
         out.append(f"filmplan counts {f['collisions']} collision samples, the re-check none")
     if c["collision"] and not f["collisions"]:
         out.append("filmplan's metrics count no collision")
+    for k in rec["contacts"]:
+        if k["unavoidable"]:
+            kind = f"unavoidable (doomed at {k['doomed_at']:g} s)"
+        else:
+            found = "an" if k["start_escape"] else "no"
+            kind = f"PLANNER FAILURE ({found} escape from the start by the start test)"
+        out.append(
+            f"{k['drone']}-{k['actor']} contact {k['t_start']:g}-{k['t_end']:g} s, "
+            f"{k['depth']:.3f} m deep: {kind}"
+        )
     return out
 
 
@@ -279,11 +335,27 @@ def summary(recs: list[dict]) -> str:
             "other sample faults (altitude, NaN, start, times)",
             f"{count(lambda r: r['check']['other'])}",
         ),
+        (
+            "drone-actor contacts: unavoidable / planner failure (plancheck)",
+            "{} / {}".format(
+                sum(k["unavoidable"] for r in planned for k in r["contacts"]),
+                sum(not k["unavoidable"] for r in planned for k in r["contacts"]),
+            ),
+        ),
+        (
+            "  planner failures whose drone had an escape from its start (start test)",
+            f"{sum(k.get('start_escape', False) for r in planned for k in r['contacts'])}",
+        ),
+        (
+            "  scenes with a planner-failure contact",
+            f"{count(lambda r: any(not k['unavoidable'] for k in r['contacts']))}",
+        ),
         ("filmplan certificate not ok", f"{count(lambda r: not r['filmplan']['certificate_ok'])}"),
         ("with uncertified flights", f"{count(lambda r: r['filmplan']['uncertified'] > 0)}"),
         ("with held flights", f"{count(lambda r: r['filmplan']['held'] > 0)}"),
         ("held flights total / flights", f"{held} / {flights}"),
         ("escape flights total", f"{sum(r['filmplan'].get('escape', 0) for r in planned)}"),
+        ("dash flights total", f"{sum(r['filmplan'].get('dash', 0) for r in planned)}"),
         (
             "max FD speed / max_speed",
             f"{max((r['check']['vmax'] / r['params']['max_speed'] for r in planned), default=0):.4f}",  # noqa: E501
@@ -346,13 +418,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0, help="master seed of the draws")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--only", type=int, nargs="*", help="run just these draw indices")
+    ap.add_argument("--family", choices=FAMILIES, default="default", help="scene family")
+    ap.add_argument(
+        "--starts",
+        choices=("safe", "any"),
+        help="drone starts: safe (random_scene's default) or any; default by family",
+    )
     ap.add_argument("--out", type=Path)
     args = ap.parse_args(argv)
+    starts = args.starts or ("any" if args.family == "fast-actors" else "safe")
     indices = args.only if args.only else list(range(args.n))
     recs: list[dict] = []
     start = time.perf_counter()
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
-        futs = [pool.submit(run_one, args.seed, i) for i in indices]
+        futs = [pool.submit(run_one, args.seed, i, args.family, starts) for i in indices]
         for done, fut in enumerate(as_completed(futs), 1):
             rec = fut.result()
             recs.append(rec)
@@ -360,7 +439,7 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"  #{rec['params']['index']}: " + "; ".join(faults(rec)), file=sys.stderr)
             if done % 25 == 0 or done == len(futs):
                 print(f"[{done}/{len(futs)}] {time.perf_counter() - start:.0f} s", file=sys.stderr)
-    text = summary(recs)
+    text = f"Family `{args.family}`, drone starts `{starts}`.\n\n" + summary(recs)
     text += f"\n\nTotal run time {time.perf_counter() - start:.0f} s with {args.workers} workers."
     print(text)
     if args.out:

@@ -72,8 +72,9 @@ class Replan:
         and with smoothing ``trajectory`` with its parts ``qp``, ``refine`` and ``fcl``.
     trajectory : dict
         With smoothing: ``sources`` (flights per source: ``qp``, ``qp_scp``, ``stretched``,
-        ``refined``, ``rerouted``, ``held``, ``escape``), ``uncertified`` (flights that
-        failed their re-check), ``qp_solves`` and ``qp_status``; empty for linear flight.
+        ``refined``, ``rerouted``, ``held``, ``dash``, ``escape``), ``uncertified``
+        (flights that failed their re-check), ``qp_solves`` and ``qp_status``; empty for
+        linear flight.
     """
 
     t: float
@@ -306,6 +307,19 @@ def evasive_route(
     return [int(path[min(k, len(path) - 1)]) for k in range(steps + 1)]
 
 
+def _run_down(path: Sequence[int], blocked_vertices: Sequence[frozenset[int]]) -> bool:
+    """Whether an actor enters a cell of ``path`` (one vertex per step) within
+    ``DODGE_STEPS`` steps after the route is there (``blocked_vertices[k]``: the cells
+    the actor blocks at step ``k``, the last entry held): the route dodges it just in
+    time, which a drone that falls behind its route cannot fly."""
+    n = len(blocked_vertices)
+    return any(
+        v in blocked_vertices[min(j, n - 1)]
+        for k, v in enumerate(path)
+        for j in range(k + 1, k + DODGE_STEPS + 1)
+    )
+
+
 def _start_cells(
     grid: Grid,
     passable: np.ndarray,
@@ -395,6 +409,9 @@ def run_online(scene: Scene) -> Execution:
     replans: list[Replan] = []
     smooth = pl.trajectory == "smooth"
     radii = np.array([a.radius for a in scene.actors])
+    # Actors a drone cannot outrun: a route that has one arrive where the drone just was
+    # leaves no room for the drone to fall behind it.
+    fast_actors = tuple(a for a in scene.actors if a.max_speed > dr.max_speed)
     if smooth:
         stage = FlightStage(
             grid=grid,
@@ -506,6 +523,10 @@ def run_online(scene: Scene) -> Execution:
                     Flight(spline=hover(0.0, H * tm.dt, states[d, 0]), source="start")
                     for d in range(m)
                 ]
+            urgent = None
+            if fast_actors:
+                fast_v, _ = actor_blocks(grid, fast_actors, t0, tm.dt, H, dr.radius, passable)
+                urgent = [_run_down(path, fast_v) for path in paths]
             win = stage.window(
                 t0,
                 H,
@@ -528,6 +549,7 @@ def run_online(scene: Scene) -> Execution:
                     H,
                     firsts=firsts,
                 ),
+                urgent=urgent,
             )
             paths = [list(r) for r in win.routes]
             flights = list(win.flights)

@@ -48,6 +48,8 @@ __all__ = [
     "disc_hits_blocked",
     "covered",
     "dynamics",
+    "reach_from_rest",
+    "actor_contacts",
 ]
 
 FORMAT = "filmplan.plan/1"
@@ -601,3 +603,80 @@ def dynamics(plan: dict, *, rel_tol: float = 1e-6) -> dict[str, Any]:
         "accel_violations": sum(int(r_["accel_violations"]) for r_ in rows),
         "per_drone": per,
     }
+
+
+# --------------------------------------------------------------------------- avoidability
+def reach_from_rest(t: np.ndarray, max_speed: float, max_accel: float) -> np.ndarray:
+    """How far [m] a point at rest at time 0 can be at times ``t`` [s] (``t >= 0``).
+
+    With ``|v| <= max_speed`` and ``|a| <= max_accel`` the fastest way to any distance
+    is straight, at full acceleration until the speed bound, then at full speed; every
+    point closer is reached too (by going slower), so the set of positions a point at
+    rest can be at, at time ``t``, is exactly the disc of this radius around it.
+    """
+    t = np.asarray(t, dtype=float)
+    t_full = max_speed / max_accel
+    return np.where(
+        t <= t_full,
+        0.5 * max_accel * t * t,
+        max_speed * t - max_speed * max_speed / (2.0 * max_accel),
+    )
+
+
+def actor_contacts(plan: dict) -> list[dict[str, Any]]:
+    """Every drone-actor contact of a plan, each classified as avoidable or not.
+
+    A contact is a maximal run of consecutive sample times at which the drone's disc
+    overlaps the actor's (the ``collisions`` rule). It is *unavoidable* only when at one
+    of its sample times ``t`` the disc of every position the drone could have reached
+    from its start lies inside the actor's disc grown by the drone's radius: the drone
+    is at rest at its first sample (docs/formats/plan.md), so that disc is centred on
+    the start with radius :func:`reach_from_rest` (its ``max_speed`` and ``max_accel``;
+    obstacles and the other drones ignored, which only make more positions
+    unreachable), and it lies
+    inside when ``|actor(t) - start| + reach(t)`` is below the radius sum by more than
+    the contact tolerance. Then every flight within the bounds overlaps the actor at
+    ``t``. Any other contact is a planner failure: the rule never blames the scene for
+    a contact that some flight could have avoided, though it may blame the planner for
+    one no flight could (a disc that sweeps over every way out without ever covering
+    the whole reachable disc at one time).
+
+    Parameters
+    ----------
+    plan : dict
+        The parsed ``plan.json``; every drone needs ``max_speed`` and ``max_accel``.
+
+    Returns
+    -------
+    list of dict
+        One per contact, in drone then actor then time order: ``drone`` and ``actor``
+        (ids), ``t_start`` and ``t_end`` [s] (first and last overlapping sample),
+        ``depth`` (the deepest overlap [m]), ``unavoidable`` (bool) and ``doomed_at``
+        (the first sample time [s] of the contact at which no flight could be clear,
+        None when there is none).
+    """
+    t, d, d_r, a, a_r = _tracks(plan)
+    out: list[dict[str, Any]] = []
+    for n, dr in enumerate(plan["drones"]):
+        start = d[n, 0, 1:3]
+        reach = reach_from_rest(t - t[0], float(dr["max_speed"]), float(dr["max_accel"]))
+        for k, ac in enumerate(plan["actors"]):
+            need = d_r[n] + a_r[k]
+            gap = np.hypot(*(d[n, :, 1:3] - a[k, :, 1:3]).T)
+            hit = gap < need - _GEOM_TOL
+            doomed = np.hypot(*(a[k, :, 1:3] - start).T) + reach < need - _GEOM_TOL
+            edges = np.flatnonzero(np.diff(np.concatenate([[0], hit.astype(int), [0]])))
+            for i0, i1 in zip(edges[::2], edges[1::2], strict=True):
+                when = np.flatnonzero(doomed[i0:i1])
+                out.append(
+                    {
+                        "drone": dr["id"],
+                        "actor": ac["id"],
+                        "t_start": float(t[i0]),
+                        "t_end": float(t[i1 - 1]),
+                        "depth": float(need - gap[i0:i1].min()),
+                        "unavoidable": bool(when.size),
+                        "doomed_at": float(t[i0 + when[0]]) if when.size else None,
+                    }
+                )
+    return out

@@ -1,8 +1,11 @@
+import math
+
 import numpy as np
 import pytest
 
+from filmplan import generate
 from filmplan.errors import InfeasibleError
-from filmplan.generate import random_scene, shortest_route
+from filmplan.generate import random_scene, rest_to_rest, shortest_route, start_can_escape
 from filmplan.grid import Grid
 from filmplan.scene import parse_scene, scene_to_dict
 
@@ -45,3 +48,101 @@ def test_shortest_route():
 def test_too_crowded_raises():
     with pytest.raises(InfeasibleError, match="too few"):
         random_scene(30, 10, 0.1, size=6, seed=0)
+
+
+# --------------------------------------------------------------------------- safe starts
+def test_rest_to_rest_is_the_fastest_bounded_move():
+    t = np.linspace(0.0, 4.0, 4001)
+    for length, vmax, amax in ((3.0, 2.0, 3.0), (0.5, 2.0, 3.0), (2.0, 2.0, 2.0)):
+        s = rest_to_rest(length, vmax, amax, t)
+        v = np.diff(s) / np.diff(t)
+        a = np.diff(v) / np.diff(t[1:])
+        assert s[0] == 0.0 and s[-1] == pytest.approx(length)
+        assert np.all(v >= -1e-9) and v.max() <= vmax + 1e-6
+        assert np.abs(a).max() <= amax + 1e-3
+        # Until it brakes it is where full acceleration, then full speed, takes a point.
+        peak = min(vmax, math.sqrt(length * amax))
+        early = t <= peak / amax
+        np.testing.assert_allclose(s[early], 0.5 * amax * t[early] ** 2, atol=1e-12)
+
+
+def _head_on(speed: float, rows=None, start=(5.5, 1.5), actor_from=(8.5, 1.5)):
+    """A drone start and an actor walking at it along -x at ``speed`` [m/s]."""
+    g = Grid.from_rows(rows or ["..........", "..........", ".........."])
+    times = np.linspace(0.0, 6.0, 601)
+    x = np.maximum(actor_from[0] - speed * times, 0.5)
+    actor_xy = np.stack([np.column_stack([x, np.full_like(x, actor_from[1])])])
+    return g, np.array(start), times, actor_xy
+
+
+def test_a_start_an_actor_never_nears_is_safe():
+    g, xy, times, actor_xy = _head_on(2.0, start=(1.5, 0.5), actor_from=(9.5, 2.5))
+    actor_xy[..., 0] = 9.5  # standing still
+    assert start_can_escape(g, xy, times, actor_xy, np.array([0.3]), 0.25, 2.0, 3.0)
+
+
+def test_a_drone_in_the_open_steps_aside_from_a_fast_actor():
+    # 3 m ahead of an actor at 4 m/s: its grown disc (0.65 m) is on the start in 0.6 s,
+    # when a drone at 3 m/s^2 is 0.5 m away; moving away and aside it gets clear.
+    g, xy, times, actor_xy = _head_on(4.0)
+    assert start_can_escape(g, xy, times, actor_xy, np.array([0.3]), 0.25, 2.0, 3.0)
+    # With a tenth of the acceleration it cannot: every escape is run over.
+    assert not start_can_escape(g, xy, times, actor_xy, np.array([0.3]), 0.25, 2.0, 0.3)
+
+
+def test_a_drone_at_the_end_of_a_dead_end_corridor_cannot_escape_a_faster_actor():
+    rows = ["@@@@@@@@@@", "..........", "@@@@@@@@@@"]  # a one-cell corridor along y = 1.5
+    g, xy, times, actor_xy = _head_on(3.0, rows=rows, start=(1.5, 1.5), actor_from=(9.5, 1.5))
+    # It can only run ahead of the actor, which is faster, into the map's end.
+    assert not start_can_escape(g, xy, times, actor_xy, np.array([0.3]), 0.25, 2.0, 3.0)
+    # In the open the same start has a way out sideways.
+    g_open, *_ = _head_on(3.0)
+    assert start_can_escape(g_open, xy, times, actor_xy, np.array([0.3]), 0.25, 2.0, 3.0)
+
+
+def test_safe_starts_only_replace_the_starts_that_fail_the_escape_test():
+    kw = dict(size=12, seed=784, actor_speed=2.5)
+    old = random_scene(1, 3, 0.2, safe_starts=False, **kw)
+    new = random_scene(1, 3, 0.2, **kw)
+    d_old, d_new = scene_to_dict(old), scene_to_dict(new)
+    assert d_old["map"] == d_new["map"] and d_old["actors"] == d_new["actors"]
+    times = np.linspace(0.0, old.time.duration, 3001)
+    actor_xy = np.stack([a.positions(times) for a in old.actors])
+    radii = np.array([a.radius for a in old.actors])
+
+    def safe(scene, xy):
+        dr = scene.drones
+        return start_can_escape(
+            scene.grid, xy, times, actor_xy, radii, dr.radius, dr.max_speed, dr.max_accel
+        )
+
+    # The old generator put the drone in a dead-end corridor an actor runs down.
+    assert not safe(old, old.drones.starts[0])
+    assert safe(new, new.drones.starts[0])
+    assert not np.array_equal(old.drones.starts, new.drones.starts)
+
+
+def test_safe_starts_keep_slow_actor_scenes_and_pass_the_acceleration_through():
+    for seed in range(5):
+        a = random_scene(5, 5, 0.1, size=24, seed=seed, max_accel=4.0)
+        b = random_scene(5, 5, 0.1, size=24, seed=seed, max_accel=4.0, safe_starts=False)
+        assert scene_to_dict(a) == scene_to_dict(b)
+        assert a.drones.max_accel == 4.0
+    assert random_scene(2, 1, 0.0, size=10, seed=0).drones.max_accel == 3.0
+
+
+def test_a_drone_in_a_dead_end_escapes_round_a_corner_into_a_side_pocket(monkeypatch):
+    rows = ["@@@@@@@@@@", "@@@@......", "@@@@.@@@@@", "@@@@.@@@@@", "@@@@@@@@@@"]
+    g = Grid.from_rows(rows)  # a dead end along y = 1.5, a pocket up from (4, 1)
+    times = np.linspace(0.0, 8.0, 801)
+    x = np.interp(times, [0.0, 5.0], [9.5, 4.5])  # an actor walks to the dead end
+    actor_xy = np.column_stack([x, np.full_like(x, 1.5)])[None]
+    args = (times, actor_xy, np.array([0.3]), 0.25, 2.0, 3.0)
+    # No straight move gets out (the actor ends where the corridor does); the route
+    # round the corner into the pocket does.
+    assert start_can_escape(g, np.array([6.5, 1.5]), *args)
+    monkeypatch.setattr(generate, "ESCAPE_STEPS", 0)
+    assert not start_can_escape(g, np.array([6.5, 1.5]), *args)
+    monkeypatch.undo()
+    walled = Grid.from_rows([rows[0], rows[1], rows[0], rows[0], rows[0]])
+    assert not start_can_escape(walled, np.array([6.5, 1.5]), *args)

@@ -101,7 +101,8 @@ def test_more_drones_use_spare_viewpoints_with_separation():
 @example(drones=1, actors=2, density=0.0, actor_speed=1.0, seed=81)
 # A drone at rest that an actor walks over at 0.8 s: planned first, it gets away in time.
 @example(drones=4, actors=3, density=0.1, actor_speed=2.5, seed=1)
-# A drone in a dead-end corridor that a faster actor walks down: it cannot get away.
+# Drawn without the start test, the drone starts in a dead-end corridor that a faster
+# actor walks down (see the test after this one); with it, elsewhere.
 @example(drones=1, actors=3, density=0.2, actor_speed=2.5, seed=784)
 def test_random_small_worlds_give_valid_plans(drones, actors, density, actor_speed, seed):
     try:
@@ -112,17 +113,29 @@ def test_random_small_worlds_give_valid_plans(drones, actors, density, actor_spe
     doc = plan_to_dict(plan(sc))
     assert plancheck.check_structure(doc) == []
     assert plancheck.compare(doc) == []
-    m = doc["metrics"]
-    if actor_speed <= sc.drones.max_speed:
-        assert m["collisions"] == 0
-    elif m["collisions"]:
-        # An actor faster than the drones can run one down; the plan must say so.
-        assert not m["certificate"]["ok"]
-        assert m["trajectory_sources"].get("uncertified", 0) > 0
+    # Every drone starts with a way out of the actors' path, actors faster than the
+    # drones (2.5 m/s) included: no contact is excused, and there is none.
+    assert plancheck.actor_contacts(doc) == []
+    assert doc["metrics"]["collisions"] == 0
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="a drone at rest in a one-cell dead-end corridor that an actor at 2.5 m/s "
+    "(the drone: 2 m/s) walks down from 0.8 s: the way out is 2 m along the corridor "
+    "and two turns, which the grid routes schedule at a cell a step from rest; the "
+    "flights fall behind them and the actor catches the drone at 3.2 s. plancheck's "
+    "rule (obstacles ignored) counts the contact as a planner failure",
+)
+def test_a_drone_in_a_dead_end_corridor_gets_out_before_a_faster_actor_comes():
+    sc = random_scene(1, 3, 0.2, size=12, seed=784, actor_speed=2.5, safe_starts=False)
+    sc = replace(sc, time=replace(sc.time, duration=8.0))
+    doc = plan_to_dict(plan(sc))
+    assert plancheck.actor_contacts(doc) == []
 
 
 # --------------------------------------------------------------------------- dynamics
-SOURCES = {"qp", "qp_scp", "stretched", "refined", "rerouted", "held", "escape"}
+SOURCES = {"qp", "qp_scp", "stretched", "refined", "rerouted", "held", "escape", "dash"}
 RANDOM = [(2, 2, 0.1, 0), (3, 2, 0.15, 1), (2, 1, 0.2, 2)]  # drones, actors, density, seed
 
 

@@ -506,3 +506,99 @@ def test_dynamics_handles_a_short_last_step():
     d = plancheck.dynamics(plan)
     assert d["max_accel"] == pytest.approx(2.0, abs=1e-3)
     assert d["accel_violations"] == 0
+
+
+# --------------------------------------------------------------------------- avoidability
+def test_reach_from_rest_bounds_every_bounded_motion_and_a_straight_dash_attains_it():
+    vmax, amax, h = 2.0, 3.0, 0.01
+    t = np.arange(301) * h
+    reach = plancheck.reach_from_rest(t, vmax, amax)
+    assert reach[0] == 0.0
+    # Full acceleration until 2 m/s (at 2/3 s, 2/3 m), then full speed.
+    assert plancheck.reach_from_rest(np.array([2 / 3, 1.0]), vmax, amax) == pytest.approx(
+        [2 / 3, 4 / 3]
+    )
+
+    def fly(accel, heading, wobble, rng) -> np.ndarray:
+        """Distances from the start of a motion from rest: acceleration ``accel`` [m/s^2]
+        about ``heading`` [rad], its direction wobbling by up to ``wobble``, coasting
+        whenever the next step would pass ``vmax``."""
+        p, v, far = np.zeros(2), np.zeros(2), [0.0]
+        for _ in range(300):
+            ang = heading + rng.uniform(-wobble, wobble)
+            a = accel * np.array([math.cos(ang), math.sin(ang)])
+            if np.linalg.norm(v + a * h) > vmax:
+                a = (vmax / np.linalg.norm(v + a * h) * (v + a * h) - v) / h
+            p = p + v * h + 0.5 * a * h * h
+            v = v + a * h
+            far.append(float(np.linalg.norm(p)))
+        return np.array(far)
+
+    rng = np.random.default_rng(0)
+    for _ in range(100):
+        far = fly(amax * rng.uniform(0.5, 1.0), rng.uniform(0, 2 * np.pi), rng.uniform(0, 2), rng)
+        assert np.all(far <= reach + 1e-9)
+    # The straight dash at full throttle reaches the bound (to the integration's error);
+    # a tenth more acceleration passes it.
+    np.testing.assert_allclose(fly(amax, 0.3, 0.0, rng), reach, atol=amax * h * h)
+    assert np.any(fly(1.1 * amax, 0.3, 0.0, rng) > reach + 0.01)
+
+
+def _run_at(x0: float, speed: float, n: int) -> np.ndarray:
+    """x of an actor walking in -x from ``x0`` at ``speed`` [m/s] over ``n`` samples."""
+    return x0 - speed * times(n)
+
+
+def test_an_actor_running_over_a_drone_before_it_can_move_is_unavoidable():
+    # The actor (4 m/s) is on the drone's start at 0.5 s: the drone, at rest until 0,
+    # can be at most 0.375 m away by then, inside the 0.55 m radius sum.
+    n = 31
+    plan = make_plan(
+        OPEN, [drone("d1", 2.0, 1.5, n=n)], [actor("a1", _run_at(4.0, 4.0, n), 1.5, n=n)]
+    )
+    (contact,) = plancheck.actor_contacts(plan)
+    assert (contact["drone"], contact["actor"]) == ("d1", "a1")
+    assert (contact["t_start"], contact["t_end"]) == pytest.approx((0.4, 0.6))
+    assert contact["depth"] == pytest.approx(0.55)
+    assert contact["unavoidable"] and contact["doomed_at"] == pytest.approx(0.5)
+    # Every straight full-throttle dash (the edge of the reachable disc) is hit at 0.5 s.
+    reach = float(plancheck.reach_from_rest(np.array([0.5]), 2.0, 3.0)[0])
+    ends = np.array([2.0, 1.5]) + reach * np.column_stack(
+        [np.cos(np.linspace(0, 2 * np.pi, 72)), np.sin(np.linspace(0, 2 * np.pi, 72))]
+    )
+    assert np.all(np.hypot(*(ends - [2.0, 1.5]).T) < 0.55)
+
+
+def test_a_slow_actor_walking_into_a_resting_drone_is_a_planner_failure():
+    # 1 m/s from 4 m away: the contact starts at 3.5 s, when the drone could be 6 m away.
+    n = 51
+    plan = make_plan(
+        OPEN, [drone("d1", 2.0, 1.5, n=n)], [actor("a1", _run_at(6.0, 1.0, n), 1.5, n=n)]
+    )
+    (contact,) = plancheck.actor_contacts(plan)
+    assert contact["t_start"] == pytest.approx(3.5) and contact["t_end"] == pytest.approx(4.5)
+    assert not contact["unavoidable"] and contact["doomed_at"] is None
+
+
+def test_flying_into_a_doomed_spot_is_the_planners_doing():
+    # The drone flies from 2 m to 6 m and stops where a 4 m/s actor arrives at 2.5 s:
+    # from where it stopped no flight could get clear, from its start every one could.
+    n = 31
+    x = np.interp(times(n), [0.0, 2.0, 3.0], [2.0, 6.0, 6.0])
+    plan = make_plan(
+        OPEN, [drone("d1", x, 1.5, n=n)], [actor("a1", _run_at(16.0, 4.0, n), 1.5, n=n)]
+    )
+    (contact,) = plancheck.actor_contacts(plan)
+    assert contact["t_start"] == pytest.approx(2.4) and not contact["unavoidable"]
+
+
+def test_no_contact_no_record_and_contacts_split_by_gaps():
+    n = 31
+    plan = make_plan(OPEN, [drone("d1", 2.0, 1.5, n=n)], [actor("a1", 8.0, 1.5, n=n)])
+    assert plancheck.actor_contacts(plan) == []
+    # An actor passing over the start twice (there and back): two contacts.
+    ax = np.interp(times(n), [0.0, 1.0, 2.0, 3.0], [4.0, 0.0, 0.0, 4.0])
+    plan = make_plan(OPEN, [drone("d1", 2.0, 1.5, n=n)], [actor("a1", ax, 1.5, n=n)])
+    first, second = plancheck.actor_contacts(plan)
+    assert first["t_end"] < 1.0 < 2.0 < second["t_start"]
+    assert first["unavoidable"] and not second["unavoidable"]

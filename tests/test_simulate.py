@@ -12,6 +12,7 @@ from filmplan.simulate import (
     DODGE_STEPS,
     SAMPLE_DT,
     _routes,
+    _run_down,
     _start_cells,
     evasive_route,
     run_online,
@@ -166,3 +167,49 @@ def test_committed_routes_fall_back_to_the_late_starts_when_the_commitment_is_in
     free = GridEnvironment(g, [0], [[3]], first_moves=[1])
     result, starts_late = _committed_routes(free, PlannerSettings(), late)
     assert not starts_late and result.paths[0][:2] == (0, 1)
+
+
+def test_run_down_flags_a_route_an_actor_enters_right_after_it():
+    # Step k: the cells an actor blocks (the last entry held, as the route search does).
+    blocked = (frozenset(), frozenset({5}), frozenset({4}), frozenset({3}), frozenset())
+    # The route waits on 3 until step 2 and leaves as the actor comes: 3 is entered by
+    # the actor at step 3, one step after the route was there.
+    assert _run_down([3, 3, 3, 2, 1], blocked)
+    # Leaving a step earlier is not enough: DODGE_STEPS (2) steps after step 1 is 3.
+    assert _run_down([3, 3, 2, 1, 0], blocked)
+    # Leaving at once, it is DODGE_STEPS + 1 steps ahead of the actor everywhere.
+    assert not _run_down([3, 2, 1, 0, 0], blocked)
+    # Following the actor (entering its cells after it) is not being run down.
+    assert not _run_down([7, 6, 5, 5, 4], blocked)
+
+
+def test_the_loop_marks_drones_in_reach_of_a_faster_actor_urgent(monkeypatch):
+    from pathlib import Path
+
+    from filmplan.scene import load_scene
+    from filmplan.smooth import FlightStage
+
+    seen = []
+    window = FlightStage.window
+
+    def spy(self, *args, urgent=None, **kwargs):
+        seen.append(urgent)
+        return window(self, *args, urgent=urgent, **kwargs)
+
+    monkeypatch.setattr(FlightStage, "window", spy)
+    # An actor at 3.7 m/s runs at a drone (2.6 m/s) resting in its way.
+    doc = {
+        "format": "filmplan.scene/1",
+        "name": "run-at",
+        "seed": 0,
+        "map": {"cell_size": 1.0, "rows": ["............"] * 7},
+        "drones": {"starts": [[5.5, 3.5]], "max_speed": 2.6, "max_accel": 5.7},
+        "actors": [{"id": "a1", "waypoints": [[0, 7.5, 3.5], [7.0 / 3.7, 0.5, 3.5]]}],
+        "time": {"duration": 2.0},
+    }
+    run_online(parse_scene(doc, source="run-at"))
+    assert seen == [[True]]
+    # No actor faster than the drones: nothing is marked, nothing is computed.
+    seen.clear()
+    run_online(load_scene(Path(__file__).parent / "scenes" / "crossing.yaml"))
+    assert seen and all(u is None for u in seen)

@@ -30,7 +30,7 @@ from filmplan.smooth.track import TrackingResult, sample_points
 from filmplan.spline import PiecewisePolynomial
 
 SCENES = Path(__file__).parent / "scenes"
-SOURCES = {"qp", "qp_scp", "stretched", "refined", "rerouted", "held", "escape"}
+SOURCES = {"qp", "qp_scp", "stretched", "refined", "rerouted", "held", "escape", "dash"}
 
 
 class _Spy:
@@ -562,7 +562,8 @@ def test_a_drone_trapped_by_an_actor_is_rerouted_instead_of_run_over(monkeypatch
     # Table 1's 10/10/15 % configuration, seed 19 (found by results/table1): drone d5
     # rests in a dead-end cell an actor walks over at t = 3 s. The CBS route dodges at
     # the last moment with a reversal no flight from rest can follow, so every attempt
-    # fails; without the evasive route it was held on its start and run over.
+    # fails; without the evasive route it dashes out of the way, and without that too
+    # it is held on its start and run over.
     from dataclasses import replace
 
     import filmplan.simulate as simulate
@@ -582,6 +583,10 @@ def test_a_drone_trapped_by_an_actor_is_rerouted_instead_of_run_over(monkeypatch
     monkeypatch.setattr(simulate, "evasive_route", lambda *a, **k: None)
     m = plan(scene).metrics
     assert "rerouted" not in m["trajectory_sources"]
+    assert m["trajectory_sources"]["dash"] >= 1
+    assert m["collisions"] == 0 and m["certificate"]["ok"]
+    monkeypatch.setattr(FlightStage, "_dash", lambda self, *a: (None, 0, []))
+    m = plan(scene).metrics
     assert m["collisions"] > 0 and not m["certificate"]["ok"]
 
 
@@ -594,7 +599,7 @@ def test_late_schedule_makes_up_the_delay_at_the_first_wait():
     assert times.tolist() == pytest.approx([0.0, 0.3, 0.8, 1.0, 1.5])
 
 
-def test_a_drone_an_actor_is_about_to_reach_is_planned_first_or_escapes(monkeypatch):
+def test_a_drone_an_actor_is_about_to_reach_is_planned_first_or_gets_away(monkeypatch):
     from dataclasses import replace
 
     from filmplan.generate import random_scene
@@ -607,10 +612,16 @@ def test_a_drone_an_actor_is_about_to_reach_is_planned_first_or_escapes(monkeypa
     assert m["collisions"] == 0 and m["certificate"]["ok"]
     assert "escape" not in m["trajectory_sources"]  # planned first, it needs no escape
     # Planned last, the drones before it leave it no flight; holding it at its start
-    # is unsafe, so it flies its clearest attempt and the others are planned around it.
+    # is unsafe, so it dashes out of the way and the others are planned around it.
     monkeypatch.setattr(
         FlightStage, "_by_threat", lambda self, states, *a: list(range(len(states)))
     )
+    m = plan(scene).metrics
+    assert m["collisions"] == 0 and m["certificate"]["ok"]
+    assert m["trajectory_sources"]["dash"] >= 1
+    # Without the dash it flies its clearest failed attempt instead.
+    dash = FlightStage._dash
+    monkeypatch.setattr(FlightStage, "_dash", lambda self, *a: (None, 0, []))
     m = plan(scene).metrics
     assert m["collisions"] == 0 and m["certificate"]["ok"]
     assert m["trajectory_sources"]["escape"] >= 1
@@ -619,3 +630,85 @@ def test_a_drone_an_actor_is_about_to_reach_is_planned_first_or_escapes(monkeypa
     monkeypatch.setattr(FlightStage, "_plan_one", lambda *a: original(*a)[:2] + ([],))
     m = plan(scene).metrics
     assert m["collisions"] > 0 and not m["certificate"]["ok"]
+    # The dash alone gets it out.
+    monkeypatch.setattr(FlightStage, "_dash", dash)
+    m = plan(scene).metrics
+    assert m["collisions"] == 0 and m["trajectory_sources"]["dash"] >= 1
+
+
+def _run_at_scene(max_accel: float) -> dict:
+    """A drone at rest 2 m ahead of an actor running at it along -x at 3.7 m/s (faster
+    than the drone's 2.6 m/s), in the open."""
+    return {
+        "format": "filmplan.scene/1",
+        "name": "run-at",
+        "seed": 0,
+        "map": {"cell_size": 1.0, "rows": ["............"] * 7},
+        "drones": {"starts": [[5.5, 3.5]], "max_speed": 2.6, "max_accel": max_accel},
+        "actors": [{"id": "a1", "waypoints": [[0, 7.5, 3.5], [7.0 / 3.7, 0.5, 3.5]]}],
+        "time": {"duration": 4.0},
+    }
+
+
+def test_a_drone_an_actor_runs_at_dashes_out_of_its_way(monkeypatch):
+    import plancheck
+
+    from filmplan.pipeline import plan
+    from filmplan.planfile import plan_to_dict
+
+    scene = parse_scene(_run_at_scene(5.7), source="run-at")
+    doc = plan_to_dict(plan(scene))
+    m = doc["metrics"]
+    # Its route's dodge is not flyable from rest and holding it is unsafe: it dashes.
+    assert m["trajectory_sources"]["dash"] == 1
+    assert m["collisions"] == 0 and m["certificate"]["ok"]
+    assert plancheck.actor_contacts(doc) == []
+    fd = plancheck.dynamics(doc)
+    assert (fd["speed_violations"], fd["accel_violations"]) == (0, 0)
+    # Without the dash it flies the safest failed attempt and is run over, though a
+    # flight within its bounds could have got clear (plancheck: not unavoidable).
+    monkeypatch.setattr(FlightStage, "_dash", lambda self, *a: (None, 0, []))
+    doc = plan_to_dict(plan(scene))
+    contacts = plancheck.actor_contacts(doc)
+    assert contacts and not any(c["unavoidable"] for c in contacts)
+
+
+def test_a_drone_no_flight_can_save_is_run_over_and_told_so():
+    import plancheck
+
+    from filmplan.pipeline import plan
+    from filmplan.planfile import plan_to_dict
+
+    # At 3 m/s^2 it is at most 0.375 m away when the actor is on its start (0.5 s).
+    doc = plan_to_dict(plan(parse_scene(_run_at_scene(3.0), source="run-at")))
+    assert not doc["metrics"]["certificate"]["ok"]
+    assert doc["metrics"]["trajectory_sources"]["uncertified"] == 1
+    (contact,) = plancheck.actor_contacts(doc)
+    assert contact["unavoidable"] and contact["doomed_at"] == pytest.approx(0.5)
+
+
+def test_an_urgent_drone_asks_for_the_evasive_route_first(monkeypatch):
+    g = FIELD
+    evasive = [g.vertex(i, 2) for i in range(7)] + [g.vertex(6, 2)] * 2  # the top row
+    asked = []
+    original = FlightStage._plan_one
+
+    def plan_one(self, d, t0, steps, ts, route, *rest):
+        asked.append((d, "evasive" if list(route) == evasive else "route"))
+        return original(self, d, t0, steps, ts, route, *rest)
+
+    monkeypatch.setattr(FlightStage, "_plan_one", plan_one)
+    args = _field_args()
+
+    def reroute(d, occupied):
+        return evasive if d == 0 else None
+
+    win = _field_stage().window(*args, reroute=reroute, urgent=[True, False])
+    # Drone 0 flies its evasive route, found first; drone 1 its CBS route, as always.
+    assert asked == [(0, "evasive"), (1, "route")]
+    assert win.flights[0].source == "rerouted" and tuple(win.routes[0]) == tuple(evasive)
+    asked.clear()
+    win = _field_stage().window(*args, reroute=reroute)
+    # Not urgent: its CBS route first, and as it passes, never the evasive one.
+    assert asked[:2] == [(0, "route"), (1, "route")] and (0, "evasive") not in asked
+    assert win.flights[0].source != "rerouted"

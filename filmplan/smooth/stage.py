@@ -41,7 +41,9 @@ for an evasive route (the online loop's: a single-agent search that keeps away f
 cells the actors are in within ``DODGE_STEPS`` steps either side and from the cells of
 the drones accepted so far, :func:`filmplan.simulate.evasive_route`) and tries the same
 attempts on it (``rerouted``). It is what moves a drone out of the way of an actor
-when the CBS route's last-moment dodge is not flyable from its state.
+when the CBS route's last-moment dodge is not flyable from its state. A drone the loop
+marks ``urgent`` (its CBS route has an actor faster than it arrive where the route just
+had it) asks for the evasive route first, and falls back to its CBS route.
 
 A drone for which none passes keeps flying the flight it was given at the previous
 re-plan (``held``): certified then over its own horizon against the same actors, the
@@ -49,16 +51,21 @@ obstacles and every drone of that re-plan, and ending at rest; after its end it 
 Held drones are fixed first: an accepted drone that conflicts with a newly held one is
 re-planned around it. The held flight is certified again now, hover included, against
 the actors and the other held drones. Should that fail (an actor walking into the hover
-spot), the drone flies instead the safest of its attempts that were flyable but failed
-their certificate (``escape``: the latest first violation, then the largest clearance),
-when it is safer than the held flight; either is marked ``certified=False`` when it
-fails the re-check, and the plan's certificate and ``trajectory_sources["uncertified"]``
-count it: never silently. At the start every drone rests at its start position, facing
-the actor it films first.
+spot, or running at a drone resting at its start), the drone gets out of the way in a
+straight line if it can (``dash``, :meth:`FlightStage._dash`: from where it is to the
+border of a free box, as fast as the QP's bounds allow, ranked by how long and how far
+a point flying it stays clear of the actors, tracked on a finer spline); else it flies
+the safest of its attempts that were flyable but failed their certificate, dashes
+included (``escape``: the latest first violation, then the largest clearance), when it
+is safer than the held flight. Either is marked ``certified=False`` when it fails the
+re-check, and the plan's certificate and ``trajectory_sources["uncertified"]`` count
+it: never silently. At the start every drone rests at its start position, facing the
+actor it films first.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
@@ -70,7 +77,7 @@ from filmplan.collision import Certificate, ObstacleWorld, certify
 from filmplan.grid import Grid
 from filmplan.smooth.corridors import NoFreeBox, free_box
 from filmplan.smooth.retime import retime
-from filmplan.smooth.track import TrackingWorkspace, sample_points, track_reference
+from filmplan.smooth.track import VERTICAL, TrackingWorkspace, sample_points, track_reference
 from filmplan.spline import PiecewisePolynomial
 
 __all__ = [
@@ -118,6 +125,20 @@ STRETCH = (0.6, 0.3)
 LEAD = 1.0
 #: Tracking weight of the QP [1/s^6].
 TRACK_WEIGHT = 2000.0
+#: Straight flights out of an actor's way (``dash``): directions tried, cells the free
+#: box around the drone's cell may grow per side, and how many of the best-ranked
+#: references the QP tracks.
+DASH_DIRECTIONS, DASH_GROW, DASH_TRIES = 16, 3, 3
+#: Clearance [m] a point flying a dash's reference must keep from the actors' discs to
+#: count as clear: what the QP's flight fell behind its reference when it first got a
+#: drone away from an actor running at it (3 cm).
+DASH_SLACK = 0.03
+#: Share of the QP's speed and acceleration bounds a dash's reference uses: the inner
+#: radius of the QP's octagon (inside the horizontal share of the bound), so it is
+#: feasible in every direction.
+DASH_SHARE = math.sqrt(1.0 - VERTICAL**2) * math.cos(math.pi / 8)
+#: Pieces per step of a dash's spline, and the QP's tracking weight for it [1/s^6].
+DASH_SPLIT, DASH_TRACK_WEIGHT = 4, 2e5
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -132,9 +153,10 @@ class Flight:
     source : str
         ``"qp"``, ``"qp_scp"``, ``"stretched"``, ``"refined"``, ``"rerouted"`` (one of
         those on the evasive route, when none passed on the CBS route), ``"held"`` (the
-        previous flight kept), ``"escape"`` (the safest failed attempt, flown instead
-        of an unsafe held flight) or ``"start"`` (resting at the start, before the first
-        re-plan).
+        previous flight kept), ``"dash"`` (a straight flight out of an actor's way,
+        flown instead of an unsafe held flight), ``"escape"`` (the safest failed
+        attempt, flown instead of an unsafe held flight) or ``"start"`` (resting at the
+        start, before the first re-plan).
     certified : bool
         Whether the flight passed the dynamics check and the certificate.
     """
@@ -209,6 +231,23 @@ def late_schedule(pts: np.ndarray, t0: float, dt: float, cell: float) -> np.ndar
     for i in range(2, len(pts)):
         times[i] = max(t0 + (i - 1) * dt, times[i - 1] + (dt if moved[i - 1] else 0.0))
     return times
+
+
+def _rest_to_rest(length: float, speed: float, accel: float, t: np.ndarray) -> np.ndarray:
+    """Distance [m] covered at times ``t`` [s] (from 0) by the fastest straight move of
+    ``length`` [m] from rest to rest at ``speed`` [m/s] and ``accel`` [m/s^2]."""
+    t = np.asarray(t, dtype=float)
+    v = min(speed, float(np.sqrt(length * accel)))  # peak speed
+    t_acc = v / accel
+    t_cruise = (length - v * t_acc) / v
+    brake = np.clip(t - t_acc - t_cruise, 0.0, t_acc)
+    covered = (
+        0.5 * accel * np.minimum(t, t_acc) ** 2
+        + v * np.clip(t - t_acc, 0.0, t_cruise)
+        + v * brake
+        - 0.5 * accel * brake**2
+    )
+    return np.minimum(covered, length)
 
 
 def _safety(cert: Certificate, radius: float) -> tuple[float, float]:
@@ -302,6 +341,7 @@ class FlightStage:
     dt: float
     refine: str = "repair"
     workspaces: dict[int, TrackingWorkspace] = field(default_factory=dict)
+    dash_workspaces: dict[int, TrackingWorkspace] = field(default_factory=dict)
     _boxes: dict[frozenset[int], tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
 
     # ----------------------------------------------------------------- geometry
@@ -393,6 +433,7 @@ class FlightStage:
         actors_at: Callable[[np.ndarray], np.ndarray],
         actor_radii: np.ndarray,
         reroute: Callable[[int, list[frozenset[int]]], Sequence[int] | None] | None = None,
+        urgent: Sequence[bool] | None = None,
     ) -> Window:
         """Plan and certify every drone's flight for the horizon ``[t0, t0 + steps dt]``.
 
@@ -424,6 +465,10 @@ class FlightStage:
             + 1`` vertices from its cell) that avoids ``occupied[k]``, the cells the
             drones accepted so far are in at step ``k``. Asked for a drone none of whose
             attempts passes on its CBS route, before it is held.
+        urgent : sequence of bool, optional
+            Per drone: whether its CBS route keeps it within reach of an actor faster
+            than it (see :func:`filmplan.simulate.run_online`); such a drone asks for
+            the evasive route first and falls back to its CBS route.
 
         Returns
         -------
@@ -482,11 +527,13 @@ class FlightStage:
             return np.stack([accepted[j][2] for j in sorted(accepted)])
 
         holds: set[int] = set()
+        step_t = t0 + dt * np.arange(steps + 1)
         used_routes = [tuple(int(v) for v in r) for r in routes]
         queue = self._by_threat(states, tc, actors_c, actor_radii)
         while queue:
             d = queue.pop(0)
             flight, route = None, routes[d]
+            flyable: list[PiecewisePolynomial] = []
             if d not in holds:
                 rest = (
                     states[d],
@@ -500,17 +547,31 @@ class FlightStage:
                     timing,
                     status,
                 )
-                flight, used, flyable = self._plan_one(d, t0, steps, ts, route, *rest)
-                solves += used
-                if flight is None and reroute is not None:
-                    occupied = self._occupied([a[0].spline for a in accepted.values()], t0, steps)
-                    alt = reroute(d, occupied)
-                    if alt is not None and tuple(alt) != tuple(route):
-                        flight, used, more = self._plan_one(d, t0, steps, ts, alt, *rest)
+                # A drone whose route an actor faster than it runs over right behind it
+                # tries the evasive route first: it leaves sooner.
+                order = (
+                    ["evasive", "route"]
+                    if urgent is not None and urgent[d]
+                    else ["route", "evasive"]
+                )
+                for way in order:
+                    if way == "route":
+                        flight, used, more = self._plan_one(d, t0, steps, ts, routes[d], *rest)
                         solves += used
                         flyable += more
-                        if flight is not None:
-                            flight, route = replace(flight, source="rerouted"), alt
+                    elif reroute is not None:
+                        occupied = self._occupied(
+                            [a[0].spline for a in accepted.values()], t0, steps
+                        )
+                        alt = reroute(d, occupied)
+                        if alt is not None and tuple(alt) != tuple(routes[d]):
+                            flight, used, more = self._plan_one(d, t0, steps, ts, alt, *rest)
+                            solves += used
+                            flyable += more
+                            if flight is not None:
+                                flight, route = replace(flight, source="rerouted"), alt
+                    if flight is not None:
+                        break
             used_routes[d] = tuple(int(v) for v in route)
             if flight is None:
                 holds.add(d)
@@ -521,10 +582,32 @@ class FlightStage:
                 flight = Flight(
                     spline=spline, source="held", certified=cert is not None and cert.ok
                 )
+                if not flight.certified:
+                    # The held flight is unsafe: get out of the way in a straight line,
+                    # else fly the safest flyable attempt, when it is safer than holding.
+                    # Like the held flight they are checked against the held drones; the
+                    # accepted ones are re-planned below.
+                    dash, used, more = self._dash(
+                        d,
+                        t0,
+                        steps,
+                        tc,
+                        states[d],
+                        int(look_at[d]),
+                        actors_at,
+                        actors_c,
+                        actor_radii,
+                        [accepted[j][0].spline for j in sorted(accepted)],
+                        partial(check, d, accepted=holds_only),
+                        timing,
+                        status,
+                    )
+                    solves += used
+                    flyable += more
+                    if dash is not None:
+                        flight = dash
+                        used_routes[d] = tuple(self._cells(dash.spline(step_t)[:, :2]))
                 if not flight.certified and flyable:
-                    # The held flight is unsafe: fly the safest flyable attempt instead,
-                    # when it is safer than holding. Like the held flight it is checked
-                    # against the held drones; the accepted ones are re-planned below.
                     runs = [(check(d, f, holds_only), f) for f in flyable]
                     run, best = max(runs, key=lambda cf: _safety(cf[0], self.radius))
                     if cert is None or _safety(run, self.radius) > _safety(cert, self.radius):
@@ -709,6 +792,170 @@ class FlightStage:
                 flyable.append(spline)
                 continue
             return Flight(spline=spline, source=source), solves, []
+        return None, solves, flyable
+
+    def _dash(
+        self,
+        d: int,
+        t0: float,
+        steps: int,
+        tc: np.ndarray,
+        state: np.ndarray,
+        look_at: int,
+        actors_at: Callable[[np.ndarray], np.ndarray],
+        actors_c: np.ndarray,
+        actor_radii: np.ndarray,
+        others: list[PiecewisePolynomial],
+        check: Callable[[PiecewisePolynomial], Certificate],
+        timing: dict,
+        status: dict,
+    ) -> tuple[Flight | None, int, list[PiecewisePolynomial]]:
+        """A straight flight out of the actors' way (``dash``), or None; the QP solves
+        made; and the dashes that were flyable but failed their certificate.
+
+        In each of ``DASH_DIRECTIONS`` directions the reference runs from the drone's
+        position to the border of a free box, or half-way: of the boxes grown (by up
+        to ``DASH_GROW`` cells a side) from the drone's cell and a cell 1 to
+        ``DASH_GROW`` cells ahead, the one reaching furthest that way; one box for all
+        samples, so every chord stays in free space. It goes as fast as the QP's
+        bounds let a point go from rest to rest (``DASH_SHARE`` of them), level, then
+        holds still. A point flying it is scored by how long it stays ``DASH_SLACK``
+        clear of the actors' discs (the next re-plan can move it again), then by its
+        smallest clearance until then; the ranking, not half-planes, keeps a dash off
+        the actors (with this tracking weight, half-planes to an actor that close made
+        OSQP stall). The QP tracks the best reference of each of the ``DASH_TRIES``
+        best directions, with half-planes to the other drones, on pieces
+        ``DASH_SPLIT`` to a step and with ``DASH_TRACK_WEIGHT``: a drone at rest 2 m
+        ahead of an actor walking at it at 3.7 m/s fell 0.31 m behind its dash with
+        the stage's usual weight, 0.14 m with one piece a step, 0.03 m with both, and
+        only then cleared the actor.
+        """
+        grid, split = self.grid, DASH_SPLIT
+        p0 = state[0, :2]
+        own = grid.vertex(*grid.cell_of(float(p0[0]), float(p0[1])))
+        i0, j0 = grid.cell(own)
+        angles = 2.0 * np.pi * np.arange(DASH_DIRECTIONS) / DASH_DIRECTIONS
+        dirs = np.column_stack([np.cos(angles), np.sin(angles)])
+        boxes: dict[frozenset[int], tuple[np.ndarray, np.ndarray] | None] = {}
+
+        def box(cells: frozenset[int]) -> tuple[np.ndarray, np.ndarray] | None:
+            if cells not in boxes:
+                try:
+                    lo, hi = free_box(
+                        grid, set(cells), self.radius + BOX_MARGIN, max_grow=DASH_GROW
+                    )
+                    boxes[cells] = (np.minimum(lo, p0), np.maximum(hi, p0))
+                except NoFreeBox:
+                    boxes[cells] = None
+            return boxes[cells]
+
+        def room(e: np.ndarray, b: tuple[np.ndarray, np.ndarray]) -> float:
+            """How far [m] the box ``b`` reaches from the drone along ``e``."""
+            out = np.inf
+            for c in (0, 1):
+                if e[c] > 1e-12:
+                    out = min(out, (b[1][c] - p0[c]) / e[c])
+                elif e[c] < -1e-12:
+                    out = min(out, (b[0][c] - p0[c]) / e[c])
+            return float(out)
+
+        # Per direction the box that reaches furthest along it: the free box grown from
+        # the drone's cell and a cell 1 to DASH_GROW cells ahead, or from its cell alone.
+        lanes = []
+        for e in dirs:
+            best: tuple[float, tuple[np.ndarray, np.ndarray]] | None = None
+            for r in range(DASH_GROW, -1, -1):
+                i, j = i0 + round(r * e[0]), j0 + round(r * e[1])
+                if not grid.in_bounds(i, j):
+                    continue
+                b = box(frozenset({own, grid.vertex(i, j)}))
+                if b is not None and (best is None or room(e, b) > best[0]):
+                    best = (room(e, b), b)
+            lanes.append(best)
+        if all(lane is None for lane in lanes):
+            return None, 0, []  # the drone's centre is in a blocked cell: nothing to fly
+        speed = DASH_SHARE * QP_SPEED * self.max_speed
+        accel = DASH_SHARE * QP_ACCEL * self.max_accel
+        need = np.asarray(actor_radii, dtype=float)[:, None] + self.radius + DASH_SLACK
+        cands = []
+        for n, (e, lane) in enumerate(zip(dirs, lanes, strict=True)):
+            if lane is None:
+                continue
+            for share in (1.0, 0.5):
+                length = lane[0] * share
+                if length < 1e-6:
+                    continue
+                q = p0 + _rest_to_rest(length, speed, accel, tc - t0)[:, None] * e
+                gap = (np.linalg.norm(actors_c - q[None], axis=-1) - need).min(
+                    axis=0, initial=np.inf
+                )
+                hit = np.flatnonzero(gap < 0.0)
+                until = float(tc[hit[0]]) if hit.size else np.inf
+                clear = (
+                    float(gap[: hit[0]].min(initial=np.inf))
+                    if hit.size
+                    else float(gap.min(initial=np.inf))
+                )
+                # Clear longest first (the next re-plan can move it again), then widest.
+                cands.append((-until, -clear, n, share, length))
+        cands.sort()
+        picked: list[tuple[int, float]] = []  # the best length of the best directions
+        for _, _, n, _, length in cands:
+            if len(picked) < DASH_TRIES and all(n != k for k, _ in picked):
+                picked.append((n, length))
+        fine = self.dt / split
+        ts = t0 + fine * (np.arange(steps * split)[:, None] + sample_points(SAMPLES)[None, :])
+        actors_s = np.asarray(actors_at(ts))
+        others_xy = (
+            np.stack([sp(ts.ravel())[:, :2].reshape(ts.shape + (2,)) for sp in others])
+            if others
+            else np.zeros((0,) + ts.shape + (2,))
+        )
+        ws = self.dash_workspaces.setdefault(d, TrackingWorkspace())
+        solves = 0
+        flyable: list[PiecewisePolynomial] = []
+        for n, length in picked:
+            lane = lanes[n]
+            assert lane is not None
+            box_lo = np.broadcast_to(lane[1][0], ts.shape + (2,))
+            box_hi = np.broadcast_to(lane[1][1], ts.shape + (2,))
+            xy = p0 + _rest_to_rest(length, speed, accel, ts - t0)[..., None] * dirs[n]
+            ref = np.concatenate(
+                [
+                    xy,
+                    np.full(ts.shape + (1,), state[0, 2]),
+                    self._yaw(xy, state, look_at, actors_s)[..., None],
+                ],
+                axis=-1,
+            )
+            hp = self._halfplanes(xy, others_xy, actors_s[:0], actor_radii[:0])
+            c0 = time.perf_counter()
+            res = track_reference(
+                t0,
+                fine,
+                ref,
+                box_lo,
+                box_hi,
+                state,
+                altitude=self.altitude,
+                max_speed=self.max_speed * QP_SPEED,
+                max_accel=self.max_accel * QP_ACCEL,
+                max_yaw_rate=self.max_yaw_rate,
+                halfplanes=hp,
+                track_weight=DASH_TRACK_WEIGHT,
+                workspace=ws,
+            )
+            timing["qp"] += time.perf_counter() - c0
+            status[res.status] = status.get(res.status, 0) + 1
+            solves += 1
+            spline = res.spline
+            if spline is None:
+                continue
+            if not dynamics_ok(spline, self.max_speed, self.max_accel, self.altitude):
+                continue
+            if check(spline).ok:
+                return Flight(spline=spline, source="dash"), solves, flyable
+            flyable.append(spline)
         return None, solves, flyable
 
     def _solve(
