@@ -147,6 +147,33 @@ def test_an_agent_resting_on_its_goal_makes_way_through_a_corridor():
     assert plain.status == "node_limit"  # the defect, measured: the swap is what fixes it
 
 
+def test_the_swap_sees_a_vertex_an_actor_holds_for_good_as_a_wall():
+    # Found by benchmarks/solver_claims.py (claim_draw(1670, True)): an actor parks on
+    # (0, 4) for good; PIBT's swap walked corridors through it as if it were free, and
+    # two agents traded places forever, LaCAM not solving in 1,000,000 expansions. With
+    # the cell a wall the same agents need 20.
+    grid = Grid.from_rows([".....@", "@@.@..", "@@@@..", "..@...", "....@@"])
+    starts, goals = [2, 17, 3, 10, 27], [[26], [8], [27], [19], [25]]
+    parked = GridEnvironment(grid, starts, goals, blocked_vertices=[frozenset({24})])
+    wall = GridEnvironment(Grid.from_rows([*grid_rows_without(24, grid)]), starts, goals)
+    for seed in range(3):
+        r = solve_lacam(parked, time_limit=None, node_limit=LACAM_BUDGET, seed=seed)
+        check_moving_solved(grid, parked, r, [frozenset({24})], ())
+        walled = solve_lacam(wall, time_limit=None, node_limit=LACAM_BUDGET, seed=seed)
+        assert r.stats.nodes_expanded == walled.stats.nodes_expanded
+
+
+def grid_rows_without(v: int, grid: Grid) -> list[str]:
+    """The rows of ``grid`` with vertex ``v`` blocked."""
+    i, j = grid.cell(v)
+    rows = [
+        "".join("@" if grid.blocked[jj, ii] else "." for ii in range(grid.width))
+        for jj in range(grid.height)
+    ]
+    rows[j] = rows[j][:i] + "@" + rows[j][i + 1 :]
+    return rows
+
+
 def test_corridor_swap_uses_the_side_pocket():
     grid = Grid.from_rows(["@.@", "..."])
     env = GridEnvironment(grid, starts=[3, 5], goals=[[5], [3]])

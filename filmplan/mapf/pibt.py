@@ -283,7 +283,8 @@ class PIBTStepper:
         "_dead_next",
         "_swap",
         "_nbrs",
-        "_pinned",
+        "_walks",
+        "_goal_of",
     )
 
     def __init__(
@@ -299,11 +300,15 @@ class PIBTStepper:
         # Candidate moves of each vertex, waiting first (an environment may list the
         # wait among its neighbours too; keep it once).
         self._cands = [(v, *(w for w in env.neighbours(v) if w != v)) for v in range(nv)]
-        self._nbrs = [c[1:] for c in self._cands]
         self._swap = swap
-        # Dead-end vertices that are some agent's goal: an agent resting there needs not
-        # move, so the swap's corridor walk treats it as a wall (Okumura 2023).
-        self._pinned = {g: a for a, g in enumerate(goals) if len(self._nbrs[g]) == 1}
+        #: Neighbours the swap's corridor walks see: the static ones, or in a world
+        #: with moving obstacles those legal at the step being planned (a vertex blocked
+        #: for good is a wall, not a way out), one table per capped step.
+        self._nbrs = [c[1:] for c in self._cands]
+        self._walks: dict[int, list[tuple[int, ...]]] = {}
+        # Agents by final goal: one resting on its goal in a dead end needs not move, so
+        # the swap's corridor walk treats it as a wall (Okumura 2023).
+        self._goal_of = {g: a for a, g in enumerate(goals)}
         self._dist = dist
         self._n = len(goals)
         self._occ_now = [-1] * nv
@@ -481,11 +486,20 @@ class PIBTStepper:
         return -1
 
     def _blocks_walk(self, u: int, behind: int) -> bool:
-        # ``behind`` is where the walk comes from; a pinned agent on its dead end stays.
+        # ``behind`` is where the walk comes from; an agent resting on its goal at a
+        # dead end stays.
         if u == behind:
             return True
-        a = self._pinned.get(u, -1)
-        return a != -1 and self._occ_now[u] == a
+        a = self._occ_now[u]
+        return a != -1 and len(self._nbrs[u]) == 1 and self._goal_of.get(u) == a
+
+    def _walk_layer(self, kc: int) -> list[tuple[int, ...]]:
+        """Neighbours legal from capped step ``kc`` (the wait left out)."""
+        layer = self._walks.get(kc)
+        if layer is None:
+            layer = [tuple(u for u in moves if u != v) for v, moves in enumerate(self.legal(kc))]
+            self._walks[kc] = layer
+        return layer
 
     def _swap_required(self, pusher: int, puller: int, v_pusher: int, v_puller: int) -> bool:
         """Whether pushing ``puller`` ahead (towards the pusher's goal) along the
@@ -561,6 +575,8 @@ class PIBTStepper:
         if moving:
             kc = min(k, self._obs_last)
             cands = self.legal(kc)
+            if self._swap:
+                self._nbrs = self._walk_layer(kc)
             cached = self._dead_next.get(kc)
             if cached is None:
                 nxt = min(kc + 1, self._obs_last)
