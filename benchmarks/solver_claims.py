@@ -14,10 +14,12 @@ state budget):
   draw the joint search proves infeasible.
 - ``ecbs/eecbs bounded``: a ``solved`` answer is valid, costs at most ``w`` times the
   optimum, and its lower bound is at most the optimum.
-- ``lacam complete``: LaCAM solves every draw CBS solves (within its node budget), its
-  answers are valid and cost at least the optimum, and it says ``infeasible`` exactly
-  when the joint breadth-first search does (checked whenever LaCAM says infeasible or
-  runs out of budget).
+- ``lacam complete``: LaCAM solves every feasible draw (with a small node budget, and a
+  large one for a feasible draw the small one did not suffice for), its answers are
+  valid and cost at least the optimum, it never says ``infeasible`` on a feasible draw,
+  and on a draw the joint breadth-first search proves infeasible it says so or runs
+  out of its budget (reported apart: a proof of infeasibility costs LaCAM every
+  successor of every reachable configuration).
 - ``lacam* optimal``: a LaCAM* answer it calls ``optimal`` is valid and equals the
   optimum (joint A*, or CBS's).
 - ``pibt / prioritized valid``: PIBT's ``solved`` paths and prioritized planning's safe
@@ -32,12 +34,13 @@ and world kind (reproduce it with ``claim_draw(seed, moving)``).
 Usage::
 
     python benchmarks/solver_claims.py --draws 100000 --workers 2 \\
-        --out results/solver_claims/README.md
+        --store /tmp/claims.jsonl --out results/solver_claims/README.md
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import multiprocessing as mp
 import shlex
 import sys
@@ -80,9 +83,10 @@ BUDGETS = {
     "cbs": 200,
     "ecbs": 200,
     "lacam": 20_000,
+    "lacam, feasible": 500_000,
     "lacam*": 3_000,
     "pibt": 300,
-    "bfs": 200_000,
+    "bfs": 50_000,
     "brute": 100_000,
 }
 W = 1.2
@@ -137,6 +141,7 @@ def check_draw(seed: int, moving: bool, brute_agents: int) -> dict | None:
 
     cbs = solve_cbs(env, node_limit=BUDGETS["cbs"], time_limit=None)
     out["cbs_nodes"] = cbs.stats.nodes_expanded if cbs.status == "optimal" else -1
+    out["cbs_status"] = cbs.status
     lacam = solve_lacam(env, node_limit=BUDGETS["lacam"], time_limit=None)
     star = solve_lacam(env, anytime=True, node_limit=BUDGETS["lacam*"], time_limit=None)
     bounded = {
@@ -192,6 +197,10 @@ def check_draw(seed: int, moving: bool, brute_agents: int) -> dict | None:
         except OracleBudget:
             pass
     cheapest = min((r.soc for r in answers), default=None)
+    if lacam.status == "node_limit" and feasible:
+        # A feasible draw LaCAM has not solved yet: the large budget.
+        out["lacam_second"] = True
+        lacam = solve_lacam(env, node_limit=BUDGETS["lacam, feasible"], time_limit=None)
 
     # CBS: optimal means valid, the optimum, and no dearer than any valid answer.
     claim = "cbs optimal"
@@ -252,7 +261,10 @@ def check_draw(seed: int, moving: bool, brute_agents: int) -> dict | None:
         if lacam.status == "infeasible" and feasible:
             fail(claim, "infeasible, but the draw has a plan")
         elif lacam.status == "node_limit" and feasible:
-            fail(claim, f"no solution within {BUDGETS['lacam']} expansions on a feasible draw")
+            fail(
+                claim,
+                f"no solution within {BUDGETS['lacam, feasible']} expansions on a feasible draw",
+            )
         elif lacam.status == "node_limit":
             # Proving infeasibility takes LaCAM every successor of every reachable
             # configuration through its constraint trees: more than its budget here.
@@ -303,39 +315,97 @@ def _excused(error: str, r) -> bool:
     return bool(agents & set(r.unsafe_agents))
 
 
-def _work(args: tuple[int, int, bool, int]) -> list[dict]:
-    lo, hi, moving, brute_agents = args
+def _work(args: tuple[list[int], bool, int]) -> list[dict]:
+    seeds, moving, brute_agents = args
     rows = []
-    for seed in range(lo, hi):
+    for seed in seeds:
+        t0 = time.perf_counter()
         row = check_draw(seed, moving, brute_agents)
         if row is not None:
+            row["seconds"] = time.perf_counter() - t0
             rows.append(row)
     return rows
 
 
-def run(draws: int, workers: int, brute_agents: int, first_seed: int) -> tuple[list[dict], float]:
-    t0 = time.perf_counter()
-    half = draws // 2
-    chunk = 200
+def _seeds(draws: int, first_seed: int) -> dict[bool, list[int]]:
+    """Per world kind, the first seeds from ``first_seed`` that give a draw (half the
+    draws static, half time-augmented)."""
+    out: dict[bool, list[int]] = {}
+    for moving, n in ((False, draws - draws // 2), (True, draws // 2)):
+        seeds: list[int] = []
+        s = first_seed
+        while len(seeds) < n:
+            if claim_draw(s, moving) is not None:
+                seeds.append(s)
+            s += 1
+        out[moving] = seeds
+    return out
+
+
+def _load(store: Path | None) -> list[dict]:
+    if store is None or not store.is_file():
+        return []
+    rows = []
+    for line in store.read_text().splitlines():
+        row = json.loads(line)
+        for key in ("checked", "undecided", "budget"):
+            row[key] = Counter(row[key])
+        row["failures"] = [tuple(f) for f in row["failures"]]
+        rows.append(row)
+    return rows
+
+
+def run(
+    draws: int, workers: int, brute_agents: int, first_seed: int, store: Path | None
+) -> list[dict]:
+    """Check every draw not in ``store`` yet (each finished one appended to it, so an
+    interrupted run resumes where it stopped); all rows."""
+    rows = _load(store)
+    done = {(r["moving"], r["seed"]) for r in rows}
+    chunk = 100
+    todo = {
+        moving: [x for x in seeds if (moving, x) not in done]
+        for moving, seeds in _seeds(draws, first_seed).items()
+    }
+    # Static and time-augmented chunks alternate, so a run stopped early has both kinds.
     jobs = [
-        (s, min(s + chunk, first_seed + n), moving, brute_agents)
-        for moving, n in ((False, draws - half), (True, half))
-        for s in range(first_seed, first_seed + n, chunk)
+        (todo[moving][i : i + chunk], moving, brute_agents)
+        for i in range(0, max(map(len, todo.values())), chunk)
+        for moving in (False, True)
+        if todo[moving][i : i + chunk]
     ]
-    rows: list[dict] = []
-    if workers <= 1:
-        for job in jobs:
-            rows += _work(job)
-    else:
-        with mp.Pool(workers) as pool:
-            for part in pool.imap_unordered(_work, jobs):
-                rows += part
-                print(f"  {len(rows)} draws done, {time.perf_counter() - t0:.0f} s", flush=True)
-    return rows, time.perf_counter() - t0
+    t0 = time.perf_counter()
+    out = store.open("a") if store is not None else None
+
+    def keep(part: list[dict]) -> None:
+        rows.extend(part)
+        if out is not None:
+            for r in part:
+                out.write(json.dumps(r) + "\n")
+            out.flush()
+        print(f"  {len(rows)} draws done, {time.perf_counter() - t0:.0f} s", flush=True)
+
+    try:
+        if workers <= 1:
+            for job in jobs:
+                keep(_work(job))
+        else:
+            with mp.Pool(workers) as pool:
+                for part in pool.imap_unordered(_work, jobs):
+                    keep(part)
+    finally:
+        if out is not None:
+            out.close()
+    return rows
 
 
-def report(rows: list[dict], seconds: float, command: str) -> str:
-    lines = [f"Made by `{command}` on the 2-core machine in {seconds / 60:.1f} min.", ""]
+def report(rows: list[dict], command: str, workers: int) -> str:
+    seconds = sum(r["seconds"] for r in rows)
+    lines = [
+        f"Made by `{command}` on the 2-core machine: {seconds / 3600:.1f} h of checking "
+        f"({seconds / max(len(rows), 1):.2f} s a draw) in {workers} processes.",
+        "",
+    ]
     for title, sel in (("static", False), ("time-augmented", True), ("all", None)):
         part = [r for r in rows if sel is None or r["moving"] == sel]
         lines += [f"## {title} worlds: {len(part)} draws", ""]
@@ -362,7 +432,7 @@ def report(rows: list[dict], seconds: float, command: str) -> str:
     lines += [
         "",
         f"Draws that needed a CBS split: {split} of {len(rows)} ({split / max(len(rows), 1):.1%}); "
-        f"CBS stopped by its budget on {sum(r['cbs_nodes'] < 0 for r in rows)}.",
+        f"CBS stopped by its budget on {sum(r['cbs_status'] == 'node_limit' for r in rows)}.",
         "",
     ]
     ratios = np.array([r["lacam_ratio"] for r in rows if "lacam_ratio" in r])
@@ -378,6 +448,12 @@ def report(rows: list[dict], seconds: float, command: str) -> str:
             f"| {ratios.max():.3f} | {excess.mean():.2f} |",
             "",
         ]
+    second = sum(r.get("lacam_second", False) for r in rows)
+    lines += [
+        f"LaCAM needed more than {BUDGETS['lacam']} expansions (then got "
+        f"{BUDGETS['lacam, feasible']}) on {second} feasible draws.",
+        "",
+    ]
     by_agents = Counter(r["agents"] for r in rows)
     done = Counter(r["agents"] for r in rows if r["star_done"])
     lines += [
@@ -409,12 +485,15 @@ def main(argv: list[str] | None = None) -> int:
         help="run the joint A* on draws with at most this many agents",
     )
     ap.add_argument("--out", type=Path)
+    ap.add_argument(
+        "--store", type=Path, help="JSON lines of finished draws (appended; a rerun resumes)"
+    )
     args = ap.parse_args(argv)
     command = "python benchmarks/solver_claims.py " + shlex.join(
         argv if argv is not None else sys.argv[1:]
     )
-    rows, seconds = run(args.draws, args.workers, args.brute_agents, args.first_seed)
-    text = f"# Solver claims on {len(rows)} random draws\n\n" + report(rows, seconds, command)
+    rows = run(args.draws, args.workers, args.brute_agents, args.first_seed, args.store)
+    text = f"# Solver claims on {len(rows)} random draws\n\n" + report(rows, command, args.workers)
     print(text)
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
