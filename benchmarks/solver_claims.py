@@ -34,7 +34,7 @@ and world kind (reproduce it with ``claim_draw(seed, moving)``).
 Usage::
 
     python benchmarks/solver_claims.py --draws 100000 --workers 2 \\
-        --store /tmp/claims.jsonl --out results/solver_claims/README.md
+        --store claims.jsonl --out results/solver_claims/README.md
 """
 
 from __future__ import annotations
