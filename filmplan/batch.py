@@ -37,6 +37,7 @@ from filmplan import __version__
 from filmplan.errors import BackendError, FilmplanError, SceneError
 from filmplan.scene import (
     PlannerSettings,
+    Scene,
     TimeSettings,
     _Check,
     _fmt,
@@ -63,6 +64,7 @@ __all__ = [
     "load_config",
     "parse_config",
     "run_id",
+    "run_scene",
     "execute",
     "flatten",
     "read_rows",
@@ -513,6 +515,26 @@ def key_row(run: Run) -> dict[str, Any]:
     }
 
 
+def run_scene(run: Run) -> Scene:
+    """The scene a run plans: its scenario's random scene with its seed and settings."""
+    from filmplan.generate import random_scene
+
+    s = run.scenario
+    planner, time = run.method.settings()
+    return random_scene(
+        s.drones,
+        s.actors,
+        s.density,
+        size=s.size,
+        seed=run.seed,
+        actor_speed=s.actor_speed,
+        max_speed=s.max_speed,
+        cell_size=_CELL,
+        planner=planner,
+        time=time,
+    )
+
+
 def execute(run: Run) -> dict[str, Any]:
     """Plan one run and return its row; never raises for a failing plan.
 
@@ -529,27 +551,12 @@ def execute(run: Run) -> dict[str, Any]:
         for a failed run), ``filmplan_version`` and ``wall_time_s`` [s] (scene
         generation plus planning).
     """
-    from filmplan.generate import random_scene
     from filmplan.pipeline import plan
 
     start = _time.perf_counter()
     row = key_row(run)
-    s = run.scenario
     try:
-        planner, time = run.method.settings()
-        scene = random_scene(
-            s.drones,
-            s.actors,
-            s.density,
-            size=s.size,
-            seed=run.seed,
-            actor_speed=s.actor_speed,
-            max_speed=s.max_speed,
-            cell_size=_CELL,
-            planner=planner,
-            time=time,
-        )
-        metrics = dict(plan(scene).metrics)
+        metrics = dict(plan(run_scene(run)).metrics)
     except Exception as exc:  # a failed run is a row, not the end of the batch
         row.update(status="error", error_type=type(exc).__name__, error=_one_line(exc))
     else:
