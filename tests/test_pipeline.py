@@ -119,19 +119,20 @@ def test_random_small_worlds_give_valid_plans(drones, actors, density, actor_spe
     assert doc["metrics"]["collisions"] == 0
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="a drone at rest in a one-cell dead-end corridor that an actor at 2.5 m/s "
-    "(the drone: 2 m/s) walks down from 0.8 s: the way out is 2 m along the corridor "
-    "and two turns, which the grid routes schedule at a cell a step from rest; the "
-    "flights fall behind them and the actor catches the drone at 3.2 s. plancheck's "
-    "rule (obstacles ignored) counts the contact as a planner failure",
-)
 def test_a_drone_in_a_dead_end_corridor_gets_out_before_a_faster_actor_comes():
+    # The drone rests in a one-cell dead-end corridor that an actor at 2.5 m/s (the
+    # drone: 2 m/s) walks down from 0.8 s; the way out is 2 m along the corridor and
+    # two turns. Only a reference near the full bounds gets it out in time: it is
+    # urgent, and its route's boxes follow the fast reference.
     sc = random_scene(1, 3, 0.2, size=12, seed=784, actor_speed=2.5, safe_starts=False)
     sc = replace(sc, time=replace(sc.time, duration=8.0))
     doc = plan_to_dict(plan(sc))
     assert plancheck.actor_contacts(doc) == []
+    assert doc["metrics"]["collisions"] == 0 and doc["metrics"]["certificate"]["ok"]
+    sources = doc["metrics"]["trajectory_sources"]
+    assert sources.get("uncertified", 0) == 0 and "held" not in sources
+    fd = plancheck.dynamics(doc)
+    assert (fd["speed_violations"], fd["accel_violations"]) == (0, 0)
 
 
 # --------------------------------------------------------------------------- dynamics

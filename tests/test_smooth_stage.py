@@ -322,11 +322,11 @@ def test_held_drones_are_fixed_first(monkeypatch):
     planned = []
     original = FlightStage._plan_one
 
-    def plan_one(self, d, *rest):
+    def plan_one(self, d, *rest, **kw):
         planned.append(d)
         if d == 1:
             return None, 0, []  # drone 1 cannot get a new flight: it holds its hover
-        return original(self, d, *rest)
+        return original(self, d, *rest, **kw)
 
     monkeypatch.setattr(FlightStage, "_plan_one", plan_one)
     args = _field_args()
@@ -627,7 +627,7 @@ def test_a_drone_an_actor_is_about_to_reach_is_planned_first_or_gets_away(monkey
     assert m["trajectory_sources"]["escape"] >= 1
     # Without either, it is held at its start and run over.
     original = FlightStage._plan_one
-    monkeypatch.setattr(FlightStage, "_plan_one", lambda *a: original(*a)[:2] + ([],))
+    monkeypatch.setattr(FlightStage, "_plan_one", lambda *a, **kw: original(*a, **kw)[:2] + ([],))
     m = plan(scene).metrics
     assert m["collisions"] > 0 and not m["certificate"]["ok"]
     # The dash alone gets it out.
@@ -693,9 +693,9 @@ def test_an_urgent_drone_asks_for_the_evasive_route_first(monkeypatch):
     asked = []
     original = FlightStage._plan_one
 
-    def plan_one(self, d, t0, steps, ts, route, *rest):
+    def plan_one(self, d, t0, steps, ts, route, *rest, **kw):
         asked.append((d, "evasive" if list(route) == evasive else "route"))
-        return original(self, d, t0, steps, ts, route, *rest)
+        return original(self, d, t0, steps, ts, route, *rest, **kw)
 
     monkeypatch.setattr(FlightStage, "_plan_one", plan_one)
     args = _field_args()
@@ -712,3 +712,23 @@ def test_an_urgent_drone_asks_for_the_evasive_route_first(monkeypatch):
     # Not urgent: its CBS route first, and as it passes, never the evasive one.
     assert asked[:2] == [(0, "route"), (1, "route")] and (0, "evasive") not in asked
     assert win.flights[0].source != "rerouted"
+
+
+def test_an_urgent_drone_tries_a_reference_at_the_full_bounds_before_slower_ones(monkeypatch):
+    paces = []
+    original = stage_mod.retime
+
+    def retime(*args, speed, accel, **kwargs):
+        paces.append((round(speed / 2.0, 6), round(accel / 3.0, 6)))
+        return original(*args, speed=speed, accel=accel, **kwargs)
+
+    monkeypatch.setattr(stage_mod, "retime", retime)
+    # No QP solves: every attempt of both drones is made, and both are held.
+    monkeypatch.setattr(FlightStage, "_solve", lambda self, *a: None)
+    win = _field_stage().window(*_field_args(), urgent=[True, False])
+    assert [f.source for f in win.flights] == ["held", "held"]
+    usual = (stage_mod.REF_SPEED, stage_mod.REF_ACCEL)
+    slower = [(round(f * stage_mod.REF_SPEED, 6), stage_mod.REF_ACCEL) for f in stage_mod.STRETCH]
+    fast = tuple(round(x, 6) for x in stage_mod.FAST)
+    assert fast[0] < 1.0 and fast[1] > stage_mod.REF_ACCEL
+    assert paces == [usual, fast, *slower, usual, *slower]

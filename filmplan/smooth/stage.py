@@ -14,7 +14,10 @@ drone, in turn, it tries
    to the drones accepted before it and to the actors near its reference;
 2. ``qp_scp``: once more, the half-planes linearised at the first solution (or, when
    that was infeasible, at the flight that ignores the others) instead of at the
-   reference: one step of sequential convex programming;
+   reference: one step of sequential convex programming; for an ``urgent`` drone
+   (below) both once more with a fast reference (``FAST``: retimed from the drone's
+   state at the most of its bounds the QP can follow in every direction, tracked as
+   it is, its boxes following it), before anything slower;
 3. ``stretched``: the same with slower references (``STRETCH``: time stretch), which
    lets a drone fall in behind a slower one or wait for an actor to pass;
 4. ``refined``: the casadi/Ipopt refinement (:mod:`filmplan.smooth.refine`) with the exact
@@ -43,7 +46,10 @@ the drones accepted so far, :func:`filmplan.simulate.evasive_route`) and tries t
 attempts on it (``rerouted``). It is what moves a drone out of the way of an actor
 when the CBS route's last-moment dodge is not flyable from its state. A drone the loop
 marks ``urgent`` (its CBS route has an actor faster than it arrive where the route just
-had it) asks for the evasive route first, and falls back to its CBS route.
+had it) asks for the evasive route first, and falls back to its CBS route. The usual
+reference (``REF_SPEED``, ``REF_ACCEL``) is too slow for such a drone to outrun the
+actor, and as the boxes follow the reference they hold the flight behind it however
+closely the QP tracks the schedule: hence the fast reference.
 
 A drone for which none passes keeps flying the flight it was given at the previous
 re-plan (``held``): certified then over its own horizon against the same actors, the
@@ -82,6 +88,7 @@ from filmplan.spline import PiecewisePolynomial
 
 __all__ = [
     "CERT_DT",
+    "FAST",
     "Flight",
     "FlightStage",
     "Window",
@@ -137,6 +144,11 @@ DASH_SLACK = 0.03
 #: radius of the QP's octagon (inside the horizontal share of the bound), so it is
 #: feasible in every direction.
 DASH_SHARE = math.sqrt(1.0 - VERTICAL**2) * math.cos(math.pi / 8)
+#: Shares of the drone's bounds (speed, acceleration) of the reference an urgent drone
+#: tries before the slower ones: a dash's, the most the QP can follow in every
+#: direction. The usual shares leave a drone at rest in a corridor too slow to outrun
+#: an actor faster than it, and boxes that follow them keep it behind.
+FAST = (DASH_SHARE * QP_SPEED, DASH_SHARE * QP_ACCEL)
 #: Pieces per step of a dash's spline, and the QP's tracking weight for it [1/s^6].
 DASH_SPLIT, DASH_TRACK_WEIGHT = 4, 2e5
 
@@ -549,14 +561,13 @@ class FlightStage:
                 )
                 # A drone whose route an actor faster than it runs over right behind it
                 # tries the evasive route first: it leaves sooner.
-                order = (
-                    ["evasive", "route"]
-                    if urgent is not None and urgent[d]
-                    else ["route", "evasive"]
-                )
+                fast = urgent is not None and bool(urgent[d])
+                order = ["evasive", "route"] if fast else ["route", "evasive"]
                 for way in order:
                     if way == "route":
-                        flight, used, more = self._plan_one(d, t0, steps, ts, routes[d], *rest)
+                        flight, used, more = self._plan_one(
+                            d, t0, steps, ts, routes[d], *rest, fast=fast
+                        )
                         solves += used
                         flyable += more
                     elif reroute is not None:
@@ -565,7 +576,9 @@ class FlightStage:
                         )
                         alt = reroute(d, occupied)
                         if alt is not None and tuple(alt) != tuple(routes[d]):
-                            flight, used, more = self._plan_one(d, t0, steps, ts, alt, *rest)
+                            flight, used, more = self._plan_one(
+                                d, t0, steps, ts, alt, *rest, fast=fast
+                            )
                             solves += used
                             flyable += more
                             if flight is not None:
@@ -679,10 +692,15 @@ class FlightStage:
         check: Callable[[PiecewisePolynomial], Certificate],
         timing: dict,
         status: dict,
+        *,
+        fast: bool = False,
     ) -> tuple[Flight | None, int, list[PiecewisePolynomial]]:
         """The first of the attempts (module notes) that passes both checks, or None;
         the QP solves made; and the attempts that passed the dynamics check but not the
-        certificate (with the flight that ignores the other drones), for an escape."""
+        certificate (with the flight that ignores the other drones), for an escape.
+        With ``fast`` (an urgent drone) ``qp`` and ``qp_scp`` are tried once more, before
+        the slower references, with the reference and its boxes at ``FAST`` shares of
+        the bounds."""
         grid, dt = self.grid, self.dt
         step_t = t0 + dt * np.arange(steps + 1)
         pts = np.array([grid.center(int(v)) for v in route], dtype=float)
@@ -701,29 +719,36 @@ class FlightStage:
         shortcut = self._shortcut(self._cells(pts))
         ws = self.workspaces.setdefault(d, TrackingWorkspace())
         solves = 0
-        attempts = [("qp", 1.0), ("qp_scp", 1.0)] + [("stretched", f) for f in STRETCH]
+        # (source, (speed share, accel share) of the reference); the usual one is
+        # tracked with the route's schedule (LEAD), the others as they are.
+        usual = (REF_SPEED, REF_ACCEL)
+        attempts = [("qp", usual), ("qp_scp", usual)]
+        if fast:
+            attempts += [("qp", FAST), ("qp_scp", FAST)]
+        attempts += [("stretched", (f * REF_SPEED, REF_ACCEL)) for f in STRETCH]
         if self.refine == "always":
-            attempts = [("refined", 1.0)] + attempts
+            attempts = [("refined", usual)] + attempts
         elif self.refine == "repair":
-            attempts = attempts + [("refined", 1.0)]
+            attempts = attempts + [("refined", usual)]
         last: PiecewisePolynomial | None = None
         flyable: list[PiecewisePolynomial] = []
-        boxes: dict[float, tuple[np.ndarray, ...]] = {}
-        for source, slow in attempts:
-            if slow not in boxes:
+        boxes: dict[tuple[float, float], tuple[np.ndarray, ...]] = {}
+        for source, pace in attempts:
+            if pace not in boxes:
+                speed = pace[0] * self.max_speed
                 ref_xy, move = retime(
                     pts,
                     step_t,
                     ts,
-                    speed=slow * REF_SPEED * self.max_speed,
-                    accel=REF_ACCEL * self.max_accel,
-                    start_speed=min(start_speed, slow * REF_SPEED * self.max_speed),
+                    speed=speed,
+                    accel=pace[1] * self.max_accel,
+                    start_speed=min(start_speed, speed),
                     corner_deviation=CORNER_DEVIATION,
                     shortcut=shortcut,
                 )  # (P, S, 2)
                 lo, hi = self.sample_boxes(pts, move, state[0, :2], state[1, :2])
                 track_xy = ref_xy
-                if LEAD > 0.0 and slow == 1.0:
+                if LEAD > 0.0 and pace == usual:
                     sched = np.stack([np.interp(ts, step_t, pts[:, c]) for c in (0, 1)], axis=-1)
                     track_xy = (1.0 - LEAD) * ref_xy + LEAD * sched
                 ref = np.concatenate(
@@ -734,8 +759,10 @@ class FlightStage:
                     ],
                     axis=-1,
                 )
-                boxes[slow] = (ref, lo, hi)
-            ref, lo, hi = boxes[slow]
+                boxes[pace] = (ref, lo, hi)
+            ref, lo, hi = boxes[pace]
+            if source == "qp":
+                last = None  # qp_scp linearises at the flight of its own reference
             if source == "refined":
                 from filmplan.smooth.refine import refine
 
