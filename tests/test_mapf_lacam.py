@@ -11,13 +11,13 @@ LaCAM reports ``"infeasible"`` exactly when no configuration path reaches the go
 from __future__ import annotations
 
 import itertools
-from collections import deque
 from dataclasses import replace
 
 import numpy as np
 import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
+from mapf_oracles import joint_feasible as oracle_feasible
 from test_mapf_properties import KNOWN, brute_force_soc
 from test_mapf_properties import random_instance as moving_instance
 
@@ -52,31 +52,6 @@ def check_solved(grid: Grid, env: GridEnvironment, r) -> None:
     assert r.makespan == max(len(p) for p in r.paths) - 1
     for p, c in zip(r.paths, r.costs, strict=True):
         assert len(p) == c + 1  # cut at the join time
-
-
-# ---------------------------------------------------------------- the oracle
-def joint_feasible(grid: Grid, starts, goals) -> bool:
-    """Whether some sequence of valid joint moves takes every agent to its goal."""
-    moves = [(v, *grid.neighbours(v)) for v in range(grid.n_vertices)]
-    start, goal = tuple(starts), tuple(g[-1] for g in goals)
-    seen = {start}
-    queue = deque([start])
-    while queue:
-        q = queue.popleft()
-        if q == goal:
-            return True
-        for nxt in itertools.product(*(moves[v] for v in q)):
-            if len(set(nxt)) < len(nxt) or nxt in seen:
-                continue
-            if any(
-                q[i] == nxt[j] and q[j] == nxt[i] and q[i] != nxt[i]
-                for i in range(len(q))
-                for j in range(i + 1, len(q))
-            ):
-                continue
-            seen.add(nxt)
-            queue.append(nxt)
-    return False
 
 
 def random_instance(seed: int, max_side: int, max_agents: int):
@@ -463,7 +438,7 @@ def test_lacam_is_complete_on_tiny_worlds(seed):
     grid, starts, goals = inst
     env = GridEnvironment(grid, starts, goals)
     r = solve_lacam(env, time_limit=None)
-    if joint_feasible(grid, starts, goals):
+    if oracle_feasible(grid, starts, goals):
         check_solved(grid, env, r)
     else:
         assert r.status == "infeasible"
@@ -508,6 +483,10 @@ def test_one_pibt_step_never_clashes_and_keeps_the_fixed_moves(seed, strict):
 
 @settings(max_examples=120)
 @given(seed=st.integers(0, 2**32 - 1))
+# Infeasible (two agents must pass each other on a path of cells): LaCAM's proof, every
+# reachable configuration through its constraint trees, takes 92,542 expansions; found
+# by the fuzzing run.
+@example(seed=31429137)
 def test_lacam_solves_whatever_cbs_solves_with_moving_parts(seed):
     inst = moving_instance(seed, max_side=5, max_agents=4)
     if inst is None:
@@ -515,7 +494,10 @@ def test_lacam_solves_whatever_cbs_solves_with_moving_parts(seed):
     grid, starts, goals, bv, be = inst
     env = GridEnvironment(grid, starts, goals, blocked_vertices=bv, blocked_edges=be)
     r = solve_lacam(env, time_limit=None, node_limit=LACAM_BUDGET)
-    assert r.status in ("solved", "infeasible")
+    assert r.status in ("solved", "infeasible", "node_limit")
+    if r.status == "node_limit":
+        # Out of budget only on a draw without a plan (proving that may cost more).
+        assert not oracle_feasible(grid, starts, goals, bv, be, budget=1_000_000)
     if r.status == "solved":
         check_moving_solved(grid, env, r, bv, be)
     cbs = solve_cbs(env, node_limit=200, time_limit=None)
