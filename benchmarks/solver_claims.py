@@ -45,7 +45,7 @@ import multiprocessing as mp
 import shlex
 import sys
 import time
-from collections import Counter
+from collections import Counter, deque
 from pathlib import Path
 
 import numpy as np
@@ -327,21 +327,6 @@ def _work(args: tuple[list[int], bool, int]) -> list[dict]:
     return rows
 
 
-def _seeds(draws: int, first_seed: int) -> dict[bool, list[int]]:
-    """Per world kind, the first seeds from ``first_seed`` that give a draw (half the
-    draws static, half time-augmented)."""
-    out: dict[bool, list[int]] = {}
-    for moving, n in ((False, draws - draws // 2), (True, draws // 2)):
-        seeds: list[int] = []
-        s = first_seed
-        while len(seeds) < n:
-            if claim_draw(s, moving) is not None:
-                seeds.append(s)
-            s += 1
-        out[moving] = seeds
-    return out
-
-
 def _load(store: Path | None) -> list[dict]:
     if store is None or not store.is_file():
         return []
@@ -358,41 +343,57 @@ def _load(store: Path | None) -> list[dict]:
 def run(
     draws: int, workers: int, brute_agents: int, first_seed: int, store: Path | None
 ) -> list[dict]:
-    """Check every draw not in ``store`` yet (each finished one appended to it, so an
-    interrupted run resumes where it stopped); all rows."""
+    """Check draws from ``first_seed`` on until ``draws`` are done, half static and half
+    time-augmented, skipping those in ``store`` (each finished one is appended to it, so
+    an interrupted run resumes where it stopped); all rows. Blocks of seeds of the two
+    kinds alternate, so a run stopped early has both."""
     rows = _load(store)
     done = {(r["moving"], r["seed"]) for r in rows}
-    chunk = 100
-    todo = {
-        moving: [x for x in seeds if (moving, x) not in done]
-        for moving, seeds in _seeds(draws, first_seed).items()
+    need = {
+        False: draws - draws // 2 - sum(not m for m, _ in done),
+        True: draws // 2 - sum(m for m, _ in done),
     }
-    # Static and time-augmented chunks alternate, so a run stopped early has both kinds.
-    jobs = [
-        (todo[moving][i : i + chunk], moving, brute_agents)
-        for i in range(0, max(map(len, todo.values())), chunk)
-        for moving in (False, True)
-        if todo[moving][i : i + chunk]
-    ]
+    chunk = 100
     t0 = time.perf_counter()
     out = store.open("a") if store is not None else None
 
     def keep(part: list[dict]) -> None:
         rows.extend(part)
-        if out is not None:
-            for r in part:
+        for r in part:
+            need[r["moving"]] -= 1
+            if out is not None:
                 out.write(json.dumps(r) + "\n")
+        if out is not None:
             out.flush()
         print(f"  {len(rows)} draws done, {time.perf_counter() - t0:.0f} s", flush=True)
 
+    def jobs():
+        # Per kind the next seed to try; blocks no larger than what is still needed.
+        nxt = {False: first_seed, True: first_seed}
+        while max(need.values()) > 0:
+            for moving in (False, True):
+                size = min(chunk, need[moving])
+                if size <= 0:
+                    continue
+                lo = nxt[moving]
+                nxt[moving] += size
+                seeds = [x for x in range(lo, lo + size) if (moving, x) not in done]
+                if seeds:
+                    yield seeds, moving, brute_agents
+
     try:
         if workers <= 1:
-            for job in jobs:
+            for job in jobs():
                 keep(_work(job))
         else:
             with mp.Pool(workers) as pool:
-                for part in pool.imap_unordered(_work, jobs):
-                    keep(part)
+                pending: deque = deque()
+                for job in jobs():
+                    pending.append(pool.apply_async(_work, (job,)))
+                    while len(pending) >= 2 * workers:
+                        keep(pending.popleft().get())
+                while pending:
+                    keep(pending.popleft().get())
     finally:
         if out is not None:
             out.close()
