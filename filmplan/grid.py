@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import BinaryIO
@@ -19,13 +19,36 @@ import numpy as np
 
 from filmplan.errors import SceneError
 
-__all__ = ["Grid", "UNREACHABLE", "BLOCKED_SYMBOLS", "FREE_SYMBOLS", "MAX_MOVINGAI_CELLS"]
+__all__ = ["Grid", "UNREACHABLE", "BLOCKED_SYMBOLS", "FREE_SYMBOLS", "MAX_MOVINGAI_CELLS", "bfs"]
 
 #: Distance-map value for a cell that cannot be reached.
 UNREACHABLE = 1 << 30
 #: MovingAI symbols for blocked cells; ``.`` (and ``G``, ``S``) are free.
 BLOCKED_SYMBOLS = frozenset("@TOW")
 FREE_SYMBOLS = frozenset(".GS")
+
+
+def bfs(neighbours: Sequence[Sequence[int]], source: int) -> list[int]:
+    """Exact distances [steps] from ``source`` over a graph's ``neighbours`` lists (a
+    vertex may list itself); :data:`UNREACHABLE` where there is no path. The one
+    breadth-first search of the package: grids, environments and PIBT use it.
+
+    Examples
+    --------
+    >>> bfs([[1], [0, 2], [1], []], 0)
+    [0, 1, 2, 1073741824]
+    """
+    dist = [UNREACHABLE] * len(neighbours)
+    dist[source] = 0
+    queue = deque([source])
+    while queue:
+        u = queue.popleft()
+        du = dist[u] + 1
+        for w in neighbours[u]:
+            if dist[w] == UNREACHABLE:
+                dist[w] = du
+                queue.append(w)
+    return dist
 
 
 #: Largest map, in cells, that :meth:`Grid.from_movingai` reads by default (4096 x 4096).
@@ -308,18 +331,7 @@ class Grid:
         dist = np.full(self.n_vertices, UNREACHABLE, dtype=np.int64)
         if not self._neighbours[source] and self.blocked.ravel()[source]:
             return dist
-        d = [UNREACHABLE] * self.n_vertices
-        d[source] = 0
-        queue = deque([source])
-        nbrs = self._neighbours
-        while queue:
-            u = queue.popleft()
-            du = d[u] + 1
-            for w in nbrs[u]:
-                if d[w] == UNREACHABLE:
-                    d[w] = du
-                    queue.append(w)
-        dist[:] = d
+        dist[:] = bfs(self._neighbours, source)
         return dist
 
     def components(self) -> np.ndarray:

@@ -52,6 +52,12 @@ def _grid_moves(grid: Grid, passable) -> list[tuple[int, ...]]:
     return moves
 
 
+def _moves_of(world, passable) -> list[tuple[int, ...]]:
+    """The move lists (the wait first) of a Grid, or ``world`` itself when it is already
+    a list of them (a graph: ``GraphEnvironment.moves``)."""
+    return _grid_moves(world, passable) if isinstance(world, Grid) else [tuple(m) for m in world]
+
+
 def _bfs(moves, src):
     d = {src: 0} if moves[src] else {}
     q = deque(d)
@@ -65,20 +71,33 @@ def _bfs(moves, src):
 
 
 def brute_force_soc(
-    grid, starts, goals, blocked_vertices=(), blocked_edges=(), passable=None, *, budget=None
+    grid,
+    starts,
+    goals,
+    blocked_vertices=(),
+    blocked_edges=(),
+    passable=None,
+    *,
+    budget=None,
+    first_moves=None,
 ):
     """Minimum sum of join times by A* over joint states; None if there is no plan.
+
+    ``grid`` is a Grid or a graph's move lists (the wait first); ``first_moves[i]``,
+    when not None, is where agent ``i`` must be at step 1.
 
     Raises
     ------
     OracleBudget
         When more than ``budget`` joint states were pushed first.
     """
-    moves = _grid_moves(grid, passable)
+    moves = _moves_of(grid, passable)
     m = len(starts)
     bv = [frozenset(s) for s in blocked_vertices]
     be = [frozenset(e) | frozenset((b, a) for a, b in e) for e in blocked_edges]
-    horizon = max([len(t) - 1 for t in goals] + [len(bv) - 1, len(be) - 1, 0])
+    firsts = [None] * m if first_moves is None else list(first_moves)
+    committed = int(any(f is not None for f in firsts))
+    horizon = max([len(t) - 1 for t in goals] + [len(bv) - 1, len(be) - 1, committed])
 
     def g(i, k):
         t = goals[i]
@@ -134,6 +153,8 @@ def brute_force_soc(
                 options.append((nxt,) if nxt in moves[pos[i]] else ())
             else:
                 options.append(moves[pos[i]])
+            if k == 0 and firsts[i] is not None:
+                options[i] = tuple(v for v in options[i] if v == firsts[i])
         for new in itertools.product(*options):
             if len(set(new)) < m:
                 continue
@@ -237,28 +258,32 @@ def claim_draw(
 
 
 def joint_feasible(
-    grid: Grid,
+    grid,
     starts,
     goals,
     blocked_vertices=(),
     blocked_edges=(),
     *,
     budget: int | None = None,
+    first_moves=None,
 ) -> bool:
     """Whether some sequence of valid joint moves brings every agent to the last vertex
     of its track at a step from which nothing changes any more (obstacles and tracks
     ended), by breadth-first search over ``(configuration, min(step, horizon))``.
+    ``grid`` and ``first_moves`` as for :func:`brute_force_soc`.
 
     Raises
     ------
     OracleBudget
         When more than ``budget`` joint moves were generated first.
     """
-    moves = _grid_moves(grid, None)
+    moves = _moves_of(grid, None)
     m = len(starts)
     bv = [frozenset(s) for s in blocked_vertices]
     be = [frozenset(e) | frozenset((b, a) for a, b in e) for e in blocked_edges]
-    horizon = max([len(t) - 1 for t in goals] + [len(bv) - 1, len(be) - 1, 0])
+    firsts = [None] * m if first_moves is None else list(first_moves)
+    committed = int(any(f is not None for f in firsts))
+    horizon = max([len(t) - 1 for t in goals] + [len(bv) - 1, len(be) - 1, committed])
 
     def vblocked(v, k):
         return bool(bv) and v in bv[min(k, len(bv) - 1)]
@@ -271,8 +296,8 @@ def joint_feasible(
     if any(not moves[s] or vblocked(s, 0) for s in starts) or len(set(starts)) < m:
         return False
     if m > 1 and not all(
-        joint_feasible(grid, [s], [t], blocked_vertices, blocked_edges)
-        for s, t in zip(starts, goals, strict=True)
+        joint_feasible(grid, [s], [t], blocked_vertices, blocked_edges, first_moves=[f])
+        for s, t, f in zip(starts, goals, firsts, strict=True)
     ):
         return False  # some agent cannot make it even alone
 
@@ -288,6 +313,8 @@ def joint_feasible(
                 return
             for v in moves[q[i]]:
                 if v in taken or vblocked(v, k + 1) or eblocked(q[i], v, k):
+                    continue
+                if k == 0 and firsts[i] is not None and v != firsts[i]:
                     continue
                 if v != q[i] and any(q[j] == v and nxt[j] == q[i] for j in range(i)):
                     continue  # agents i and j swap

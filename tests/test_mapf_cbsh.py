@@ -57,7 +57,7 @@ def _paths_of_cost(env, agent, constraints, cost):
     horizon = cost + len(env.goals[agent]) + 8
     vforb = {(c.k, c.v) for c in constraints if c.u < 0}
     eforb = {(c.k, c.u, c.v) for c in constraints if c.u >= 0}
-    bv, be = env._bv, env._be
+    bv, be = env.blocked_vertices, env.blocked_edges
 
     def vbad(v, k):
         return (k, v) in vforb or (bool(bv) and v in bv[min(k, len(bv) - 1)])

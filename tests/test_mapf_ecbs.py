@@ -11,7 +11,7 @@ from filmplan.grid import Grid
 from filmplan.mapf.cbs import solve_cbs
 from filmplan.mapf.ecbs import solve_ecbs, solve_eecbs
 from filmplan.mapf.env import GridEnvironment
-from filmplan.mapf.focal import FocalWorld, Occupancy, focal_search
+from filmplan.mapf.focal import Occupancy, focal_plan, focal_search
 from filmplan.mapf.movingai import BENCHMARK_DIR, read_scenario
 from filmplan.mapf.validate import join_times, validate_paths
 
@@ -70,17 +70,16 @@ def test_blocked_wait_is_respected():
 def test_focal_search_bounds_its_cost():
     grid = Grid.from_rows(["......", ".@@@@.", "......"])
     env = GridEnvironment(grid, [0], [[17]])
-    world = FocalWorld(env)
     # Another agent's path runs along the top row: the low level may detour below.
     other = tuple(range(6)) + (11, 17)
     occ = Occupancy(grid.n_vertices, [None, other])
     optimum = env.plan(0).cost
     for w in (1.0, 1.5, 3.0):
-        plan = world.plan(0, (), w, occ)
+        plan = focal_plan(env, 0, (), w, occ)
         assert plan.status == "found"
         assert plan.lower_bound <= optimum <= plan.cost <= w * plan.lower_bound
         assert plan.cost == env.join_time(0, plan.path)
-    assert world.plan(0, (), 1.0, None).cost == optimum
+    assert focal_plan(env, 0, (), 1.0, None).cost == optimum
     with pytest.raises(ValueError, match="w must be >= 1"):
         focal_search(
             start=0,

@@ -45,6 +45,7 @@ from typing import Any
 
 from filmplan.mapf.astar import AgentPlan
 from filmplan.mapf.env import (
+    Capability,
     Conflict,
     Constraint,
     Environment,
@@ -52,6 +53,7 @@ from filmplan.mapf.env import (
     MAPFResult,
     PositiveConstraint,
     SearchStats,
+    require,
 )
 from filmplan.mapf.heuristics import HEURISTICS, INFEASIBLE, min_vertex_cover, pair_delta
 from filmplan.mapf.mdd import MDD, mdds_dependent
@@ -226,8 +228,9 @@ def solve_cbs(
     ----------
     env : Environment
         The world and the agents (e.g. :class:`~filmplan.mapf.env.GridEnvironment`).
-        ``conflict_selection="mdd"`` and the heuristics need its ``mdd`` method (the
-        grid has it); without it they fall back to ``"lookahead"`` and ``"none"``.
+        ``conflict_selection="mdd"`` and the heuristics other than ``"none"`` need its
+        :attr:`~filmplan.mapf.env.Capability.MDD` (every
+        :class:`~filmplan.mapf.env.GraphEnvironment` has it).
     time_limit : float or None
         Wall-clock budget [s]; None for none. The run stops with status
         ``"time_limit"`` when it passes, also inside a low-level search.
@@ -266,8 +269,7 @@ def solve_cbs(
     target_reasoning : bool
         Split target conflicts (an agent runs over another's parked goal) with a length
         constraint and a hold-off constraint (:mod:`filmplan.mapf.reasoning`). Sound only
-        for static goals, so it is used only for agents whose goal track has length 1;
-        needs the environment's ``goals`` (the grid has them).
+        for static goals, so it is used only for agents whose goal track has length 1.
     disjoint_splitting : bool
         Li et al. (2019): split a conflict of agents ``x`` and ``y`` into "``x`` is at
         the vertex (makes the move) then, and every other agent is not" and "``x`` is
@@ -287,6 +289,8 @@ def solve_cbs(
     ------
     ValueError
         If a limit is negative or a switch value is unknown.
+    UnsupportedError
+        If a switch needs MDDs and ``env`` does not declare them.
 
     Examples
     --------
@@ -312,11 +316,13 @@ def solve_cbs(
         raise ValueError(f"heuristic must be one of {HEURISTICS}, got {heuristic!r}")
     if wdg_node_budget < 1:
         raise ValueError(f"wdg_node_budget must be >= 1, got {wdg_node_budget}")
-    has_mdd = callable(getattr(env, "mdd", None))
-    if not has_mdd:
-        if conflict_selection == "mdd":
-            conflict_selection = "lookahead"
-        heuristic = "none"
+    uses_mdd = conflict_selection == "mdd" or heuristic != "none"
+    if uses_mdd:
+        require(
+            env,
+            Capability.MDD,
+            f"solve_cbs(conflict_selection={conflict_selection!r}, heuristic={heuristic!r})",
+        )
     t0 = time.perf_counter()
     deadline = None if time_limit is None else t0 + time_limit
     counts = {"expanded": 0, "generated": 0, "calls": 0, "low": 0}
@@ -356,7 +362,7 @@ def solve_cbs(
     def mdd_of(node: _Node, a: int) -> MDD:
         m = node.mdds.get(a)
         if m is None:
-            m = env.mdd(a, node.constraints_of(a), node.costs[a])  # type: ignore[attr-defined]
+            m = env.mdd(a, node.constraints_of(a), node.costs[a])  # type: ignore[attr-defined]  # Capability.MDD
             node.mdds[a] = m
         return m
 
@@ -460,7 +466,7 @@ def solve_cbs(
     counts["generated"] = 1
     heap: list[tuple[int, int, int, _Node]] = [(root.f, len(root.conflicts), 0, root)]
     use_kinds = conflict_selection == "mdd"
-    tracks = getattr(env, "goals", None) if target_reasoning else None
+    tracks = env.goals if target_reasoning else None
 
     def split(node: _Node, conflict: Conflict) -> tuple:
         if tracks is not None:
@@ -618,7 +624,7 @@ def solve_cbs(
                 new_paths[a] = plan.path
                 new_costs[a] = plan.cost  # type: ignore[assignment]
             child = _Node(tuple(new_paths), tuple(new_costs), tuple(kept), constraint, node)
-            if has_mdd:
+            if uses_mdd:
                 moved = {a for a, _ in changes}
                 child.mdds = {b: m for b, m in node.mdds.items() if b not in moved}
             counts["generated"] += 1

@@ -49,7 +49,7 @@ import time
 from collections.abc import Callable
 
 from filmplan.mapf.env import Conflict, Constraint, Environment, MAPFResult, SearchStats
-from filmplan.mapf.focal import FocalWorld, Occupancy
+from filmplan.mapf.focal import Occupancy, focal_plan
 
 __all__ = ["solve_ecbs", "solve_eecbs"]
 
@@ -133,7 +133,6 @@ class _Search:
         self.env = env
         self.bypass = bypass
         self.ids = 0
-        self.world = FocalWorld(env)
         self.w = w
         self.deadline = deadline
         self.expanded = 0
@@ -148,12 +147,11 @@ class _Search:
 
     def root(self) -> _Node | None:
         """Each agent alone, steered away from the agents planned before it."""
-        world, n = self.world, self.world.n
-        occ = Occupancy(n, [])
+        occ = Occupancy(self.env.n_vertices, [])
         paths, costs, lbs = [], [], []
         conflicts: list[_Conf] = []
         for a in range(self.env.n_agents):
-            plan = world.plan(a, (), self.w, occ, self.deadline)
+            plan = focal_plan(self.env, a, (), self.w, occ, self.deadline)
             self.calls += 1
             self.low += plan.expanded
             if plan.status == "time_limit":
@@ -176,8 +174,13 @@ class _Search:
         out = []
         for constraint in self.env.split(conflict):
             agent = constraint.agent
-            plan = self.world.plan(
-                agent, [constraint, *node.constraints_of(agent)], self.w, occ, self.deadline
+            plan = focal_plan(
+                self.env,
+                agent,
+                [constraint, *node.constraints_of(agent)],
+                self.w,
+                occ,
+                self.deadline,
             )
             self.calls += 1
             self.low += plan.expanded
@@ -247,7 +250,7 @@ class _Search:
                 a = node.constraint.agent
                 occ = base.replaced(a, parent.paths[a], node.paths[a])  # type: ignore[union-attr]
             else:
-                occ = Occupancy(self.world.n, node.paths)
+                occ = Occupancy(self.env.n_vertices, node.paths)
         tables[node.id] = occ
         if len(tables) > _TABLES_KEPT:
             del tables[next(iter(tables))]

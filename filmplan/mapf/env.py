@@ -17,16 +17,17 @@ which it is at ``g[k]`` at every later step.
 
 from __future__ import annotations
 
-from collections import Counter, deque
+from collections import Counter
 from collections.abc import Iterable, Sequence
 from collections.abc import Set as AbstractSet
 from dataclasses import dataclass
+from enum import StrEnum
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 from filmplan.errors import SceneError
-from filmplan.grid import UNREACHABLE, Grid
+from filmplan.grid import UNREACHABLE, Grid, bfs
 from filmplan.mapf.astar import AgentPlan, space_time_astar
 from filmplan.mapf.mdd import MDD, build_mdd
 
@@ -38,8 +39,13 @@ __all__ = [
     "Conflict",
     "SearchStats",
     "MAPFResult",
+    "Capability",
     "Environment",
+    "GraphEnvironment",
+    "UnsupportedError",
+    "require",
     "GridEnvironment",
+    "SearchInputs",
     "path_conflicts",
     "PLAN_MODES",
 ]
@@ -183,6 +189,29 @@ class SearchStats:
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
+class SearchInputs:
+    """What one single-agent search may do (:meth:`GraphEnvironment.search_inputs`).
+
+    Attributes
+    ----------
+    track : tuple of int or None
+        The goal track searched for (None: any vertex the agent can keep forever).
+    horizon : int
+        The static horizon ``S`` [steps]: layer ``S`` stands for every later step.
+    vertex_forbidden, edge_forbidden : set of int
+        Encoded forbidden vertices ``k * n + v`` and moves ``(k * n + u) * n + v``.
+    min_join : int
+        Earliest step the search may join its track at [steps].
+    """
+
+    track: tuple[int, ...] | None
+    horizon: int
+    vertex_forbidden: AbstractSet[int]
+    edge_forbidden: AbstractSet[int]
+    min_join: int
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
 class MAPFResult:
     """Paths for every agent, with cost, bound, status and statistics.
 
@@ -267,12 +296,60 @@ class MAPFResult:
 
 
 # ---------------------------------------------------------------------- the protocol
+class Capability(StrEnum):
+    """Optional features of an environment, declared in its ``capabilities``.
+
+    A solver that needs one checks for it (:func:`require`) and raises
+    :class:`UnsupportedError` without it; every other part of :class:`Environment` is
+    required of every environment and honoured by every solver.
+    """
+
+    #: ``env.mdd(agent, constraints, cost)``: the multi-valued decision diagram of an
+    #: agent's optimal paths (CBS's conflict classification and CG/DG/WDG heuristics).
+    MDD = "mdd"
+    #: ``env.grid``: the :class:`~filmplan.grid.Grid` the vertices are the cells of
+    #: (geometric reasoning on rectangles and corridors).
+    GRID = "grid"
+
+
+class UnsupportedError(TypeError):
+    """A solver was asked for a feature the environment does not declare."""
+
+
+def require(env: Environment, capability: Capability, feature: str) -> None:
+    """Raise :class:`UnsupportedError` unless ``env`` declares ``capability``.
+
+    Examples
+    --------
+    >>> env = GraphEnvironment([[1], [0]], starts=[0], goals=[[1]])
+    >>> try:
+    ...     require(env, Capability.GRID, "rectangle reasoning")
+    ... except UnsupportedError as e:
+    ...     print(e)  # doctest: +NORMALIZE_WHITESPACE
+    rectangle reasoning needs an environment with the 'grid' capability;
+    GraphEnvironment declares mdd (switch the feature off)
+    """
+    if capability not in env.capabilities:
+        have = ", ".join(sorted(env.capabilities)) or "none"
+        raise UnsupportedError(
+            f"{feature} needs an environment with the {capability.value!r} capability; "
+            f"{type(env).__name__} declares {have} (switch the feature off)"
+        )
+
+
 @runtime_checkable
 class Environment(Protocol):
-    """What a MAPF solver may ask of the world.
+    """Everything a MAPF solver may ask of the world.
 
-    Vertices are the integers ``0 .. n_vertices - 1``; agents ``0 .. n_agents - 1``.
+    Vertices are the integers ``0 .. n_vertices - 1``; agents ``0 .. n_agents - 1``;
+    time is the integer step, every move (or wait) takes one step. Every solver
+    honours the goal tracks, the moving obstacles and the first moves; the optional
+    :class:`Capability` features are listed in ``capabilities``.
+    :class:`GraphEnvironment` implements all of it for any undirected graph.
     """
+
+    #: The optional features offered (:class:`Capability` values).
+    capabilities: frozenset[str]
 
     @property
     def n_agents(self) -> int:
@@ -284,6 +361,38 @@ class Environment(Protocol):
         """Number of vertices."""
         ...
 
+    @property
+    def starts(self) -> tuple[int, ...]:
+        """Vertex of each agent at step 0."""
+        ...
+
+    @property
+    def goals(self) -> tuple[tuple[int, ...], ...]:
+        """Goal track of each agent (its last vertex held forever)."""
+        ...
+
+    @property
+    def moves(self) -> tuple[tuple[int, ...], ...]:
+        """Per vertex, itself (the wait) then the usable vertices one move away; empty
+        for a vertex no agent may use."""
+        ...
+
+    @property
+    def blocked_vertices(self) -> tuple[frozenset[int], ...]:
+        """Per step, the vertices moving obstacles cover (the last entry held)."""
+        ...
+
+    @property
+    def blocked_edges(self) -> tuple[frozenset[tuple[int, int]], ...]:
+        """Per step, the moves moving obstacles forbid, both directions listed, waits
+        included (the last entry held)."""
+        ...
+
+    @property
+    def first_moves(self) -> tuple[int | None, ...]:
+        """Per agent, the vertex it is committed to at step 1, or None."""
+        ...
+
     def start(self, agent: int) -> int:
         """Vertex of ``agent`` at step 0."""
         ...
@@ -293,12 +402,34 @@ class Environment(Protocol):
         ...
 
     def neighbours(self, v: int) -> Sequence[int]:
-        """Vertices one move from ``v`` (waiting is always a move too)."""
+        """Usable vertices one move from ``v`` (waiting is always a move too)."""
+        ...
+
+    def distances(self, source: int) -> list[int]:
+        """Exact distances [steps] from ``source`` over the usable moves."""
         ...
 
     def heuristic(self, agent: int, v: int, k: int) -> int:
         """Admissible, consistent lower bound [steps] on ``join time - k`` from ``(v, k)``,
         ignoring other agents, constraints and moving obstacles."""
+        ...
+
+    def heuristic_rows(self, agent: int, mode: str = "goal") -> list[list[int]]:
+        """:meth:`heuristic` as rows ``h[k][v]`` (the last row serves later steps)."""
+        ...
+
+    def search_inputs(
+        self,
+        agent: int,
+        constraints: Iterable[Constraint] = (),
+        *,
+        avoid: Sequence[Sequence[int] | None] | None = None,
+        reserved: Sequence[Sequence[int]] = (),
+        mode: str = "goal",
+        min_horizon: int = 0,
+    ) -> SearchInputs:
+        """What one single-agent search may do: moving obstacles, constraints, the first
+        move and ``reserved`` paths as encoded forbidden keys."""
         ...
 
     def plan(
@@ -367,23 +498,6 @@ def path_conflicts(a: int, path_a: Sequence[int], b: int, path_b: Sequence[int])
 
 
 # ---------------------------------------------------------------------- the grid world
-def _bfs(moves: Sequence[Sequence[int]], source: int, n: int) -> list[int]:
-    """Exact distances [steps] from ``source`` over ``moves``; UNREACHABLE elsewhere."""
-    dist = [UNREACHABLE] * n
-    if not moves[source]:
-        return dist
-    dist[source] = 0
-    queue = deque([source])
-    while queue:
-        u = queue.popleft()
-        du = dist[u] + 1
-        for w in moves[u]:
-            if dist[w] == UNREACHABLE:
-                dist[w] = du
-                queue.append(w)
-    return dist
-
-
 @dataclass(frozen=True, slots=True, kw_only=True)
 class _PathKeys:
     """One path encoded for look-ups, last vertex held up to step ``span``.
@@ -397,43 +511,49 @@ class _PathKeys:
     swaps: tuple[int, ...]
 
 
-class GridEnvironment:
-    """Agents on a 4-connected grid with wait moves, goal tracks and moving obstacles.
+class GraphEnvironment:
+    """Agents on a graph with wait moves, goal tracks, moving obstacles and commitments.
+
+    The world every solver searches (:class:`Environment`): any graph whose moves each
+    take one step, such as a grid (:class:`GridEnvironment`) or a roadmap whose edges
+    are subdivided to the step.
 
     Parameters
     ----------
-    grid : Grid
-        The map; vertices ``v = j * width + i``.
+    neighbours : sequence of sequence of int
+        ``neighbours[v]``: the vertices one move from ``v`` (waiting is implied), for
+        ``v = 0 .. n - 1``. The graph is undirected: ``w`` in ``neighbours[v]`` if and
+        only if ``v`` in ``neighbours[w]``.
     starts : sequence of int
-        Vertex of each agent at step 0; free, passable and pairwise distinct.
+        Vertex of each agent at step 0; usable and pairwise distinct.
     goals : sequence of sequence of int
         Goal track ``g[0..T_i]`` of each agent, one vertex per step; the last vertex
-        is held forever and must be free, passable and different for every agent.
-        Track vertices need not be adjacent or free: where the track cannot be
+        is held forever and must be usable and different for every agent.
+        Track vertices need not be adjacent or usable: where the track cannot be
         followed, the agent simply cannot join before that step.
-    passable : array_like of bool, optional
-        Flat mask over vertices of the cells agents may use (e.g. clear of obstacles
-        by a safety radius); default every free cell.
+    usable : array_like of bool, optional
+        Mask over vertices of those agents may use (e.g. clear of obstacles by a safety
+        radius); default every vertex.
     blocked_vertices : sequence of frozenset of int, optional
         Moving obstacles: ``blocked_vertices[k]`` holds the vertices no agent may be on
         at step ``k``; past the end the last entry holds forever.
     blocked_edges : sequence of frozenset of tuple of int, optional
         ``blocked_edges[k]`` holds moves ``(u, v)`` no agent may make from step ``k``
-        to ``k + 1``, in either direction (pass an actor's own moves ``(a, b)`` to
-        forbid swapping with it); a wait ``(v, v)`` may be blocked too (an actor
+        to ``k + 1``, in either direction (pass an obstacle's own moves ``(a, b)`` to
+        forbid swapping with it); a wait ``(v, v)`` may be blocked too (an obstacle
         sweeping over ``v`` within the step); past the end the last entry holds forever.
     first_moves : sequence of (int or None), optional
         Per agent, the vertex it is committed to at step 1 (a neighbour of its start,
         or the start itself), or None: a drone flying towards that cell cannot stop or
-        turn back within a step. Every low-level search (so CBS, its heuristics and
-        prioritized planning) keeps it as a root constraint; LaCAM and PIBT do not.
+        turn back within a step. Every solver keeps it.
 
     Raises
     ------
     SceneError
-        If a start or goal is out of the map, blocked or not passable, if two starts
-        or two final goals coincide, if the counts of starts and goals differ, or if a
-        first move is not a move from its agent's start to a usable vertex.
+        If the graph is not undirected, if a start or goal is out of the graph or not
+        usable, if two starts or two final goals coincide, if the counts of starts and
+        goals differ, or if a first move is not a move from its agent's start to a
+        usable vertex.
 
     Notes
     -----
@@ -443,20 +563,20 @@ class GridEnvironment:
 
     Examples
     --------
-    >>> g = Grid.from_rows(["...", "..."])
-    >>> env = GridEnvironment(g, starts=[0], goals=[[2]])
+    A path graph 0 - 1 - 2 with a pocket 3 at vertex 1:
+
+    >>> env = GraphEnvironment([[1], [0, 2, 3], [1], [1]], starts=[0], goals=[[2]])
     >>> env.plan(0).path
     (0, 1, 2)
     """
 
     __slots__ = (
-        "_grid",
         "_n",
         "_starts",
         "_tracks",
         "_usable",
         "_moves",
-        "_nbr5",
+        "_nbr",
         "_bv",
         "_be",
         "_obs_horizon",
@@ -472,31 +592,45 @@ class GridEnvironment:
         "_free",
         "_layers",
         "_first",
+        "_distances",
     )
+
+    #: Optional features this environment offers (:class:`Capability`).
+    capabilities: frozenset[str] = frozenset({Capability.MDD})
 
     def __init__(
         self,
-        grid: Grid,
+        neighbours: Sequence[Sequence[int]],
         starts: Sequence[int],
         goals: Sequence[Sequence[int]],
         *,
-        passable: Sequence[bool] | np.ndarray | None = None,
+        usable: Sequence[bool] | np.ndarray | None = None,
         blocked_vertices: Sequence[Iterable[int]] = (),
         blocked_edges: Sequence[Iterable[tuple[int, int]]] = (),
         first_moves: Sequence[int | None] | None = None,
     ) -> None:
-        if not isinstance(grid, Grid):
-            raise SceneError(f"grid must be a filmplan Grid, got {type(grid).__name__}")
-        n = grid.n_vertices
-        usable = ~grid.blocked.ravel()
-        if passable is not None:
-            mask = np.asarray(passable, dtype=bool).ravel()
-            if mask.size != n:
-                raise SceneError(f"passable must have one entry per vertex ({n}), got {mask.size}")
-            usable = usable & mask
-        self._grid = grid
+        n = len(neighbours)
         self._n = n
-        self._usable = tuple(bool(x) for x in usable)
+        nbrs = [
+            tuple(self._vertex_index(w, f"neighbours[{v}]") for w in ws)
+            for v, ws in enumerate(neighbours)
+        ]
+        for v, ws in enumerate(nbrs):
+            for w in ws:
+                if w == v or v not in nbrs[w]:
+                    rule = (
+                        "a vertex is not its own neighbour (waits are implied)"
+                        if w == v
+                        else f"{w} lists no {v}: the graph must be undirected"
+                    )
+                    raise SceneError(f"neighbours[{v}]: {rule}")
+        if usable is None:
+            mask = np.ones(n, dtype=bool)
+        else:
+            mask = np.asarray(usable, dtype=bool).ravel()
+            if mask.size != n:
+                raise SceneError(f"usable must have one entry per vertex ({n}), got {mask.size}")
+        self._usable = tuple(bool(x) for x in mask)
         self._starts = tuple(
             self._check_vertex(s, f"start of agent {a}") for a, s in enumerate(starts)
         )
@@ -520,7 +654,7 @@ class GridEnvironment:
         moves = []
         for v in range(n):
             if self._usable[v]:
-                moves.append((v, *(w for w in grid.neighbours(v) if self._usable[w])))
+                moves.append((v, *(w for w in nbrs[v] if self._usable[w])))
             else:
                 moves.append(())
         self._moves = tuple(moves)
@@ -532,10 +666,12 @@ class GridEnvironment:
             None if v is None else self._first_move(a, v) for a, v in enumerate(firsts)
         )
         self._layers: dict[int, frozenset[int]] = {}
-        nbr5 = np.arange(n, dtype=np.int64)[:, None].repeat(5, axis=1)
+        # Every vertex's moves, padded with itself: the heuristic rows' vectorised step.
+        width = max(1, *map(len, moves))
+        nbr = np.arange(n, dtype=np.int64)[:, None].repeat(width, axis=1)
         for v, mv in enumerate(moves):
-            nbr5[v, : len(mv)] = mv
-        self._nbr5 = nbr5
+            nbr[v, : len(mv)] = mv
+        self._nbr = nbr
 
         self._bv = tuple(
             frozenset(self._vertex_index(v, f"blocked_vertices[{k}]") for v in vs)
@@ -564,8 +700,13 @@ class GridEnvironment:
         )
         self._cat_size = 0
         self._path_cache: dict[tuple[int, ...], _PathKeys] = {}
+        self._distances: dict[int, list[int]] = {}
 
     # ------------------------------------------------------------------ input checks
+    def _where(self, v: int) -> str:
+        """Where vertex ``v`` is, for error messages (a grid names the cell)."""
+        return ""
+
     def _vertex_index(self, v: object, what: str) -> int:
         if not isinstance(v, (int, np.integer)) or isinstance(v, bool):
             raise SceneError(f"{what}: vertices must be integers, got {v!r}")
@@ -576,8 +717,7 @@ class GridEnvironment:
     def _check_vertex(self, v: object, what: str) -> int:
         v = self._vertex_index(v, what)
         if not self._usable[v]:
-            cell = self._grid.cell(v)
-            raise SceneError(f"{what}: vertex {v} (cell {cell}) is blocked or not passable")
+            raise SceneError(f"{what}: vertex {v}{self._where(v)} is blocked or not passable")
         return v
 
     def _first_move(self, agent: int, v: object) -> PositiveConstraint:
@@ -593,18 +733,12 @@ class GridEnvironment:
         seen: dict[int, int] = {}
         for a, v in enumerate(vertices):
             if v in seen:
-                cell = self._grid.cell(v)
                 raise SceneError(
-                    f"agents {seen[v]} and {a} share the {what} vertex {v} (cell {cell})"
+                    f"agents {seen[v]} and {a} share the {what} vertex {v}{self._where(v)}"
                 )
             seen[v] = a
 
     # ------------------------------------------------------------------ protocol
-    @property
-    def grid(self) -> Grid:
-        """The map."""
-        return self._grid
-
     @property
     def n_agents(self) -> int:
         """Number of agents."""
@@ -612,7 +746,7 @@ class GridEnvironment:
 
     @property
     def n_vertices(self) -> int:
-        """Number of grid cells (free or not)."""
+        """Number of vertices (usable or not)."""
         return self._n
 
     @property
@@ -625,6 +759,33 @@ class GridEnvironment:
         """Goal track of each agent."""
         return self._tracks
 
+    @property
+    def moves(self) -> tuple[tuple[int, ...], ...]:
+        """Per vertex, the vertices one step reaches: itself (the wait) first, then its
+        usable neighbours; empty for a vertex no agent may use."""
+        return self._moves
+
+    @property
+    def blocked_vertices(self) -> tuple[frozenset[int], ...]:
+        """Per step, the vertices moving obstacles cover (the last entry held)."""
+        return self._bv
+
+    @property
+    def blocked_edges(self) -> tuple[frozenset[tuple[int, int]], ...]:
+        """Per step, the moves ``(u, v)`` moving obstacles forbid, both directions listed
+        (the last entry held)."""
+        return self._be
+
+    @property
+    def obstacle_horizon(self) -> int:
+        """Last step at which the moving obstacles change [steps] (0 without any)."""
+        return self._obs_horizon
+
+    @property
+    def first_moves(self) -> tuple[int | None, ...]:
+        """Per agent, the vertex it is committed to at step 1, or None."""
+        return tuple(None if c is None else c.v for c in self._first)
+
     def start(self, agent: int) -> int:
         """Vertex of ``agent`` at step 0."""
         return self._starts[agent]
@@ -635,7 +796,7 @@ class GridEnvironment:
         return track[k] if k < len(track) else track[-1]
 
     def neighbours(self, v: int) -> tuple[int, ...]:
-        """Passable 4-neighbours of ``v`` (the wait move is implied)."""
+        """Usable neighbours of ``v`` (the wait move is implied)."""
         return self._moves[v][1:]
 
     def heuristic(self, agent: int, v: int, k: int) -> int:
@@ -645,7 +806,7 @@ class GridEnvironment:
         ``d_k'`` the distance map of ``g(k')``: the earliest step at which the agent,
         alone in the world, can stand on its track. Consistent, so A* stays optimal.
         """
-        rows = self._heuristic_rows(agent, "goal")
+        rows = self.heuristic_rows(agent, "goal")
         return rows[k if k < len(rows) else -1][v]
 
     def plan(
@@ -684,9 +845,8 @@ class GridEnvironment:
         """
         if mode not in PLAN_MODES:
             raise ValueError(f"mode must be one of {PLAN_MODES}, got {mode!r}")
-        track, S, vforb, eforb, min_join = self._search_inputs(
-            agent, constraints, avoid, reserved, mode
-        )
+        inputs = self.search_inputs(agent, constraints, avoid=avoid, reserved=reserved, mode=mode)
+        S = inputs.horizon
         own: _PathKeys | None = None
         if avoid is not None:
             cat_v, cat_e, own = self._conflict_table(agent, avoid, S)
@@ -701,21 +861,21 @@ class GridEnvironment:
         if mode == "park":
             rows = self._zero_rows
         else:
-            rows = self._heuristic_rows(agent, mode)
+            rows = self.heuristic_rows(agent, mode)
         try:
             return space_time_astar(
                 start=self._starts[agent],
                 n_vertices=self._n,
                 moves=self._moves,
                 heuristic=rows,
-                track=track,
+                track=inputs.track,
                 horizon=S,
-                vertex_forbidden=vforb,
-                edge_forbidden=eforb,
+                vertex_forbidden=inputs.vertex_forbidden,
+                edge_forbidden=inputs.edge_forbidden,
                 cat_vertex=cat_v,
                 cat_edge=cat_e,
                 deadline=deadline,
-                min_join=min_join,
+                min_join=inputs.min_join,
             )
         finally:
             if own is not None:
@@ -731,31 +891,36 @@ class GridEnvironment:
         every CBS node); see :mod:`filmplan.mapf.mdd`. Respects moving obstacles and
         the goal track.
         """
-        track, S, vforb, eforb, _ = self._search_inputs(agent, constraints, None, (), "goal")
-        if track is None:  # pragma: no cover - mode "goal" always has a track
+        inputs = self.search_inputs(agent, constraints)
+        if inputs.track is None:  # pragma: no cover - mode "goal" always has a track
             raise ValueError("no goal track")
         return build_mdd(
             start=self._starts[agent],
             n_vertices=self._n,
             moves=self._moves,
-            heuristic=self._heuristic_rows(agent, "goal"),
-            track=track,
-            horizon=S,
-            vertex_forbidden=vforb,
-            edge_forbidden=eforb,
+            heuristic=self.heuristic_rows(agent, "goal"),
+            track=inputs.track,
+            horizon=inputs.horizon,
+            vertex_forbidden=inputs.vertex_forbidden,
+            edge_forbidden=inputs.edge_forbidden,
             cost=cost,
         )
 
-    def _search_inputs(
+    def search_inputs(
         self,
         agent: int,
-        constraints: Iterable[Constraint],
-        avoid: Sequence[Sequence[int] | None] | None,
-        reserved: Sequence[Sequence[int]],
-        mode: str,
-    ) -> tuple[tuple[int, ...] | None, int, AbstractSet[int], AbstractSet[int], int]:
-        """Track, static horizon, encoded forbidden keys and earliest join time [steps]
-        of one low-level search."""
+        constraints: Iterable[Constraint] = (),
+        *,
+        avoid: Sequence[Sequence[int] | None] | None = None,
+        reserved: Sequence[Sequence[int]] = (),
+        mode: str = "goal",
+        min_horizon: int = 0,
+    ) -> SearchInputs:
+        """What one low-level search of ``agent`` may do: its track, the static horizon,
+        the encoded forbidden keys (moving obstacles, ``constraints``, the agent's first
+        move, ``reserved`` paths) and its earliest join time; the horizon covers
+        ``avoid``'s paths and is at least ``min_horizon`` + 1 [steps]. Arguments as for
+        :meth:`plan`."""
         n = self._n
         if mode == "goal":
             track: tuple[int, ...] | None = self._tracks[agent]
@@ -769,7 +934,7 @@ class GridEnvironment:
         first = self._first[agent]
         if first is not None:
             cons.append(first)
-        horizon = max(last, self._obs_horizon)
+        horizon = max(last, self._obs_horizon, min_horizon)
         for c in cons:
             # A prescribed move also pins step k + 1, which must stay below S.
             horizon = max(horizon, c.k + 2 if isinstance(c, PositiveConstraint) else c.k + 1)
@@ -783,7 +948,7 @@ class GridEnvironment:
 
         vforb: AbstractSet[int]
         eforb: AbstractSet[int]
-        vforb, eforb = self._obstacle_keys(S)
+        vforb, eforb = self.obstacle_keys(S)
         min_join = 0
         if cons or reserved:
             vset, eset = set(vforb), set(eforb)
@@ -813,7 +978,13 @@ class GridEnvironment:
             for p in reserved:
                 _reserve(p, n, S, vset, eset)
             vforb, eforb = vset, eset
-        return track, S, vforb, eforb, min_join
+        return SearchInputs(
+            track=track,
+            horizon=S,
+            vertex_forbidden=vforb,
+            edge_forbidden=eforb,
+            min_join=min_join,
+        )
 
     def conflicts(
         self, a: int, path_a: Sequence[int], b: int, path_b: Sequence[int]
@@ -879,20 +1050,20 @@ class GridEnvironment:
         return track_join_time(path, self._tracks[agent])
 
     # ------------------------------------------------------------------ caches
-    def _heuristic_rows(self, agent: int, mode: str) -> list[list[int]]:
-        """Rows ``h[k][v]`` for ``k = 0 .. T`` (the last row serves every later step)."""
+    def heuristic_rows(self, agent: int, mode: str = "goal") -> list[list[int]]:
+        """Rows ``h[k][v]`` of :meth:`heuristic` for ``k = 0 .. T`` (the last row serves
+        every later step); ``mode="stay"``: those of a track that is the start (cached)."""
         key = (agent, mode)
         rows = self._rows.get(key)
         if rows is not None:
             return rows
         track = self._tracks[agent] if mode == "goal" else (self._starts[agent],)
-        n = self._n
-        h = np.array(_bfs(self._moves, track[-1], n), dtype=np.int64)
+        h = np.array(self.distances(track[-1]), dtype=np.int64)
         table = [h]
         # h_k(v) = 0 on g(k), else 1 + min over moves of h_{k+1}: the earliest meeting
         # with the track, which equals the min-over-k' formula of the docstring.
         for k in range(len(track) - 2, -1, -1):
-            h = np.minimum(h[self._nbr5].min(axis=1) + 1, UNREACHABLE)
+            h = np.minimum(h[self._nbr].min(axis=1) + 1, UNREACHABLE)
             if self._usable[track[k]]:
                 h[track[k]] = 0
             table.append(h)
@@ -900,6 +1071,17 @@ class GridEnvironment:
         rows = [row.tolist() for row in table]
         self._rows[key] = rows
         return rows
+
+    def distances(self, source: int) -> list[int]:
+        """Exact distances [steps] from ``source`` to every vertex over the usable moves
+        (symmetric: also to ``source``); :data:`~filmplan.grid.UNREACHABLE` where there is
+        no path (cached; do not modify)."""
+        dist = self._distances.get(source)
+        if dist is None:
+            moves = self._moves
+            dist = bfs(moves, source) if moves[source] else [UNREACHABLE] * self._n
+            self._distances[source] = dist
+        return dist
 
     def _table(
         self, paths: Sequence[Sequence[int] | None], horizon: int
@@ -1020,7 +1202,7 @@ class GridEnvironment:
             self._layers[k] = keys
         return keys
 
-    def _obstacle_keys(self, horizon: int) -> tuple[frozenset[int], frozenset[int]]:
+    def obstacle_keys(self, horizon: int) -> tuple[frozenset[int], frozenset[int]]:
         """Encoded moving obstacles up to ``horizon`` steps (cached, grown as needed).
 
         A set built for a longer horizon also serves a shorter one: keys past the
@@ -1034,6 +1216,78 @@ class GridEnvironment:
             self._obs_keys = encode_obstacles(self._bv, self._be, self._n, span)
             self._obs_span = span
         return self._obs_keys
+
+
+class GridEnvironment(GraphEnvironment):
+    """Agents on a 4-connected grid: a :class:`GraphEnvironment` of its cells.
+
+    Parameters
+    ----------
+    grid : Grid
+        The map; vertices ``v = j * width + i``, every cell (free or not) a vertex.
+    starts, goals, blocked_vertices, blocked_edges, first_moves
+        As for :class:`GraphEnvironment`; starts and final goals must be free and
+        passable.
+    passable : array_like of bool, optional
+        Flat mask over vertices of the cells agents may use (e.g. clear of obstacles
+        by a safety radius); default every free cell.
+
+    Raises
+    ------
+    SceneError
+        As :class:`GraphEnvironment`, and if ``grid`` is not a :class:`~filmplan.grid.Grid`.
+
+    Examples
+    --------
+    >>> g = Grid.from_rows(["...", "..."])
+    >>> env = GridEnvironment(g, starts=[0], goals=[[2]])
+    >>> env.plan(0).path
+    (0, 1, 2)
+    """
+
+    __slots__ = ("_grid",)
+
+    #: The grid's geometry (:attr:`grid`) comes with it, for reasoning on rectangles.
+    capabilities = frozenset({Capability.MDD, Capability.GRID})
+
+    def __init__(
+        self,
+        grid: Grid,
+        starts: Sequence[int],
+        goals: Sequence[Sequence[int]],
+        *,
+        passable: Sequence[bool] | np.ndarray | None = None,
+        blocked_vertices: Sequence[Iterable[int]] = (),
+        blocked_edges: Sequence[Iterable[tuple[int, int]]] = (),
+        first_moves: Sequence[int | None] | None = None,
+    ) -> None:
+        if not isinstance(grid, Grid):
+            raise SceneError(f"grid must be a filmplan Grid, got {type(grid).__name__}")
+        n = grid.n_vertices
+        usable = ~grid.blocked.ravel()
+        if passable is not None:
+            mask = np.asarray(passable, dtype=bool).ravel()
+            if mask.size != n:
+                raise SceneError(f"passable must have one entry per vertex ({n}), got {mask.size}")
+            usable = usable & mask
+        self._grid = grid
+        super().__init__(
+            [grid.neighbours(v) for v in range(n)],
+            starts,
+            goals,
+            usable=usable,
+            blocked_vertices=blocked_vertices,
+            blocked_edges=blocked_edges,
+            first_moves=first_moves,
+        )
+
+    def _where(self, v: int) -> str:
+        return f" (cell {self._grid.cell(v)})"
+
+    @property
+    def grid(self) -> Grid:
+        """The map."""
+        return self._grid
 
 
 def track_join_time(path: Sequence[int], track: Sequence[int]) -> int | None:

@@ -12,11 +12,9 @@ The other agents' paths arrive as an :class:`Occupancy`: bit masks of the agents
 every vertex key and move key, so one dict look-up answers "how many others are here"
 (``(mask & not_me).bit_count()``), and the same table finds the high-level conflicts.
 
-:class:`FocalWorld` is what the search needs from an environment, extracted once: the
-move lists, exact heuristic tables for the goal tracks, and the moving obstacles as
-encoded keys. It uses only ``Environment`` calls (``neighbours``, ``start``, ``goal``,
-``n_vertices``, ``n_agents``) plus the moving obstacles of a
-:class:`~filmplan.mapf.env.GridEnvironment`.
+:func:`focal_plan` runs it for one agent of an environment, with the environment's own
+move lists, heuristic rows and forbidden keys (moving obstacles, constraints, the
+agent's first move).
 
 References
 ----------
@@ -32,18 +30,15 @@ from __future__ import annotations
 import heapq
 import math
 import time
-from collections import deque
 from collections.abc import Iterable, Sequence
 from collections.abc import Set as AbstractSet
 from dataclasses import dataclass
 
-import numpy as np
-
 from filmplan.grid import UNREACHABLE
 from filmplan.mapf.astar import track_goals
-from filmplan.mapf.env import Constraint, Environment, encode_obstacles, track_join_time
+from filmplan.mapf.env import Constraint, Environment, track_join_time
 
-__all__ = ["FocalPlan", "FocalWorld", "Occupancy", "focal_search"]
+__all__ = ["FocalPlan", "Occupancy", "focal_plan", "focal_search"]
 
 #: Multiplier that orders the pair (time, conflicts) of a state as one int.
 _SPAN = 1 << 24
@@ -215,141 +210,36 @@ class Occupancy:
         return out
 
 
-class FocalWorld:
-    """What the focal search needs from an environment, encoded once.
-
-    Parameters
-    ----------
-    env : Environment
-        The world. Moving obstacles are read from a
-        :class:`~filmplan.mapf.env.GridEnvironment` (its ``blocked_vertices`` /
-        ``blocked_edges`` as given to the constructor); other environments have none.
-    """
-
-    __slots__ = ("n", "moves", "tracks", "starts", "_rows", "_bv", "_be", "obs_horizon", "_obs")
-
-    def __init__(self, env: Environment) -> None:
-        n = env.n_vertices
-        m = env.n_agents
-        self.n = n
-        self.starts = tuple(env.start(a) for a in range(m))
-        goals = getattr(env, "goals", None)
-        if goals is not None:
-            tracks = [tuple(goals[a]) for a in range(m)]
-        else:  # a generic environment: its goal is static
-            tracks = [(env.goal(a, 0),) for a in range(m)]
-        self.tracks = tuple(tracks)
-        anchors = set(self.starts) | {t[-1] for t in self.tracks}
-        moves = []
-        for v in range(n):
-            nb = tuple(env.neighbours(v))
-            moves.append((v, *nb) if nb or v in anchors else ())
-        self.moves = tuple(moves)
-        self._rows: dict[int, list[list[int]]] = {}
-        # GridEnvironment keeps the actors as given (the last entry held forever); read
-        # them through a public name first, should it ever grow one.
-        bv: Sequence[Iterable[int]] = (
-            getattr(env, "blocked_vertices", None) or getattr(env, "_bv", None) or ()
-        )
-        be: Sequence[Iterable[tuple[int, int]]] = (
-            getattr(env, "blocked_edges", None) or getattr(env, "_be", None) or ()
-        )
-        self._bv = tuple(frozenset(s) for s in bv)
-        self._be = tuple(frozenset(e) | frozenset((y, x) for x, y in frozenset(e)) for e in be)
-        self.obs_horizon = max(len(self._bv) - 1, len(self._be) - 1, 0)
-        self._obs: tuple[int, frozenset[int], frozenset[int]] = (-1, frozenset(), frozenset())
-
-    def rows(self, agent: int) -> list[list[int]]:
-        """Heuristic rows ``h[k][v]``, ``k = 0 .. T``: exact earliest meeting with the track
-        of ``agent``, ignoring everyone else (consistent; the last row serves later steps)."""
-        rows = self._rows.get(agent)
-        if rows is not None:
-            return rows
-        moves, n = self.moves, self.n
-        track = self.tracks[agent]
-        h = [UNREACHABLE] * n
-        g = track[-1]
-        if moves[g]:
-            h[g] = 0
-            queue = deque([g])
-            while queue:
-                u = queue.popleft()
-                du = h[u] + 1
-                for x in moves[u]:
-                    if h[x] == UNREACHABLE:
-                        h[x] = du
-                        queue.append(x)
-        table = [h]
-        if len(track) > 1:
-            # h_k(v) = 0 on g(k), else 1 + min over moves of h_{k+1}: the earliest meeting
-            # with the track; vectorised, as tracks can be long on big maps.
-            nbr = np.arange(n, dtype=np.int64)[:, None].repeat(5, axis=1)
-            for v, mv in enumerate(moves):
-                nbr[v, : len(mv)] = mv
-            arr = np.array(h, dtype=np.int64)
-            for k in range(len(track) - 2, -1, -1):
-                arr = np.minimum(arr[nbr].min(axis=1) + 1, UNREACHABLE)
-                if moves[track[k]]:
-                    arr[track[k]] = 0
-                table.append(arr.tolist())
-        table.reverse()
-        self._rows[agent] = table
-        return table
-
-    def obstacle_keys(self, horizon: int) -> tuple[frozenset[int], frozenset[int]]:
-        """Encoded moving obstacles up to at least ``horizon`` steps (cached)."""
-        if not self._bv and not self._be:
-            return self._obs[1], self._obs[2]
-        span, vk, ek = self._obs
-        if horizon > span:
-            span = max(horizon, 2 * span, 16)
-            vk, ek = encode_obstacles(self._bv, self._be, self.n, span)
-            self._obs = (span, vk, ek)
-        return vk, ek
-
-    def plan(
-        self,
-        agent: int,
-        constraints: Iterable[Constraint],
-        w: float,
-        occupancy: Occupancy | None,
-        deadline: float | None = None,
-    ) -> FocalPlan:
-        """Focal search for ``agent`` under ``constraints``, avoiding ``occupancy``."""
-        n = self.n
-        track = self.tracks[agent]
-        cons = list(constraints)
-        horizon = max(len(track) - 1, self.obs_horizon)
-        for c in cons:
-            horizon = max(horizon, c.k + 1)
-        if occupancy is not None:
-            horizon = max(horizon, occupancy.horizon + 1)
-        S = horizon + 1
-        vforb: AbstractSet[int]
-        eforb: AbstractSet[int]
-        vforb, eforb = self.obstacle_keys(S)
-        if cons:
-            vset, eset = set(vforb), set(eforb)
-            for c in cons:
-                if c.u >= 0:
-                    eset.add((c.k * n + c.u) * n + c.v)
-                else:
-                    vset.add(c.k * n + c.v)
-            vforb, eforb = vset, eset
-        return focal_search(
-            start=self.starts[agent],
-            n_vertices=n,
-            moves=self.moves,
-            heuristic=self.rows(agent),
-            track=track,
-            horizon=S,
-            vertex_forbidden=vforb,
-            edge_forbidden=eforb,
-            w=w,
-            occupancy=occupancy,
-            agent=agent,
-            deadline=deadline,
-        )
+def focal_plan(
+    env: Environment,
+    agent: int,
+    constraints: Iterable[Constraint],
+    w: float,
+    occupancy: Occupancy | None,
+    deadline: float | None = None,
+) -> FocalPlan:
+    """Focal search for ``agent`` of ``env`` under ``constraints`` (and the agent's
+    first move and the moving obstacles), avoiding ``occupancy``."""
+    inputs = env.search_inputs(
+        agent,
+        constraints,
+        min_horizon=0 if occupancy is None else occupancy.horizon + 1,
+    )
+    assert inputs.track is not None  # mode "goal"
+    return focal_search(
+        start=env.starts[agent],
+        n_vertices=env.n_vertices,
+        moves=env.moves,
+        heuristic=env.heuristic_rows(agent),
+        track=inputs.track,
+        horizon=inputs.horizon,
+        vertex_forbidden=inputs.vertex_forbidden,
+        edge_forbidden=inputs.edge_forbidden,
+        w=w,
+        occupancy=occupancy,
+        agent=agent,
+        deadline=deadline,
+    )
 
 
 def focal_search(

@@ -202,6 +202,8 @@ class _Search:
         self.reinsert = reinsert
         self.n = len(world.starts)
         self.horizon = world.horizon
+        #: Per agent, the vertex it must be on at step 1 (or None): kept at step 0.
+        self.first = env.first_moves
         self.goal_config = tuple(world.finals)
         self.everyone = (1 << self.n) - 1
         # Track vertex of every agent at each capped step.
@@ -248,11 +250,18 @@ class _Search:
         self.counts.generated += 1
         return new
 
+    def moves(self, agent: int, v: int, k: int) -> tuple[int, ...]:
+        """The stepper's moves of ``agent`` from ``v`` at step ``k``; at step 0 only its
+        first move, when it has one."""
+        mine = self.stepper.moves(agent, v, k)
+        first = self.first[agent] if k == 0 else None
+        return mine if first is None else tuple(u for u in mine if u == first)
+
     def cheapest(self, node: _High, k1: int) -> list[int]:
         """Per free agent of ``node`` (in its order), the least heuristic over its
         legal moves at step ``k1`` (LaCAM*'s constraint-tree bounds)."""
         if node.cheapest is None:
-            heuristic, moves = self.env.heuristic, self.stepper.moves
+            heuristic, moves = self.env.heuristic, self.moves
             node.cheapest = [
                 min(
                     (int(heuristic(a, u, k1)) for u in moves(a, node.config[a], node.k)),
@@ -277,7 +286,11 @@ class _Search:
         if not self.anytime:
             return [self.node(starts, 0, 0, None, priorities)]
         on = [
-            a for a in range(self.n) if starts[a] == self.on_track[0][a] and self.followable[a] == 0
+            a
+            for a in range(self.n)
+            if starts[a] == self.on_track[0][a]
+            and self.followable[a] == 0
+            and self.first[a] in (None, self.on_track[1][a])
         ]
         if len(on) > MAX_DONE_AT_START:
             raise ValueError(
@@ -311,11 +324,11 @@ class _Search:
             # without this cut proving a world infeasible costs 5^N calls a node).
             i = node.free[low.depth]
             vi = node.config[i]
-            target_of = dict(fixed)
+            target_of = {a: v for a, v in fixed if a != i}  # i's own first move aside
             at = node.agent_at()
             moves = [
                 u
-                for u in self.stepper.moves(i, vi, k)
+                for u in self.moves(i, vi, k)
                 if u not in target_of.values()
                 and (u == vi or target_of.get(at.get(u, -1), -1) != vi)
             ]
@@ -380,6 +393,10 @@ class _Search:
                 done |= 1 << c.agent
             c = c.parent
         chain.reverse()
+        if k == 0:
+            # The first moves, for the agents the tree has not fixed yet.
+            ruled = {a for a, _ in chain}
+            fixed += [(a, v) for a, v in enumerate(self.first) if v is not None and a not in ruled]
         return fixed + chain, done
 
     def link(self, u: _High, v: _High, k: int) -> None:

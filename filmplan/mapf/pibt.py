@@ -39,13 +39,12 @@ from __future__ import annotations
 import logging
 import sys
 import time
-from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from filmplan.grid import UNREACHABLE
+from filmplan.grid import UNREACHABLE, bfs
 from filmplan.mapf.env import Environment, MAPFResult, SearchStats
 from filmplan.mapf.validate import join_times
 
@@ -138,29 +137,18 @@ def read_world(env: Environment) -> World:
     Parameters
     ----------
     env : Environment
-        The world. Goal tracks are read from its ``goals`` attribute when it has one
-        (:class:`~filmplan.mapf.env.GridEnvironment`), else ``env.goal(a, 0)`` is taken
-        as a static goal.
 
     Returns
     -------
     World
     """
-    n = env.n_agents
-    tracks = getattr(env, "goals", None)
-    if tracks is not None:
-        tracks = tuple(tuple(int(v) for v in t) for t in tracks)
-    else:
-        tracks = tuple((int(env.goal(a, 0)),) for a in range(n))
-    # The Environment protocol exposes no moving obstacles. GridEnvironment keeps them
-    # in ``_bv`` (vertex sets) and ``_be`` (edge sets, already holding both directions
-    # and waits), one frozenset per step with the last one held forever; they are read
-    # here and nowhere else, so a change there needs a change here only.
-    bv = tuple(frozenset(s) for s in getattr(env, "_bv", ()))
-    be = tuple(frozenset(s) for s in getattr(env, "_be", ()))
-    horizon = max(len(bv) - 1, len(be) - 1, *(len(t) - 1 for t in tracks), 0)
+    tracks = tuple(tuple(int(v) for v in t) for t in env.goals)
+    bv, be = env.blocked_vertices, env.blocked_edges
+    # A first move makes step 0 unlike any later one.
+    committed = int(any(v is not None for v in env.first_moves))
+    horizon = max(len(bv) - 1, len(be) - 1, *(len(t) - 1 for t in tracks), committed)
     return World(
-        starts=tuple(int(env.start(a)) for a in range(n)),
+        starts=tuple(int(v) for v in env.starts),
         tracks=tracks,
         finals=tuple(t[-1] for t in tracks),
         blocked_vertices=bv,
@@ -170,31 +158,10 @@ def read_world(env: Environment) -> World:
 
 
 def distance_tables(env: Environment, goals: Sequence[int]) -> list[list[int]]:
-    """Exact distance [steps] from every vertex to each agent's goal, by BFS over
-    ``env.neighbours``; :data:`~filmplan.grid.UNREACHABLE` where there is no path.
-
-    Agents that share a goal vertex share one table (the list object).
-    """
-    nv = env.n_vertices
-    nbrs = [tuple(env.neighbours(v)) for v in range(nv)]
-    cache: dict[int, list[int]] = {}
-    out = []
-    for g in goals:
-        table = cache.get(g)
-        if table is None:
-            table = [UNREACHABLE] * nv
-            table[g] = 0
-            queue = deque([g])
-            while queue:
-                u = queue.popleft()
-                du = table[u] + 1
-                for w in nbrs[u]:
-                    if table[w] == UNREACHABLE:
-                        table[w] = du
-                        queue.append(w)
-            cache[g] = table
-        out.append(table)
-    return out
+    """Exact distance [steps] from every vertex to each of ``goals``
+    (:meth:`Environment.distances`); :data:`~filmplan.grid.UNREACHABLE` where there is
+    no path. Agents that share a goal vertex share one table (the list object)."""
+    return [env.distances(g) for g in goals]
 
 
 def paths_from_configs(
@@ -360,15 +327,7 @@ class PIBTStepper:
             if layer is cands:  # nothing blocked for good: the caller's distances
                 perm = list(dist[a])
             elif g not in world.vertices_blocked_at(last):
-                perm[g] = 0
-                queue = deque([g])
-                while queue:
-                    u = queue.popleft()
-                    du = perm[u] + 1
-                    for w in layer[u]:
-                        if perm[w] == UNREACHABLE:
-                            perm[w] = du
-                            queue.append(w)
+                perm = bfs(layer, g)
             # Dead states beyond the covered vertices (no legal move leads into those).
             alive = np.array(perm) < UNREACHABLE
             dead: list[frozenset[int]] = [frozenset()] * (last + 1)
@@ -844,6 +803,7 @@ def solve_pibt(
     order = sorted(range(n), key=priorities.__getitem__, reverse=True)
     configs: list[list[int]] = [list(starts)]
     goal_list = list(goals)
+    firsts = env.first_moves
     status = "failed"
     with _RecursionLimit(4 * n + 200):
         while True:
@@ -857,7 +817,8 @@ def solve_pibt(
             if deadline is not None and time.perf_counter() > deadline:
                 status = "time_limit"
                 break
-            nxt = stepper.step(q, order, strict=False, k=k)
+            fixed = [(a, v) for a, v in enumerate(firsts) if v is not None] if k == 0 else []
+            nxt = stepper.step(q, order, fixed, strict=bool(fixed), k=k)
             if nxt is None:  # only a moving obstacle can leave an agent no legal move
                 break
             configs.append(nxt)

@@ -13,18 +13,24 @@ every broken rule as one line of text. Rules (docs/formats/mapf.md, plus the fil
   of either sequence its last entry holds forever.
 
 After its path ends an agent stays on its last vertex forever; the rules apply to that
-too.
+too. :func:`validate_on` checks the same rules on any environment's graph, from the
+environment's description (its move lists, obstacles and first moves), first moves
+included.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from filmplan.grid import Grid
 
-__all__ = ["validate_paths", "join_times"]
+if TYPE_CHECKING:
+    from filmplan.mapf.env import Environment
+
+__all__ = ["validate_paths", "validate_on", "join_times"]
 
 
 def _at(path: Sequence[int], k: int) -> int:
@@ -135,6 +141,58 @@ def validate_paths(
                     errors.append(f"agents {a} and {b}: both on {cell(va)} at step {k}")
                 elif _at(pa, k + 1) == vb and _at(pb, k + 1) == va:
                     errors.append(f"agents {a} and {b}: swap {cell(va)} <-> {cell(vb)} at step {k}")
+    return errors
+
+
+def validate_on(env: Environment, paths: Sequence[Sequence[int]]) -> list[str]:
+    """Every rule of ``env`` the paths break, one message each; empty when valid.
+
+    The rules of any :class:`~filmplan.mapf.env.Environment`, read from its description
+    alone (not from a solver): one path per agent from its start to its final goal, each
+    step a move of :attr:`~filmplan.mapf.env.Environment.moves` (or a wait), off the
+    moving obstacles, the first moves kept, and no two agents on one vertex or swapping.
+
+    Examples
+    --------
+    >>> from filmplan.mapf.env import GraphEnvironment
+    >>> env = GraphEnvironment([[1], [0, 2], [1]], starts=[0, 2], goals=[[2], [0]])
+    >>> validate_on(env, [[0, 1, 2], [2, 1, 0]])
+    ['agents 0 and 1: both on 1 at step 1']
+    """
+    if len(paths) != env.n_agents or any(len(p) == 0 for p in paths):
+        return [f"{env.n_agents} agents need {env.n_agents} non-empty paths, got {len(paths)}"]
+    moves, bv, be = env.moves, env.blocked_vertices, env.blocked_edges
+    n = env.n_vertices
+    errors: list[str] = []
+    horizon = max(max(len(p) for p in paths), len(bv), len(be), 2)
+    for a, path in enumerate(paths):
+        if any(not 0 <= int(v) < n for v in path):
+            errors.append(f"agent {a}: vertex outside the graph")
+            continue
+        if path[0] != env.starts[a]:
+            errors.append(f"agent {a}: starts on {path[0]}, not on {env.starts[a]}")
+        if path[-1] != env.goals[a][-1]:
+            errors.append(f"agent {a}: ends on {path[-1]}, not on {env.goals[a][-1]}")
+        first = env.first_moves[a]
+        if first is not None and _at(path, 1) != first:
+            errors.append(f"agent {a}: at {_at(path, 1)} at step 1, committed to {first}")
+        for k in range(horizon):
+            v, w = _at(path, k), _at(path, k + 1)
+            if w not in moves[v]:
+                errors.append(f"agent {a}: {v} -> {w} at step {k} is not a move")
+            if bv and v in _held(bv, k):
+                errors.append(f"agent {a}: on moving obstacle at {v} at step {k}")
+            if be and (v, w) in _held(be, k):
+                errors.append(f"agent {a}: {v} -> {w} along a blocked edge at step {k}")
+    for a in range(len(paths)):
+        for b in range(a + 1, len(paths)):
+            pa, pb = paths[a], paths[b]
+            for k in range(horizon):
+                va, vb = _at(pa, k), _at(pb, k)
+                if va == vb:
+                    errors.append(f"agents {a} and {b}: both on {va} at step {k}")
+                elif _at(pa, k + 1) == vb and _at(pb, k + 1) == va:
+                    errors.append(f"agents {a} and {b}: swap {va} <-> {vb} at step {k}")
     return errors
 
 
