@@ -58,6 +58,19 @@ def _moves_of(world, passable) -> list[tuple[int, ...]]:
     return _grid_moves(world, passable) if isinstance(world, Grid) else [tuple(m) for m in world]
 
 
+def _related(q, nxt, relation) -> bool:
+    """Whether two agents moving ``q -> nxt`` break the conflict relation."""
+    near, sweeps = relation
+    m = len(q)
+    for i in range(m):
+        for j in range(i + 1, m):
+            if near is not None and nxt[j] in near[nxt[i]]:
+                return True
+            if sweeps is not None and (q[j], nxt[j]) in sweeps.get((q[i], nxt[i]), ()):
+                return True
+    return False
+
+
 def _bfs(moves, src):
     d = {src: 0} if moves[src] else {}
     q = deque(d)
@@ -80,11 +93,13 @@ def brute_force_soc(
     *,
     budget=None,
     first_moves=None,
+    relation=(None, None),
 ):
     """Minimum sum of join times by A* over joint states; None if there is no plan.
 
     ``grid`` is a Grid or a graph's move lists (the wait first); ``first_moves[i]``,
-    when not None, is where agent ``i`` must be at step 1.
+    when not None, is where agent ``i`` must be at step 1; ``relation`` is an
+    environment's ``(vertex_conflicts, edge_conflicts)``.
 
     Raises
     ------
@@ -167,6 +182,8 @@ def brute_force_soc(
                 for i in range(m)
                 for j in range(i + 1, m)
             ):
+                continue
+            if _related(pos, new, relation):
                 continue
             k1 = min(k + 1, horizon)
             for nmask in commits(new, mask, k + 1):
@@ -266,11 +283,12 @@ def joint_feasible(
     *,
     budget: int | None = None,
     first_moves=None,
+    relation=(None, None),
 ) -> bool:
     """Whether some sequence of valid joint moves brings every agent to the last vertex
     of its track at a step from which nothing changes any more (obstacles and tracks
     ended), by breadth-first search over ``(configuration, min(step, horizon))``.
-    ``grid`` and ``first_moves`` as for :func:`brute_force_soc`.
+    ``grid``, ``first_moves`` and ``relation`` as for :func:`brute_force_soc`.
 
     Raises
     ------
@@ -309,7 +327,8 @@ def joint_feasible(
 
         def place(i):
             if i == m:
-                yield tuple(nxt)
+                if not _related(q, nxt, relation):
+                    yield tuple(nxt)
                 return
             for v in moves[q[i]]:
                 if v in taken or vblocked(v, k + 1) or eblocked(q[i], v, k):

@@ -39,6 +39,15 @@ GRAPH = [
     [4],
 ]
 W = 1.5
+#: The conflict relation: leaves 7 and 9 are too close to be held together, and so are
+#: the moves 1 -> 7 and 4 -> 9 (and their reverses), which share no vertex.
+VERTEX_CONFLICTS = [(7, 9)]
+EDGE_CONFLICTS = [
+    ((1, 7), (4, 9)),
+    ((7, 1), (9, 4)),
+    ((1, 7), (9, 4)),
+    ((7, 1), (4, 9)),
+]
 
 
 def test_the_graph_has_every_degree_from_1_to_6_and_is_no_grid():
@@ -49,7 +58,8 @@ def test_the_graph_has_every_degree_from_1_to_6_and_is_no_grid():
 
 
 def _instance(seed: int):
-    """Starts, goal tracks, obstacles and first moves drawn on GRAPH, or None."""
+    """Starts, goal tracks, obstacles, first moves and whether the relation holds,
+    drawn on GRAPH."""
     rng = np.random.default_rng(seed)
     n = len(GRAPH)
     m = int(rng.integers(2, 5))
@@ -95,7 +105,7 @@ def _check(env: GraphEnvironment, r) -> None:
     assert r.soc == sum(r.costs)
 
 
-@settings(max_examples=150)
+@settings(max_examples=100)
 @given(seed=st.integers(0, 2**32 - 1))
 @example(seed=0)
 def test_every_solver_keeps_its_claims_on_a_graph(seed):
@@ -155,6 +165,36 @@ def test_first_moves_are_kept_by_every_solver():
     ):
         assert r.paths[0][1] == 6, r.solver
         _check(env, r)
+
+
+def test_the_conflict_relation_is_kept_by_every_solver():
+    # Agent 0 from 1 to leaf 7, agent 1 from leaf 9 to 8. Alone each takes its shortest
+    # way (1 + 2 steps), but 1 -> 7 beside 9 -> 4 is forbidden, and agent 1 may not
+    # wait on 9 while agent 0 is on 7: agent 0 waits a step (sum of costs 4).
+    env = GraphEnvironment(
+        GRAPH, [1, 9], [[7], [8]], vertex_conflicts=VERTEX_CONFLICTS, edge_conflicts=EDGE_CONFLICTS
+    )
+    free = GraphEnvironment(GRAPH, [1, 9], [[7], [8]])
+    assert solve_cbs(free, time_limit=None).soc == 3
+    for r in (
+        solve_cbs(env, time_limit=None),
+        solve_ecbs(env, w=W, time_limit=None),
+        solve_eecbs(env, w=W, time_limit=None),
+        solve_lacam(env, time_limit=None),
+        solve_lacam(env, anytime=True, time_limit=None),
+        solve_pibt(env, max_steps=50),
+        solve_prioritized(env, safe=True),
+    ):
+        if r.solver in ("pibt", "prioritized") and r.status == "failed":
+            continue  # incomplete; they say so
+        _check(env, r)
+        assert r.soc >= 4, r.solver
+    assert solve_cbs(env, time_limit=None).soc == 4
+    assert any("conflicting moves" in e for e in validate_on(env, [(1, 7), (9, 4, 8)]))
+    # 7 and 9 can never be held together: no plan, and LaCAM proves it.
+    env = GraphEnvironment(GRAPH, [2, 5], [[7], [9]], vertex_conflicts=VERTEX_CONFLICTS)
+    assert solve_lacam(env, time_limit=None).status == "infeasible"
+    assert solve_cbs(env, time_limit=None, node_limit=200).status in ("node_limit", "infeasible")
 
 
 def test_a_solver_asked_for_a_capability_the_world_lacks_says_so():

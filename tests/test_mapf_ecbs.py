@@ -10,7 +10,7 @@ from test_mapf_properties import KNOWN, brute_force_soc, random_instance
 from filmplan.grid import Grid
 from filmplan.mapf.cbs import solve_cbs
 from filmplan.mapf.ecbs import solve_ecbs, solve_eecbs
-from filmplan.mapf.env import GridEnvironment
+from filmplan.mapf.env import Conflict, GridEnvironment
 from filmplan.mapf.focal import Occupancy, focal_plan, focal_search
 from filmplan.mapf.movingai import BENCHMARK_DIR, read_scenario
 from filmplan.mapf.validate import join_times, validate_paths
@@ -97,9 +97,17 @@ def test_focal_search_bounds_its_cost():
 def test_occupancy_finds_vertex_and_swap_conflicts():
     occ = Occupancy(3, [(0, 1, 2), None])
     found = occ.conflicts(1, (2, 1, 0))
-    assert (1, 0, 0, 1, 1, -1) in found
+    assert Conflict(a=0, b=1, k=1, v=1) in found
     occ = Occupancy(2, [(0, 1)])
-    assert occ.conflicts(1, (1, 0)) == [(0, 1, 0, 1, 1, 0)]
+    assert occ.conflicts(1, (1, 0)) == [Conflict(a=0, b=1, k=0, v=1, u=0)]
+    # The relation: 0 and 2 may not be held together, nor 0 -> 1 made beside 2 -> 3.
+    occ = Occupancy(4, [(0, 1)])
+    near = [{2}, set(), {0}, set()]
+    sweeps = {(0, 1): {(2, 3)}, (2, 3): {(0, 1)}}
+    assert occ.conflicts(1, (2, 3), relation=(near, sweeps)) == [
+        Conflict(a=0, b=1, k=0, v=0, bv=2),
+        Conflict(a=0, b=1, k=0, v=1, u=0, bv=3, bu=2),
+    ]
 
 
 # ---------------------------------------------------------------- random worlds

@@ -40,7 +40,8 @@ import heapq
 import itertools
 import logging
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from collections.abc import Set as AbstractSet
 from typing import Any
 
 from filmplan.mapf.astar import AgentPlan
@@ -53,6 +54,7 @@ from filmplan.mapf.env import (
     MAPFResult,
     PositiveConstraint,
     SearchStats,
+    conflict_order,
     require,
 )
 from filmplan.mapf.heuristics import HEURISTICS, INFEASIBLE, min_vertex_cover, pair_delta
@@ -88,6 +90,7 @@ class _Node:
         "f",
         "h_done",
         "mdds",
+        "relation",
         "_cmap",
         "_sets",
     )
@@ -109,6 +112,8 @@ class _Node:
         self.f: int = self.soc if parent is None else max(self.soc, parent.f)
         self.h_done = False
         self.mdds: dict[int, MDD] = {}
+        #: The environment's conflict relation (set on the root, shared by its tree).
+        self.relation: _Relation = _NO_RELATION if parent is None else parent.relation
         self._cmap: dict[int, list[Constraint]] | None = None
         self._sets: dict[int, frozenset[Constraint]] = {}
 
@@ -137,7 +142,8 @@ class _Node:
             return own
         full = cmap.get(-2 - agent)
         if full is None:
-            full = own + [x for p in positives if p.agent != agent for x in _implied(p, agent)]
+            rel = self.relation
+            full = own + [x for p in positives if p.agent != agent for x in _implied(p, agent, rel)]
             cmap[-2 - agent] = full
         return full
 
@@ -149,29 +155,55 @@ class _Node:
         return got
 
 
-def _implied(p: PositiveConstraint, agent: int) -> list[Constraint]:
+@dataclasses.dataclass(frozen=True, slots=True)
+class _Relation:
+    """An environment's conflict relation (:attr:`Environment.vertex_conflicts`,
+    :attr:`Environment.edge_conflicts`), None where it has none."""
+
+    vertex: Sequence[AbstractSet[int]] | None
+    edge: Mapping[tuple[int, int], AbstractSet[tuple[int, int]]] | None
+
+
+_NO_RELATION = _Relation(None, None)
+
+
+def _implied(p: PositiveConstraint, agent: int, rel: _Relation) -> list[Constraint]:
     """Negative constraints on ``agent`` implied by another agent's positive one."""
+    near = rel.vertex
     if p.u < 0:
-        return [Constraint(agent=agent, k=p.k, v=p.v)]
-    return [
+        out = [Constraint(agent=agent, k=p.k, v=p.v)]
+        if near is not None:
+            out += [Constraint(agent=agent, k=p.k, v=w) for w in sorted(near[p.v])]
+        return out
+    out = [
         Constraint(agent=agent, k=p.k, v=p.u, u=p.v),
         Constraint(agent=agent, k=p.k, v=p.u),
         Constraint(agent=agent, k=p.k + 1, v=p.v),
     ]
+    if near is not None:
+        out += [Constraint(agent=agent, k=p.k, v=w) for w in sorted(near[p.u])]
+        out += [Constraint(agent=agent, k=p.k + 1, v=w) for w in sorted(near[p.v])]
+    if rel.edge is not None:
+        out += [
+            Constraint(agent=agent, k=p.k, v=y, u=x)
+            for x, y in sorted(rel.edge.get((p.u, p.v), ()))
+        ]
+    return out
 
 
-def _violates(path: Sequence[int], p: PositiveConstraint) -> bool:
+def _violates(path: Sequence[int], p: PositiveConstraint, rel: _Relation) -> bool:
     """Whether another agent on ``path`` breaks what ``p`` implies for it."""
     last = len(path) - 1
     here = path[p.k if p.k < last else last]
+    near = rel.vertex
     if p.u < 0:
-        return here == p.v
+        return here == p.v or (near is not None and here in near[p.v])
     there = path[p.k + 1 if p.k + 1 < last else last]
-    return here == p.u or there == p.v or (here == p.v and there == p.u)
-
-
-def _conflict_order(c: Conflict) -> tuple[int, bool, int, int, int, int]:
-    return (c.k, c.is_edge, c.a, c.b, c.v, c.u)
+    if here == p.u or there == p.v or (here == p.v and there == p.u):
+        return True
+    if near is not None and (here in near[p.u] or there in near[p.v]):
+        return True
+    return rel.edge is not None and (here, there) in rel.edge.get((p.u, p.v), ())
 
 
 def choose_conflict(conflicts: Sequence[Conflict]) -> Conflict:
@@ -186,12 +218,12 @@ def choose_conflict(conflicts: Sequence[Conflict]) -> Conflict:
     -------
     Conflict
     """
-    return min(conflicts, key=_conflict_order)
+    return min(conflicts, key=conflict_order)
 
 
 def candidate_conflicts(conflicts: Sequence[Conflict], count: int) -> list[Conflict]:
     """The ``count`` earliest conflicts, in the order of :func:`choose_conflict`."""
-    return heapq.nsmallest(max(count, 1), conflicts, key=_conflict_order)
+    return heapq.nsmallest(max(count, 1), conflicts, key=conflict_order)
 
 
 def _all_conflicts(env: Environment, paths: Sequence[Sequence[int]]) -> list[Conflict]:
@@ -463,6 +495,7 @@ def solve_cbs(
         costs.append(plan.cost)
     root_paths = tuple(paths)
     root = _Node(root_paths, tuple(costs), tuple(_all_conflicts(env, root_paths)), None, None)
+    root.relation = _Relation(env.vertex_conflicts, env.edge_conflicts)
     counts["generated"] = 1
     heap: list[tuple[int, int, int, _Node]] = [(root.f, len(root.conflicts), 0, root)]
     use_kinds = conflict_selection == "mdd"
@@ -529,7 +562,7 @@ def solve_cbs(
             else:
                 if use_kinds:
                     conflict = min(
-                        node.conflicts, key=lambda c: (-kind(node, c), *_conflict_order(c))
+                        node.conflicts, key=lambda c: (-kind(node, c), *conflict_order(c))
                     )
                     cardinal = kind(node, conflict) == 2
                 else:
@@ -546,10 +579,10 @@ def solve_cbs(
                     children.append((neg, [(neg.agent, plan)]))
                     changes = []
                     for y, p in enumerate(node.paths):
-                        if y != pos.agent and _violates(p, pos):
+                        if y != pos.agent and _violates(p, pos, node.relation):
                             plan = env.plan(
                                 y,
-                                [*_implied(pos, y), *node.constraints_of(y)],
+                                [*_implied(pos, y, node.relation), *node.constraints_of(y)],
                                 avoid=node.paths if conflict_avoidance else None,
                                 deadline=deadline,
                             )

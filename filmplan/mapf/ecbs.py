@@ -48,7 +48,14 @@ import math
 import time
 from collections.abc import Callable
 
-from filmplan.mapf.env import Conflict, Constraint, Environment, MAPFResult, SearchStats
+from filmplan.mapf.env import (
+    Conflict,
+    Constraint,
+    Environment,
+    MAPFResult,
+    SearchStats,
+    conflict_order,
+)
 from filmplan.mapf.focal import Occupancy, focal_plan
 
 __all__ = ["solve_ecbs", "solve_eecbs"]
@@ -56,7 +63,6 @@ __all__ = ["solve_ecbs", "solve_eecbs"]
 logger = logging.getLogger(__name__)
 
 #: A conflict as ``(k, is_edge, a, b, v, u)``: tuples order like CBS's earliest-first.
-_Conf = tuple[int, int, int, int, int, int]
 #: Occupancy tables of expanded nodes kept for their children (least recent dropped).
 _TABLES_KEPT = 32
 
@@ -84,7 +90,7 @@ class _Node:
         paths: tuple[tuple[int, ...], ...],
         costs: tuple[int, ...],
         lbs: tuple[int, ...],
-        conflicts: list[_Conf],
+        conflicts: list[Conflict],
         constraint: Constraint | None,
         parent: _Node | None,
         node_id: int,
@@ -131,6 +137,7 @@ class _Search:
         self, env: Environment, w: float, deadline: float | None, bypass: bool = True
     ) -> None:
         self.env = env
+        self.relation = (env.vertex_conflicts, env.edge_conflicts)
         self.bypass = bypass
         self.ids = 0
         self.w = w
@@ -149,7 +156,7 @@ class _Search:
         """Each agent alone, steered away from the agents planned before it."""
         occ = Occupancy(self.env.n_vertices, [])
         paths, costs, lbs = [], [], []
-        conflicts: list[_Conf] = []
+        conflicts: list[Conflict] = []
         for a in range(self.env.n_agents):
             plan = focal_plan(self.env, a, (), self.w, occ, self.deadline)
             self.calls += 1
@@ -158,7 +165,7 @@ class _Search:
                 raise _Stop
             if plan.cost is None:
                 return None
-            conflicts.extend(occ.conflicts(a, plan.path))
+            conflicts.extend(occ.conflicts(a, plan.path, relation=self.relation))
             occ.add(a, plan.path)
             paths.append(plan.path)
             costs.append(plan.cost)
@@ -168,8 +175,7 @@ class _Search:
 
     def children(self, node: _Node) -> list[_Node]:
         """The (up to two) children that resolve the earliest conflict of ``node``."""
-        k, is_edge, a, b, v, u = min(node.conflicts)
-        conflict = Conflict(a=a, b=b, k=k, v=v, u=u if is_edge else -1)
+        conflict = min(node.conflicts, key=conflict_order)
         occ = self._occupancy(node)
         out = []
         for constraint in self.env.split(conflict):
@@ -188,8 +194,8 @@ class _Search:
                 raise _Stop
             if plan.cost is None:
                 continue
-            kept = [c for c in node.conflicts if c[2] != agent and c[3] != agent]
-            kept.extend(occ.conflicts(agent, plan.path))
+            kept = [c for c in node.conflicts if c.a != agent and c.b != agent]
+            kept.extend(occ.conflicts(agent, plan.path, relation=self.relation))
             self.generated += 1
             out.append(
                 _Node(

@@ -18,7 +18,7 @@ which it is at ``g[k]`` at every later step.
 from __future__ import annotations
 
 from collections import Counter
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from collections.abc import Set as AbstractSet
 from dataclasses import dataclass
 from enum import StrEnum
@@ -37,6 +37,7 @@ __all__ = [
     "HoldOffConstraint",
     "PositiveConstraint",
     "Conflict",
+    "conflict_order",
     "SearchStats",
     "MAPFResult",
     "Capability",
@@ -138,18 +139,24 @@ class PositiveConstraint:
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class Conflict:
-    """Two agents breaking the one-agent-per-vertex or no-swap rule.
+    """Two agents breaking the one-agent-per-vertex rule, the no-swap rule, or the
+    environment's conflict relation.
 
     Attributes
     ----------
     a, b : int
         The agents, ``a < b``.
     k : int
-        Step [steps] of a vertex conflict, or step the swap starts from.
+        Step [steps] of a vertex conflict, or step the moves start from.
     v : int
-        Shared vertex; for a swap, where ``a`` moves to (``b`` moves ``v -> u``).
+        Where ``a`` is (vertex conflict) or moves to (edge conflict); for a classic
+        conflict also where ``b`` is, and for a swap where ``b`` moves from.
     u : int
-        For a swap, where ``a`` moves from; -1 for a vertex conflict.
+        For an edge conflict, where ``a`` moves from; -1 for a vertex conflict.
+    bv, bu : int
+        For a conflict of the relation (two distinct vertices, or two moves that are no
+        swap): where ``b`` is or moves to, and where it moves from (-1 for a vertex
+        conflict); both -1 for a classic conflict.
     """
 
     a: int
@@ -157,11 +164,25 @@ class Conflict:
     k: int
     v: int
     u: int = -1
+    bv: int = -1
+    bu: int = -1
 
     @property
     def is_edge(self) -> bool:
-        """Whether this is a swap (edge) conflict."""
+        """Whether this is a conflict of moves (a swap, or two related moves)."""
         return self.u >= 0
+
+    @property
+    def is_relation(self) -> bool:
+        """Whether the agents are on distinct vertices (or make moves that are no swap)
+        that the environment's conflict relation forbids together."""
+        return self.bv >= 0
+
+
+def conflict_order(c: Conflict) -> tuple[int, bool, int, int, int, int, int, int]:
+    """The order solvers pick conflicts in: earliest step, vertex before edge, then by
+    agents and vertices (deterministic)."""
+    return (c.k, c.is_edge, c.a, c.b, c.v, c.u, c.bv, c.bu)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -393,6 +414,18 @@ class Environment(Protocol):
         """Per agent, the vertex it is committed to at step 1, or None."""
         ...
 
+    @property
+    def vertex_conflicts(self) -> Sequence[AbstractSet[int]] | None:
+        """The conflict relation on vertices: per vertex, the other vertices no agent may
+        be on at the step one is on it (None: only the vertex itself)."""
+        ...
+
+    @property
+    def edge_conflicts(self) -> Mapping[tuple[int, int], AbstractSet[tuple[int, int]]] | None:
+        """The conflict relation on moves: per move, the moves besides its swap no agent
+        may make in the same step (None: only the swap)."""
+        ...
+
     def start(self, agent: int) -> int:
         """Vertex of ``agent`` at step 0."""
         ...
@@ -466,8 +499,18 @@ class Environment(Protocol):
         ...
 
 
-def path_conflicts(a: int, path_a: Sequence[int], b: int, path_b: Sequence[int]) -> list[Conflict]:
-    """Vertex and swap conflicts between two paths on a graph, earliest first.
+def path_conflicts(
+    a: int,
+    path_a: Sequence[int],
+    b: int,
+    path_b: Sequence[int],
+    vertex_relation: Sequence[AbstractSet[int]] | None = None,
+    edge_relation: Mapping[tuple[int, int], AbstractSet[tuple[int, int]]] | None = None,
+) -> list[Conflict]:
+    """Vertex and swap conflicts between two paths on a graph, earliest first, and
+    those of a conflict relation when given (``vertex_relation[v]``: the other vertices
+    that conflict with ``v``; ``edge_relation[(u, v)]``: the moves that conflict with
+    ``u -> v`` besides its swap; both symmetric).
 
     Agents stay on their last vertex after their path ends. The result uses the
     agent order ``a < b`` whatever order they were passed in.
@@ -478,10 +521,13 @@ def path_conflicts(a: int, path_a: Sequence[int], b: int, path_b: Sequence[int])
     [1]
     >>> path_conflicts(0, (1, 2), 1, (2, 1))[0].is_edge
     True
+    >>> rel = [set(), {3}, set(), {1}]
+    >>> path_conflicts(0, (0, 1), 1, (2, 3), rel)
+    [Conflict(a=0, b=1, k=1, v=1, u=-1, bv=3, bu=-1)]
     """
     if a > b:
         a, b, path_a, path_b = b, a, path_b, path_a
-    if set(path_a).isdisjoint(path_b):
+    if vertex_relation is None and edge_relation is None and set(path_a).isdisjoint(path_b):
         return []
     la, lb = len(path_a), len(path_b)
     size = max(la, lb)
@@ -492,12 +538,17 @@ def path_conflicts(a: int, path_a: Sequence[int], b: int, path_b: Sequence[int])
         x, y = pa[k], pb[k]
         if x == y:
             out.append(Conflict(a=a, b=b, k=k, v=x))
-        elif k + 1 < size and pa[k + 1] == y and pb[k + 1] == x:
-            out.append(Conflict(a=a, b=b, k=k, v=y, u=x))
+        elif vertex_relation is not None and y in vertex_relation[x]:
+            out.append(Conflict(a=a, b=b, k=k, v=x, bv=y))
+        if k + 1 < size:
+            x1, y1 = pa[k + 1], pb[k + 1]
+            if x1 == y and y1 == x and x != x1:
+                out.append(Conflict(a=a, b=b, k=k, v=y, u=x))
+            elif edge_relation is not None and (y, y1) in edge_relation.get((x, x1), ()):
+                out.append(Conflict(a=a, b=b, k=k, v=x1, u=x, bv=y1, bu=y))
     return out
 
 
-# ---------------------------------------------------------------------- the grid world
 @dataclass(frozen=True, slots=True, kw_only=True)
 class _PathKeys:
     """One path encoded for look-ups, last vertex held up to step ``span``.
@@ -546,11 +597,20 @@ class GraphEnvironment:
         Per agent, the vertex it is committed to at step 1 (a neighbour of its start,
         or the start itself), or None: a drone flying towards that cell cannot stop or
         turn back within a step. Every solver keeps it.
+    vertex_conflicts : iterable of (int, int), optional
+        The conflict relation on vertices: pairs of distinct vertices two agents may
+        not occupy at the same step (too close in space; symmetric, so either order).
+    edge_conflicts : iterable of ((int, int), (int, int)), optional
+        The conflict relation on moves: pairs of moves ``(u, v), (x, y)`` two agents may
+        not make in the same step (their sweeps come too close) besides a swap; symmetric
+        in the pair, but each direction of travel is its own move (list each that
+        conflicts; waits are not moves of it).
 
     Raises
     ------
     SceneError
-        If the graph is not undirected, if a start or goal is out of the graph or not
+        If the graph is not undirected, if a relation names a vertex twice or a move
+        that is not an edge, if a start or goal is out of the graph or not
         usable, if two starts or two final goals coincide, if the counts of starts and
         goals differ, or if a first move is not a move from its agent's start to a
         usable vertex.
@@ -593,6 +653,8 @@ class GraphEnvironment:
         "_layers",
         "_first",
         "_distances",
+        "_vrel",
+        "_erel",
     )
 
     #: Optional features this environment offers (:class:`Capability`).
@@ -608,6 +670,8 @@ class GraphEnvironment:
         blocked_vertices: Sequence[Iterable[int]] = (),
         blocked_edges: Sequence[Iterable[tuple[int, int]]] = (),
         first_moves: Sequence[int | None] | None = None,
+        vertex_conflicts: Iterable[tuple[int, int]] = (),
+        edge_conflicts: Iterable[tuple[tuple[int, int], tuple[int, int]]] = (),
     ) -> None:
         n = len(neighbours)
         self._n = n
@@ -701,6 +765,44 @@ class GraphEnvironment:
         self._cat_size = 0
         self._path_cache: dict[tuple[int, ...], _PathKeys] = {}
         self._distances: dict[int, list[int]] = {}
+        self._vrel, self._erel = self._relation(nbrs, vertex_conflicts, edge_conflicts)
+
+    def _relation(
+        self,
+        nbrs: Sequence[Sequence[int]],
+        vertex_conflicts: Iterable[tuple[int, int]],
+        edge_conflicts: Iterable[tuple[tuple[int, int], tuple[int, int]]],
+    ) -> tuple[
+        tuple[frozenset[int], ...] | None,
+        dict[tuple[int, int], frozenset[tuple[int, int]]] | None,
+    ]:
+        """The symmetric closure of the conflict relation (None for an empty part)."""
+        near: list[set[int]] = [set() for _ in range(self._n)]
+        for twins in vertex_conflicts:
+            x, y = (self._vertex_index(v, "vertex_conflicts") for v in twins)
+            if x == y:
+                raise SceneError(f"vertex_conflicts: ({x}, {y}) names one vertex twice")
+            near[x].add(y)
+            near[y].add(x)
+        sweeps: dict[tuple[int, int], set[tuple[int, int]]] = {}
+        for sweep in edge_conflicts:
+            moves: list[tuple[int, int]] = []
+            for move in sweep:
+                u, v = (self._vertex_index(x, "edge_conflicts") for x in move)
+                if v not in nbrs[u]:
+                    raise SceneError(
+                        f"edge_conflicts: ({u}, {v}) is not an edge (waits are no moves)"
+                    )
+                moves.append((u, v))
+            e, f = moves
+            if e == f or e == (f[1], f[0]):
+                raise SceneError(f"edge_conflicts: {e} and {f} are one move or a swap")
+            sweeps.setdefault(e, set()).add(f)
+            sweeps.setdefault(f, set()).add(e)
+        return (
+            tuple(frozenset(x) for x in near) if any(near) else None,
+            {e: frozenset(f) for e, f in sweeps.items()} if sweeps else None,
+        )
 
     # ------------------------------------------------------------------ input checks
     def _where(self, v: int) -> str:
@@ -785,6 +887,18 @@ class GraphEnvironment:
     def first_moves(self) -> tuple[int | None, ...]:
         """Per agent, the vertex it is committed to at step 1, or None."""
         return tuple(None if c is None else c.v for c in self._first)
+
+    @property
+    def vertex_conflicts(self) -> tuple[frozenset[int], ...] | None:
+        """Per vertex, the other vertices no agent may be on while one is on it; None
+        without a vertex relation (only the vertex itself conflicts)."""
+        return self._vrel
+
+    @property
+    def edge_conflicts(self) -> Mapping[tuple[int, int], frozenset[tuple[int, int]]] | None:
+        """Per move ``(u, v)``, the moves (other than its swap) no agent may make in the
+        same step; None without an edge relation."""
+        return self._erel
 
     def start(self, agent: int) -> int:
         """Vertex of ``agent`` at step 0."""
@@ -976,7 +1090,7 @@ class GraphEnvironment:
                 else:
                     raise TypeError(f"unknown constraint {c!r}")
             for p in reserved:
-                _reserve(p, n, S, vset, eset)
+                _reserve(p, n, S, vset, eset, self._vrel, self._erel)
             vforb, eforb = vset, eset
         return SearchInputs(
             track=track,
@@ -989,8 +1103,8 @@ class GraphEnvironment:
     def conflicts(
         self, a: int, path_a: Sequence[int], b: int, path_b: Sequence[int]
     ) -> list[Conflict]:
-        """Vertex and swap conflicts between two agents' paths, earliest first."""
-        return path_conflicts(a, path_a, b, path_b)
+        """Vertex, swap and relation conflicts between two agents' paths, earliest first."""
+        return path_conflicts(a, path_a, b, path_b, self._vrel, self._erel)
 
     def conflicts_with(
         self, agent: int, path: Sequence[int], paths: Sequence[Sequence[int]]
@@ -999,8 +1113,15 @@ class GraphEnvironment:
 
         Looks the path up in the occupancy table of ``paths`` (the one the low level
         just used, when ``paths`` is the same tuple), so only agents that really meet
-        it are compared step by step.
+        it are compared step by step; with a conflict relation every agent is.
         """
+        if self._vrel is not None or self._erel is not None:
+            return [
+                c
+                for b, p in enumerate(paths)
+                if b != agent
+                for c in path_conflicts(agent, path, b, p, self._vrel, self._erel)
+            ]
         horizon = max(len(path), *(len(p) for p in paths))
         full_v, full_e, parts = self._table(paths, horizon)
         mine = self._path_keys(path, horizon)
@@ -1038,6 +1159,11 @@ class GraphEnvironment:
     def split(self, conflict: Conflict) -> tuple[Constraint, Constraint]:
         """Constraints for agents ``a`` and ``b`` that each resolve ``conflict``."""
         c = conflict
+        if c.is_relation:
+            return (
+                Constraint(agent=c.a, k=c.k, v=c.v, u=c.u),
+                Constraint(agent=c.b, k=c.k, v=c.bv, u=c.bu),
+            )
         if c.is_edge:
             return (
                 Constraint(agent=c.a, k=c.k, v=c.v, u=c.u),
@@ -1327,12 +1453,26 @@ def encode_obstacles(
     return frozenset(vkeys), frozenset(ekeys)
 
 
-def _reserve(path: Sequence[int], n: int, horizon: int, vforb: set[int], eforb: set[int]) -> None:
-    """Forbid every vertex and swap of ``path``, its last vertex held forever."""
+def _reserve(
+    path: Sequence[int],
+    n: int,
+    horizon: int,
+    vforb: set[int],
+    eforb: set[int],
+    vertex_relation: Sequence[AbstractSet[int]] | None = None,
+    edge_relation: Mapping[tuple[int, int], AbstractSet[tuple[int, int]]] | None = None,
+) -> None:
+    """Forbid every vertex and swap of ``path``, its last vertex held forever, and what
+    the conflict relation forbids beside them."""
     last = len(path) - 1
     for k in range(horizon + 1):
-        vforb.add(k * n + path[k if k < last else last])
-    for k in range(min(last, horizon)):
-        u, v = path[k], path[k + 1]
-        if u != v:
+        v = path[k if k < last else last]
+        vforb.add(k * n + v)
+        if vertex_relation is not None:
+            vforb.update(k * n + w for w in vertex_relation[v])
+    for k in range(horizon):
+        u, v = path[k if k < last else last], path[k + 1 if k + 1 < last else last]
+        if u != v and k < last:
             eforb.add((k * n + v) * n + u)
+        if edge_relation is not None:
+            eforb.update((k * n + x) * n + y for x, y in edge_relation.get((u, v), ()))

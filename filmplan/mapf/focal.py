@@ -30,13 +30,13 @@ from __future__ import annotations
 import heapq
 import math
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from collections.abc import Set as AbstractSet
 from dataclasses import dataclass
 
 from filmplan.grid import UNREACHABLE
 from filmplan.mapf.astar import track_goals
-from filmplan.mapf.env import Constraint, Environment, track_join_time
+from filmplan.mapf.env import Conflict, Constraint, Environment, track_join_time
 
 __all__ = ["FocalPlan", "Occupancy", "focal_plan", "focal_search"]
 
@@ -172,42 +172,69 @@ class Occupancy:
         self.horizon = horizon
 
     def conflicts(
-        self, agent: int, path: Sequence[int], skip: int = 0
-    ) -> list[tuple[int, int, int, int, int, int]]:
-        """Conflicts of ``path`` of ``agent`` with the agents in the table.
+        self,
+        agent: int,
+        path: Sequence[int],
+        skip: int = 0,
+        relation: tuple[
+            Sequence[AbstractSet[int]] | None,
+            Mapping[tuple[int, int], AbstractSet[tuple[int, int]]] | None,
+        ] = (None, None),
+    ) -> list[Conflict]:
+        """Conflicts of ``path`` of ``agent`` with the agents in the table, those of the
+        conflict ``relation`` (vertex part, edge part; see
+        :class:`~filmplan.mapf.env.Environment`) included.
 
-        Agents whose bit is in ``skip`` (and ``agent`` itself) are ignored. Each conflict
-        is ``(k, is_edge, a, b, v, u)`` with ``a < b`` as in
-        :class:`~filmplan.mapf.env.Conflict`, earliest first for each kind.
+        Agents whose bit is in ``skip`` (and ``agent`` itself) are ignored. The
+        conflicts have ``a < b``, earliest first for each kind.
         """
         n, H = self.n, self.horizon
         notme = ~((1 << agent) | skip)
         vt, st = self.vertex, self.swap
-        out: list[tuple[int, int, int, int, int, int]] = []
+        near, sweeps = relation
+        out: list[Conflict] = []
         last = len(path) - 1
+
+        def others(mask: int) -> Iterator[int]:
+            while mask:
+                low = mask & -mask
+                mask ^= low
+                yield low.bit_length() - 1
+
         for k in range(max(last, H) + 1):
             v = path[k] if k < last else path[last]
-            m = vt.get((k if k < H else H) * n + v, 0) & notme
-            while m:
-                low = m & -m
-                b = low.bit_length() - 1
-                m ^= low
-                out.append((k, 0, min(agent, b), max(agent, b), v, -1))
+            base = (k if k < H else H) * n
+            for b in others(vt.get(base + v, 0) & notme):
+                out.append(Conflict(a=min(agent, b), b=max(agent, b), k=k, v=v))
+            if near is not None:
+                for w in sorted(near[v]):
+                    for b in others(vt.get(base + w, 0) & notme):
+                        out.append(_pair(agent, b, k, (v, -1), (w, -1)))
         if st:
             for k in range(min(last, H)):
                 u, v = path[k], path[k + 1]
                 if u == v:
                     continue
-                m = st.get((k * n + u) * n + v, 0) & notme
-                while m:
-                    low = m & -m
-                    b = low.bit_length() - 1
-                    m ^= low
+                for b in others(st.get((k * n + u) * n + v, 0) & notme):
                     if agent < b:
-                        out.append((k, 1, agent, b, v, u))
+                        out.append(Conflict(a=agent, b=b, k=k, v=v, u=u))
                     else:
-                        out.append((k, 1, b, agent, u, v))
+                        out.append(Conflict(a=b, b=agent, k=k, v=u, u=v))
+        if sweeps is not None:
+            # Related moves (never waits): the table keys a move x -> y under y -> x.
+            for k in range(min(last, H)):
+                u, v = path[k], path[k + 1]
+                for x, y in sorted(sweeps.get((u, v), ())):
+                    for b in others(st.get((k * n + y) * n + x, 0) & notme):
+                        out.append(_pair(agent, b, k, (v, u), (y, x)))
         return out
+
+
+def _pair(agent: int, b: int, k: int, mine: tuple[int, int], theirs: tuple[int, int]) -> Conflict:
+    """A relation conflict of ``agent`` (at or moving to ``mine[0]`` from ``mine[1]``)
+    with ``b`` (``theirs``), in the order ``a < b``."""
+    (v, u), (w, x) = (mine, theirs) if agent < b else (theirs, mine)
+    return Conflict(a=min(agent, b), b=max(agent, b), k=k, v=v, u=u, bv=w, bu=x)
 
 
 def focal_plan(

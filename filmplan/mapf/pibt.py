@@ -252,6 +252,8 @@ class PIBTStepper:
         "_nbrs",
         "_walks",
         "_goal_of",
+        "_near",
+        "_sweeps",
     )
 
     def __init__(
@@ -268,6 +270,9 @@ class PIBTStepper:
         # wait among its neighbours too; keep it once).
         self._cands = [(v, *(w for w in env.neighbours(v) if w != v)) for v in range(nv)]
         self._swap = swap
+        #: The environment's conflict relation (None where it has none).
+        self._near = env.vertex_conflicts
+        self._sweeps = env.edge_conflicts
         #: Neighbours the swap's corridor walks see: the static ones, or in a world
         #: with moving obstacles those legal at the step being planned (a vertex blocked
         #: for good is a wall, not a way out), one table per capped step.
@@ -530,6 +535,7 @@ class PIBTStepper:
         moving = self._world is not None
         cands = self._cands
         n = self._n
+        near = self._near
         dead_next: list[frozenset[int]] = []
         if moving:
             kc = min(k, self._obs_last)
@@ -597,6 +603,8 @@ class PIBTStepper:
             for rank, u in enumerate(keyed):
                 if occ_nxt[u] != -1:
                     continue
+                if near is not None and any(occ_nxt[w] != -1 for w in near[u]):
+                    continue  # too close to where another agent goes
                 j = occ_now[u]
                 if j != -1 and j != i and q_to[j] == vi:
                     continue  # j moves into our vertex: taking its vertex is a swap
@@ -650,7 +658,22 @@ class PIBTStepper:
             # A failed stay may have overwritten a fixed agent's reservation; catch it.
             if len(set(q_to)) != n:
                 return None
+        if (near is not None or self._sweeps is not None) and self._related(q_from, q_to):
+            return None
         return q_to
+
+    def _related(self, q_from: Sequence[int], q_to: Sequence[int]) -> bool:
+        """Whether two agents of the step ``q_from -> q_to`` break the conflict relation."""
+        near, sweeps = self._near, self._sweeps
+        if near is not None:
+            at = set(q_to)
+            if any(not near[v].isdisjoint(at) for v in q_to):
+                return True
+        if sweeps is not None:
+            made = set(zip(q_from, q_to, strict=True))
+            if any(not sweeps.get(m, frozenset()).isdisjoint(made) for m in made):
+                return True
+        return False
 
 
 class _RecursionLimit:

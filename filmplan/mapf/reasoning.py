@@ -56,7 +56,7 @@ def target_split(
     LengthConstraint(agent=0, k=5)
     """
     c = conflict
-    if c.is_edge:
+    if c.is_edge or c.is_relation:  # a relation conflict is not on the goal vertex
         return None
     for a, b in ((c.a, c.b), (c.b, c.a)):
         track = tracks[a]

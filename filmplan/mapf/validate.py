@@ -150,7 +150,8 @@ def validate_on(env: Environment, paths: Sequence[Sequence[int]]) -> list[str]:
     The rules of any :class:`~filmplan.mapf.env.Environment`, read from its description
     alone (not from a solver): one path per agent from its start to its final goal, each
     step a move of :attr:`~filmplan.mapf.env.Environment.moves` (or a wait), off the
-    moving obstacles, the first moves kept, and no two agents on one vertex or swapping.
+    moving obstacles, the first moves kept, no two agents on one vertex or swapping, and
+    none on vertices or making moves that the conflict relation forbids together.
 
     Examples
     --------
@@ -162,6 +163,7 @@ def validate_on(env: Environment, paths: Sequence[Sequence[int]]) -> list[str]:
     if len(paths) != env.n_agents or any(len(p) == 0 for p in paths):
         return [f"{env.n_agents} agents need {env.n_agents} non-empty paths, got {len(paths)}"]
     moves, bv, be = env.moves, env.blocked_vertices, env.blocked_edges
+    near, sweeps = env.vertex_conflicts, env.edge_conflicts
     n = env.n_vertices
     errors: list[str] = []
     horizon = max(max(len(p) for p in paths), len(bv), len(be), 2)
@@ -193,6 +195,11 @@ def validate_on(env: Environment, paths: Sequence[Sequence[int]]) -> list[str]:
                     errors.append(f"agents {a} and {b}: both on {va} at step {k}")
                 elif _at(pa, k + 1) == vb and _at(pb, k + 1) == va:
                     errors.append(f"agents {a} and {b}: swap {va} <-> {vb} at step {k}")
+                if near is not None and vb in near[va]:
+                    errors.append(f"agents {a} and {b}: on conflicting {va} and {vb} at step {k}")
+                ma, mb = (va, _at(pa, k + 1)), (vb, _at(pb, k + 1))
+                if sweeps is not None and mb in sweeps.get(ma, ()):
+                    errors.append(f"agents {a} and {b}: conflicting moves {ma}, {mb} at step {k}")
     return errors
 
 
