@@ -228,10 +228,9 @@ def _one_step_later(dist: np.ndarray) -> np.ndarray:
 def _committed_routes(
     env: GridEnvironment, pl: PlannerSettings, late_env: Callable[[], GridEnvironment]
 ) -> tuple[MAPFResult, bool]:
-    """Routes from the drones' own cells with their first moves committed (``env``): CBS
-    only, since LaCAM does not keep commitments. When it proves no optimum, the routes
-    of :func:`_routes` from the late starts (``late_env()``), with both searches' counts;
-    the flag says which."""
+    """Routes from the drones' own cells with their first moves committed (``env``), by
+    CBS. When it proves no optimum, the routes of :func:`_routes` from the late starts
+    (``late_env()``), with both searches' counts; the flag says which."""
     best = solve_cbs(env, node_limit=pl.cbs_node_limit, time_limit=pl.cbs_time_limit)
     if best.status == "optimal":
         return best, False
