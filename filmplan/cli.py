@@ -82,11 +82,28 @@ def _summary(doc: dict) -> str:
     return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
 
 
-def _plan_to_dir(scene: Scene, out: Path, png: bool) -> tuple[Plan, dict]:
+def _plan_to_dir(
+    scene: Scene, out: Path, png: bool, progress: bool | None = False
+) -> tuple[Plan, dict]:
+    """Plan ``scene`` into ``out`` (plan.json, pictures); ``progress``: a bar of the
+    re-plans on standard error (None: only if it is a terminal)."""
+    from tqdm import tqdm
+
     from filmplan.pipeline import plan
     from filmplan.planfile import plan_to_dict, write_json_atomic
 
-    planned = plan(scene)
+    with tqdm(
+        desc="re-plans",
+        unit="re-plan",
+        file=sys.stderr,
+        disable=None if progress is None else not progress,
+    ) as bar:
+
+        def advance(done: int, total: int) -> None:
+            bar.total = total
+            bar.update(done - bar.n)
+
+        planned = plan(scene, progress=advance)
     doc = plan_to_dict(planned)
     figures: list[tuple[Callable[[dict, Path], object], Path]] = []
     if png:
@@ -109,7 +126,9 @@ def _cmd_plan(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene, limits=_limit_overrides(args))
     if args.assignment:
         scene = replace(scene, planner=replace(scene.planner, assignment=args.assignment))
-    planned, doc = _plan_to_dir(scene, Path(args.out), not args.no_png)
+    planned, doc = _plan_to_dir(
+        scene, Path(args.out), not args.no_png, progress=False if args.no_progress else None
+    )
     if args.gif:
         from filmplan.animate import animate_plan
 
@@ -143,7 +162,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
     with resources.as_file(resources.files("filmplan") / "data" / "demo.yaml") as path:
         scene = load_scene(path)
-    _, doc = _plan_to_dir(scene, Path(args.out), True)
+    _, doc = _plan_to_dir(scene, Path(args.out), True, progress=None)
     print(_summary(doc))
     print(f"wrote {args.out}/plan.json, plan.png, snapshots.png")
     return 0
@@ -241,6 +260,11 @@ def _parser() -> argparse.ArgumentParser:
         "--assignment", choices=["ilp", "ring-greedy"], help="override planner.assignment"
     )
     pp.add_argument("--no-png", action="store_true", help="write plan.json only")
+    pp.add_argument(
+        "--no-progress",
+        action="store_true",
+        help="no progress bar (shown on standard error when it is a terminal)",
+    )
     pp.add_argument("--gif", action="store_true", help="also write DIR/shot.gif, the animated shot")
     pp.add_argument(
         "--export-crazyswarm",

@@ -7,6 +7,7 @@ stages one at a time instead (see ``filmplan.simulate.run_online``).
 from __future__ import annotations
 
 import time as _time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -168,13 +169,15 @@ def _sources(ex: Execution) -> dict:
     return dict(sorted(out.items()))
 
 
-def plan(scene: Scene | str | Path) -> Plan:
+def plan(scene: Scene | str | Path, *, progress: Callable[[int, int], None] | None = None) -> Plan:
     """Plan a whole shot.
 
     Parameters
     ----------
     scene : Scene, str or Path
         A checked :class:`~filmplan.scene.Scene`, or the path of a scene file.
+    progress : callable, optional
+        Called as ``progress(done, total)`` after each re-plan (a progress bar's hook).
 
     Returns
     -------
@@ -195,7 +198,7 @@ def plan(scene: Scene | str | Path) -> Plan:
     if not isinstance(scene, Scene):
         scene = load_scene(scene)
     start = _time.perf_counter()
-    ex = run_online(scene)
+    ex = run_online(scene, progress=progress)
     times, drones, actors = sample(scene, ex)
     # Metrics are computed on exactly the numbers plan.json holds (rounded like it), so an
     # actor right on the edge of a field of view counts the same for every reader.

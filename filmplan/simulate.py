@@ -381,13 +381,15 @@ def _start_cells(
     return starts, firsts if usable else None, late
 
 
-def run_online(scene: Scene) -> Execution:
+def run_online(scene: Scene, *, progress: Callable[[int, int], None] | None = None) -> Execution:
     """Run the receding-horizon loop over the whole shot.
 
     Parameters
     ----------
     scene : Scene
         A checked scene.
+    progress : callable, optional
+        Called as ``progress(done, total)`` after each re-plan (``total`` re-plans in all).
 
     Returns
     -------
@@ -435,6 +437,7 @@ def run_online(scene: Scene) -> Execution:
 
     # Paper: viewpoint quality looks 5 samples ahead, spaced by the re-plan period.
     n_future = max(1, round(tm.horizon / tm.replan_every))
+    n_replans = len(range(0, K, R))
     for k0 in range(0, K, R):
         t0 = k0 * tm.dt
         clock = _time.perf_counter()
@@ -623,6 +626,8 @@ def run_online(scene: Scene) -> Execution:
                 trajectory=trajectory,
             )
         )
+        if progress is not None:
+            progress(len(replans), n_replans)
         previous = assignment
     flown_tracks = None
     if smooth:

@@ -27,6 +27,19 @@ def test_plan_writes_plan_and_pictures(tmp_path, capsys):
     assert "coverage" in capsys.readouterr().out
 
 
+def test_plan_shows_its_re_plans_on_a_terminal_only(tmp_path, capsys, monkeypatch):
+    scene = str(HERE / "scenes" / "bottleneck.yaml")
+    assert main(["plan", scene, "--out", str(tmp_path / "a"), "--no-png"]) == 0
+    assert "re-plans" not in capsys.readouterr().err  # not a terminal: no bar
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    assert main(["plan", scene, "--out", str(tmp_path / "b"), "--no-png"]) == 0
+    replans = len(json.loads((tmp_path / "b" / "plan.json").read_text())["replans"])
+    err = capsys.readouterr().err
+    assert "re-plans" in err and f"{replans}/{replans}" in err
+    assert main(["plan", scene, "--out", str(tmp_path / "c"), "--no-png", "--no-progress"]) == 0
+    assert "re-plans" not in capsys.readouterr().err
+
+
 def test_bad_scene_exits_2_with_one_line_and_writes_nothing(tmp_path, scene_dict):
     scene_dict["drones"]["starts"].append([3.5, 1.5])
     bad = tmp_path / "bad.yaml"

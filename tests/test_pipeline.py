@@ -200,3 +200,11 @@ def test_linear_flight_breaks_the_acceleration_bound(random_plans):
     # So the check above can fail: linear flight turns and stops in no time.
     found = [plancheck.dynamics(linear)["accel_violations"] for _, linear in random_plans]
     assert max(found) > 0, found
+
+
+def test_plan_reports_each_re_plan_to_its_progress_hook():
+    sc = random_scene(2, 2, 0.05, size=12, seed=3)
+    calls = []
+    p = plan(sc, progress=lambda done, total: calls.append((done, total)))
+    n = len(p.execution.replans)
+    assert n > 1 and calls == [(k, n) for k in range(1, n + 1)]
