@@ -4,7 +4,7 @@ Prints a Markdown table (mean over seeds) from real runs of ``filmplan.plan`` on
 scenes: coverage, agents' and actors' total cost, nodes expanded, initial viewpoints and
 planning time per re-plan. Usage::
 
-    python benchmarks/table1_quick.py --seeds 5 --out results/issue2/table1.md
+    python benchmarks/table1_quick.py --seeds 5 --out results/table1_quick/linear_basic_cbs.md
 """
 
 from __future__ import annotations

@@ -18,7 +18,7 @@ straight-line flight into what the routes lose and what flying them loses:
 
 Usage::
 
-    python benchmarks/trajectory_compare.py --seeds 10 --out results/issue4/compare.md
+    python benchmarks/trajectory_compare.py --seeds 10 --out results/trajectories/compare.md
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ drones) from ``plan.execution.replans``, the QPs solved, and the route search ti
 ``["routes"]`` for comparison. Prints a Markdown table; timings need an idle machine.
 Usage::
 
-    python benchmarks/trajectory_timing.py --seeds 3 --out results/issue4/timing.md
+    python benchmarks/trajectory_timing.py --seeds 3 --out results/trajectories/timing.md
 """
 
 from __future__ import annotations
