@@ -76,7 +76,7 @@ def test_two_drones_two_actors_take_the_crossing_assignment():
     assert a.status == "optimal" and a.method == "ilp"
     assert a.actor == (0, 1) and a.vertices == (3, 7)
     assert a.cost == pytest.approx(5.0) and a.covered == (0, 1)
-    assert a.n_variables == 4 + 2 and a.solve_time_s >= 0.0 and a.objective is not None
+    assert a.n_variables == 4 + 2 and a.objective is not None
     # The paper's greedy, actor by actor, gives actor 0 the nearest drone: 2 + 7 = 9.
     g = check(assign_ring_greedy(vps, dist, 1.0, PLAIN))
     assert g.status == "greedy" and g.method == "ring-greedy"

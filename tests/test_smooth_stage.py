@@ -111,7 +111,8 @@ def test_every_flight_is_certified_flyable_and_spans_the_horizon(recorded):
             np.testing.assert_allclose(sp.derivative(1)(sp.t1)[:3], 0.0, atol=1e-4)
             np.testing.assert_allclose(sp.derivative(2)(sp.t1)[:3], 0.0, atol=1e-4)
             assert sp.continuity_error(0) < 1e-9 and sp.continuity_error(2) < 1e-6
-        assert win.qp_solves >= 0 and sum(win.qp_status.values()) >= 0
+        # Every QP solve of the window has its OSQP status counted.
+        assert sum(win.qp_status.values()) == win.qp_solves
         assert set(win.timing) >= {"qp", "refine", "fcl", "total"}
 
 

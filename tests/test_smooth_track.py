@@ -247,7 +247,6 @@ def test_infeasible_start_gives_no_spline():
     res = _solve(ref, *_open_boxes(), start)
     assert res.spline is None
     assert "infeasible" in res.status
-    assert res.setup_time_s >= 0 and res.solve_time_s >= 0
 
 
 # --------------------------------------------------------------------- workspace
