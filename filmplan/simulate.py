@@ -33,8 +33,8 @@ from filmplan.mapf import (
     MAPFResult,
     SearchStats,
     solve_cbs,
-    solve_lacam,
     solve_prioritized,
+    solve_with_fallback,
 )
 from filmplan.obstacles import actor_blocks
 from filmplan.scene import PlannerSettings, Scene
@@ -182,43 +182,9 @@ def _goal_tracks(
     return [g for g in goals if g is not None], demoted
 
 
-#: LaCAM's budget in the loop (configurations tried); counted, so deterministic.
-LACAM_NODE_LIMIT = 200_000
-
-
 def _routes(env: GridEnvironment, pl: PlannerSettings) -> MAPFResult:
-    """Collision-free routes: optimal CBS within its node budget; past it LaCAM (complete,
-    fast, not optimal); should LaCAM fail too, prioritized planning's safe fallback.
-
-    The result's ``status`` says which: ``optimal``, ``fallback_lacam`` or
-    ``fallback_prioritized``, with ``fallback_from`` the CBS outcome; its ``stats`` add up
-    every search that ran.
-    """
-    best = solve_cbs(env, node_limit=pl.cbs_node_limit, time_limit=pl.cbs_time_limit)
-    if best.status == "optimal":
-        return best
-    tried = [best]
-    lacam = solve_lacam(env, node_limit=LACAM_NODE_LIMIT, time_limit=pl.cbs_time_limit)
-    tried.append(lacam)
-    if lacam.status == "solved":
-        chosen = replace(lacam, status="fallback_lacam")
-    else:
-        safe = solve_prioritized(env, safe=True)
-        tried.append(safe)
-        chosen = replace(safe, status="fallback_prioritized")
-    logger.info("routes: CBS %s; %s", best.status, chosen.status)
-    return replace(chosen, stats=_summed(tried), fallback_from=best.status)
-
-
-def _summed(tried: Sequence[MAPFResult]) -> SearchStats:
-    """The counts of every search in ``tried``, added up."""
-    return SearchStats(
-        nodes_expanded=sum(r.stats.nodes_expanded for r in tried),
-        nodes_generated=sum(r.stats.nodes_generated for r in tried),
-        low_level_calls=sum(r.stats.low_level_calls for r in tried),
-        low_level_expansions=sum(r.stats.low_level_expansions for r in tried),
-        runtime_s=sum(r.stats.runtime_s for r in tried),
-    )
+    """Collision-free routes by the fallback policy within the planner's CBS budgets."""
+    return solve_with_fallback(env, node_limit=pl.cbs_node_limit, time_limit=pl.cbs_time_limit)
 
 
 def _one_step_later(dist: np.ndarray) -> np.ndarray:
@@ -235,7 +201,7 @@ def _committed_routes(
     if best.status == "optimal":
         return best, False
     late = _routes(late_env(), pl)
-    return replace(late, stats=_summed([best, late])), True
+    return replace(late, stats=SearchStats.total([best.stats, late.stats])), True
 
 
 #: The evasive route keeps this many steps away (before and after) from the actors' cells.

@@ -1,6 +1,7 @@
 """Conflict-based search: known optima, moving goals, actors, budgets and fallback."""
 
 import itertools
+from dataclasses import replace
 
 import pytest
 
@@ -141,16 +142,14 @@ def tunnel_env():
     return grid, GridEnvironment(grid, starts, goals)
 
 
-def test_node_limit_is_deterministic_and_falls_back():
+def test_node_limit_is_deterministic():
     grid, env = tunnel_env()
-    runs = [solve_cbs(env, node_limit=30, time_limit=None, fallback=True) for _ in range(2)]
+    runs = [solve_cbs(env, node_limit=30, time_limit=None) for _ in range(2)]
     r = runs[0]
-    assert r.status == "fallback_prioritized" and r.fallback_from == "node_limit"
-    assert runs[0].paths == runs[1].paths and runs[0].stats.nodes_expanded == 30
+    assert r.status == "node_limit" and r.paths == ()
+    assert runs[1] == replace(r, stats=replace(r.stats, runtime_s=runs[1].stats.runtime_s))
+    assert r.stats.nodes_expanded == 30
     assert r.lower_bound is not None and r.message.startswith("node limit 30 reached")
-    errors = validate_paths(grid, env.starts, env.goals, r.paths)
-    assert all("not on its goal" in e for e in errors)  # collision-free, maybe not at goal
-    assert {int(e.split()[1].rstrip(":")) for e in errors} <= set(r.failed_agents)
 
 
 def test_time_limit_is_a_status():
@@ -158,13 +157,6 @@ def test_time_limit_is_a_status():
     _, env = tunnel_env()
     r = solve_cbs(env, time_limit=0.0)
     assert r.status == "time_limit" and r.paths == () and r.lower_bound is not None
-
-
-def test_time_limit_with_fallback():
-    grid, env = tunnel_env()
-    r = solve_cbs(env, time_limit=0.0, fallback=True)
-    assert r.status == "fallback_prioritized" and r.fallback_from == "time_limit"
-    assert len(r.paths) == 4 and r.unsafe_agents == ()
 
 
 def test_bad_limits():

@@ -17,6 +17,7 @@ from mapf_oracles import brute_force_soc
 from filmplan.grid import Grid
 from filmplan.mapf.cbs import solve_cbs
 from filmplan.mapf.env import GridEnvironment
+from filmplan.mapf.fallback import solve_with_fallback
 from filmplan.mapf.prioritized import solve_prioritized
 from filmplan.mapf.validate import join_times, validate_paths
 
@@ -181,7 +182,7 @@ def test_random_worlds_give_valid_plans(seed):
         return
     grid, starts, goals, bv, be = inst
     env = GridEnvironment(grid, starts, goals, blocked_vertices=bv, blocked_edges=be)
-    r = solve_cbs(env, node_limit=200, time_limit=None, fallback=True)
+    r = solve_with_fallback(env, node_limit=200, time_limit=None, lacam_node_limit=2000)
     if r.status == "optimal":
         assert (
             validate_paths(grid, starts, goals, r.paths, blocked_vertices=bv, blocked_edges=be)
@@ -194,11 +195,13 @@ def test_random_worlds_give_valid_plans(seed):
         for p, track in zip(r.paths, goals, strict=True):
             assert len(p) >= len(track) and p[-1] == track[-1]
     else:
-        assert r.status == "fallback_prioritized"
+        assert r.status in ("fallback_lacam", "fallback_prioritized")
         assert r.fallback_from in ("node_limit", "infeasible")
         assert len(r.paths) == len(starts)
         assert rule_errors_of_fallback(r, grid, starts, goals, bv, be) == []
-    again = solve_cbs(env, node_limit=200, time_limit=None, fallback=True)
+        if r.status == "fallback_lacam":
+            assert r.failed_agents == () and r.soc == sum(join_times(goals, r.paths))
+    again = solve_with_fallback(env, node_limit=200, time_limit=None, lacam_node_limit=2000)
     assert again.paths == r.paths and again.status == r.status
 
 

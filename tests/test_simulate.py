@@ -5,13 +5,12 @@ import pytest
 
 from filmplan.errors import SceneError
 from filmplan.grid import Grid
-from filmplan.mapf import GridEnvironment, solve_cbs, validate_paths
+from filmplan.mapf import GridEnvironment
 from filmplan.pipeline import plan
 from filmplan.scene import PlannerSettings, parse_scene
 from filmplan.simulate import (
     DODGE_STEPS,
     SAMPLE_DT,
-    _routes,
     _run_down,
     _start_cells,
     evasive_route,
@@ -24,21 +23,6 @@ def _swap_env():
     # Two agents swap ends of a corridor with one side pocket: CBS needs several nodes.
     g = Grid.from_rows([".....", "@@.@@"])
     return g, GridEnvironment(g, [0, 4], [[4], [0]])
-
-
-def test_routes_optimal_within_budget():
-    g, env = _swap_env()
-    r = _routes(env, PlannerSettings(cbs_node_limit=1000))
-    assert r.status == "optimal" and r.fallback_from is None
-    assert r.soc == solve_cbs(env, node_limit=1000).soc
-
-
-def test_routes_fall_back_to_lacam_past_the_node_budget():
-    g, env = _swap_env()
-    r = _routes(env, PlannerSettings(cbs_node_limit=1))
-    assert r.status == "fallback_lacam" and r.fallback_from == "node_limit"
-    assert validate_paths(g, env.starts, env.goals, r.paths) == []
-    assert r.stats.nodes_expanded >= 1
 
 
 def test_run_online_and_sample(scene_dict):

@@ -9,9 +9,10 @@ each drone's goal is its *track* of goal cells, one per step from now (a static 
 a track of one cell); actors are ``blocked_vertices[k]`` (cells they cover at step
 ``k``) and ``blocked_edges[k]`` (their moves from ``k`` to ``k + 1``), the last entry
 held forever (append ``frozenset()`` to let them vanish after the horizon). Solve with
-``solve_cbs(env, node_limit=N, time_limit=None, fallback=True)``: the node budget makes
-the plan identical on every run, and the fallback always gives collision-free paths
-(agents that cannot reach their goals hold, and are listed in ``failed_agents``).
+``solve_with_fallback(env, node_limit=N, time_limit=None)``: the node budgets make the
+plan identical on every run, and the fallback (LaCAM, then prioritized planning) always
+gives collision-free paths (agents that cannot reach their goals hold, and are listed in
+``failed_agents``).
 
 Examples
 --------
@@ -30,28 +31,37 @@ from filmplan.mapf.astar import AgentPlan, space_time_astar
 from filmplan.mapf.cbs import choose_conflict, solve_cbs
 from filmplan.mapf.ecbs import solve_ecbs, solve_eecbs
 from filmplan.mapf.env import (
+    Capability,
     Conflict,
     Constraint,
     Environment,
+    GraphEnvironment,
     GridEnvironment,
     MAPFResult,
     SearchStats,
+    Status,
+    UnsupportedError,
     path_conflicts,
 )
+from filmplan.mapf.fallback import solve_with_fallback
 from filmplan.mapf.lacam import solve_lacam
 from filmplan.mapf.movingai import add_mapf_arguments, mapf_command, read_scenario, run_mapf
 from filmplan.mapf.pibt import solve_pibt
 from filmplan.mapf.prioritized import solve_prioritized
-from filmplan.mapf.validate import join_times, validate_paths
+from filmplan.mapf.validate import join_times, validate_on, validate_paths
 
 __all__ = [
     "AgentPlan",
+    "Capability",
     "Conflict",
     "Constraint",
     "Environment",
+    "GraphEnvironment",
     "GridEnvironment",
     "MAPFResult",
     "SearchStats",
+    "Status",
+    "UnsupportedError",
     "add_mapf_arguments",
     "choose_conflict",
     "join_times",
@@ -65,6 +75,8 @@ __all__ = [
     "solve_lacam",
     "solve_pibt",
     "solve_prioritized",
+    "solve_with_fallback",
     "space_time_astar",
+    "validate_on",
     "validate_paths",
 ]

@@ -39,16 +39,32 @@ import time
 from collections.abc import Mapping, Sequence
 from collections.abc import Set as AbstractSet
 from dataclasses import dataclass
+from enum import StrEnum
 
 from filmplan.grid import UNREACHABLE
 
-__all__ = ["AgentPlan", "space_time_astar", "track_goals", "vertex_key", "edge_key"]
+__all__ = ["AgentPlan", "PlanStatus", "space_time_astar", "track_goals", "vertex_key", "edge_key"]
 
 #: Multiplier that orders the pair (time, conflicts) of a state as one int.
 _CONFLICT_SPAN = 1 << 24
 #: How many expansions pass between two looks at the wall clock.
 _CLOCK_EVERY = 1024
 _EMPTY: dict[int, int] = {}
+
+
+class PlanStatus(StrEnum):
+    """How one single-agent search ended (a ``str``: ``"found"`` etc.)."""
+
+    #: A path that joins the goal track.
+    FOUND = "found"
+    #: Proven: no path joins the goal track under the constraints.
+    NO_PATH = "no_path"
+    #: The deadline passed first.
+    TIME_LIMIT = "time_limit"
+
+    def __repr__(self) -> str:
+        return repr(self.value)  # reads as the word it is in files: 'optimal'
+
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -64,15 +80,14 @@ class AgentPlan:
         Join time [steps] of the path with its goal track; None without a path.
     expanded : int
         States taken off the open list.
-    status : str
-        ``"found"``, ``"no_path"`` (proved: no path joins the goal under the
-        constraints) or ``"time_limit"`` (the deadline passed first).
+    status : PlanStatus
+        How the search ended.
     """
 
     path: tuple[int, ...]
     cost: int | None
     expanded: int
-    status: str
+    status: PlanStatus
 
 
 def vertex_key(v: int, k: int, n: int, horizon: int) -> int:
@@ -238,7 +253,7 @@ def space_time_astar(
 
     h0 = rows[0][start]
     if start in vforb or not moves[start] or h0 >= UNREACHABLE:
-        return AgentPlan(path=(), cost=None, expanded=0, status="no_path")
+        return AgentPlan(path=(), cost=None, expanded=0, status=PlanStatus.NO_PATH)
 
     span = _CONFLICT_SPAN
     # ``best[key]``: ``k * span + conflicts`` of the best entry pushed for ``key``;
@@ -276,7 +291,9 @@ def space_time_astar(
         expanded += 1
         if deadline is not None and expanded % _CLOCK_EVERY == 0:
             if time.perf_counter() > deadline:
-                return AgentPlan(path=(), cost=None, expanded=expanded, status="time_limit")
+                return AgentPlan(
+                    path=(), cost=None, expanded=expanded, status=PlanStatus.TIME_LIMIT
+                )
         k1 = k + 1
         ck = k if k < S else S
         ck1 = k1 if k1 < S else S
@@ -304,7 +321,7 @@ def space_time_astar(
             parent[nkey] = key
             push(heap, (k1 + hw, nc, -k1, w))
     if goal_key < 0:
-        return AgentPlan(path=(), cost=None, expanded=expanded, status="no_path")
+        return AgentPlan(path=(), cost=None, expanded=expanded, status=PlanStatus.NO_PATH)
 
     rev = []
     key = goal_key
@@ -313,4 +330,4 @@ def space_time_astar(
         key = parent[key]
     rev.reverse()
     rev.extend(goals[goal_k + 1 :])
-    return AgentPlan(path=tuple(rev), cost=goal_k, expanded=expanded, status="found")
+    return AgentPlan(path=tuple(rev), cost=goal_k, expanded=expanded, status=PlanStatus.FOUND)

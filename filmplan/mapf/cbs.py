@@ -8,8 +8,8 @@ module never sees a grid.
 
 Budgets: ``node_limit`` counts high-level expansions and is the deterministic budget
 (same input, same limit, same paths byte for byte); ``time_limit`` [s] is a wall-clock
-safety net. Running out of either returns a status, never raises, and with
-``fallback=True`` returns collision-free paths from prioritized planning.
+safety net. Running out of either returns a status, never raises;
+:func:`~filmplan.mapf.fallback.solve_with_fallback` then finds other paths.
 
 Improvements (each a switch of :func:`solve_cbs`, all keeping the optimum), after
 CBSH2-RTC (Li, Harabor, Stuckey, Koenig 2021): conflicts classified with MDDs
@@ -44,7 +44,7 @@ from collections.abc import Mapping, Sequence
 from collections.abc import Set as AbstractSet
 from typing import Any
 
-from filmplan.mapf.astar import AgentPlan
+from filmplan.mapf.astar import AgentPlan, PlanStatus
 from filmplan.mapf.env import (
     Capability,
     Conflict,
@@ -54,12 +54,12 @@ from filmplan.mapf.env import (
     MAPFResult,
     PositiveConstraint,
     SearchStats,
+    Status,
     conflict_order,
     require,
 )
 from filmplan.mapf.heuristics import HEURISTICS, INFEASIBLE, min_vertex_cover, pair_delta
 from filmplan.mapf.mdd import MDD, mdds_dependent
-from filmplan.mapf.prioritized import solve_prioritized
 from filmplan.mapf.reasoning import target_split
 
 __all__ = ["solve_cbs", "choose_conflict", "candidate_conflicts"]
@@ -239,7 +239,6 @@ def solve_cbs(
     *,
     time_limit: float | None = 60.0,
     node_limit: int | None = None,
-    fallback: bool = False,
     conflict_avoidance: bool = True,
     cardinal_lookahead: int = 8,
     conflict_selection: str = "mdd",
@@ -268,12 +267,6 @@ def solve_cbs(
         ``"time_limit"`` when it passes, also inside a low-level search.
     node_limit : int or None
         Budget of high-level expansions; None for none. Deterministic.
-    fallback : bool
-        When CBS does not prove an optimum (limit reached or no solution), return
-        prioritized planning's collision-free paths instead of none, with status
-        ``"fallback_prioritized"`` and ``fallback_from`` the CBS status (see
-        :func:`~filmplan.mapf.prioritized.solve_prioritized`, ``safe=True``; the
-        fallback itself has no time limit).
     conflict_avoidance : bool
         Break ties in the low level towards fewer conflicts with the other agents'
         current paths (fewer high-level nodes, same optimum).
@@ -313,9 +306,8 @@ def solve_cbs(
     -------
     MAPFResult
         ``status`` ``"optimal"`` with optimal paths, else ``"time_limit"``,
-        ``"node_limit"`` or ``"infeasible"`` with no paths (or
-        ``"fallback_prioritized"``); ``lower_bound`` is the lowest ``f`` left open
-        (None when infeasible).
+        ``"node_limit"`` or ``"infeasible"`` with no paths; ``lower_bound`` is the lowest
+        ``f`` left open (None when infeasible).
 
     Raises
     ------
@@ -361,7 +353,7 @@ def solve_cbs(
     pair_cache: dict[tuple, int] = {}
 
     def finish(
-        status: str, node: _Node | None, lower_bound: int | None, message: str
+        status: Status, node: _Node | None, lower_bound: int | None, message: str
     ) -> MAPFResult:
         stats = SearchStats(
             nodes_expanded=counts["expanded"],
@@ -387,9 +379,7 @@ def solve_cbs(
                 status=status, solver="cbs", stats=stats, lower_bound=lower_bound, message=message
             )
         logger.debug("cbs: %s", message)
-        if status == "optimal" or not fallback:
-            return result
-        return _with_fallback(env, result)
+        return result
 
     def mdd_of(node: _Node, a: int) -> MDD:
         m = node.mdds.get(a)
@@ -485,12 +475,14 @@ def solve_cbs(
         plan = env.plan(a, avoid=paths if conflict_avoidance else None, deadline=deadline)
         counts["calls"] += 1
         counts["low"] += plan.expanded
-        if plan.status == "time_limit":
+        if plan.status == PlanStatus.TIME_LIMIT:
             return finish(
-                "time_limit", None, None, f"time limit while planning agent {a} at the root"
+                Status.TIME_LIMIT, None, None, f"time limit while planning agent {a} at the root"
             )
         if plan.cost is None:
-            return finish("infeasible", None, None, f"agent {a} cannot reach its goal even alone")
+            return finish(
+                Status.INFEASIBLE, None, None, f"agent {a} cannot reach its goal even alone"
+            )
         paths.append(plan.path)
         costs.append(plan.cost)
     root_paths = tuple(paths)
@@ -516,11 +508,13 @@ def solve_cbs(
             # Every node taken off the open list counts as expanded, the solution too
             # (libMultiRobotPlanning's convention): a conflict-free root is 1, not 0.
             counts["expanded"] += 1
-            return finish("optimal", node, node.soc, f"optimal sum of costs {node.soc}")
+            return finish(Status.OPTIMAL, node, node.soc, f"optimal sum of costs {node.soc}")
         if node_limit is not None and counts["expanded"] >= node_limit:
-            return finish("node_limit", None, f, f"node limit {node_limit} reached, bound {f}")
+            return finish(Status.NODE_LIMIT, None, f, f"node limit {node_limit} reached, bound {f}")
         if deadline is not None and time.perf_counter() > deadline:
-            return finish("time_limit", None, f, f"time limit {time_limit} s reached, bound {f}")
+            return finish(
+                Status.TIME_LIMIT, None, f, f"time limit {time_limit} s reached, bound {f}"
+            )
         if heuristic != "none" and not node.h_done:
             node.h_done = True
             h = h_value(node)
@@ -540,9 +534,9 @@ def solve_cbs(
                     tried: list[tuple[Any, list[tuple[int, AgentPlan]]]] = []
                     for constraint in split(node, conflict):
                         plan = plan_child(node, constraint)
-                        if plan.status == "time_limit":
+                        if plan.status == PlanStatus.TIME_LIMIT:
                             return finish(
-                                "time_limit",
+                                Status.TIME_LIMIT,
                                 None,
                                 f,
                                 f"time limit {time_limit} s reached, bound {f}",
@@ -572,9 +566,12 @@ def solve_cbs(
                     pos = _positive(conflict, pair, node, kind if use_kinds else None)
                     neg = pair[0] if pair[0].agent == pos.agent else pair[1]
                     plan = plan_child(node, neg)
-                    if plan.status == "time_limit":
+                    if plan.status == PlanStatus.TIME_LIMIT:
                         return finish(
-                            "time_limit", None, f, f"time limit {time_limit} s reached, bound {f}"
+                            Status.TIME_LIMIT,
+                            None,
+                            f,
+                            f"time limit {time_limit} s reached, bound {f}",
                         )
                     children.append((neg, [(neg.agent, plan)]))
                     changes = []
@@ -588,9 +585,9 @@ def solve_cbs(
                             )
                             counts["calls"] += 1
                             counts["low"] += plan.expanded
-                            if plan.status == "time_limit":
+                            if plan.status == PlanStatus.TIME_LIMIT:
                                 return finish(
-                                    "time_limit",
+                                    Status.TIME_LIMIT,
                                     None,
                                     f,
                                     f"time limit {time_limit} s reached, bound {f}",
@@ -602,9 +599,9 @@ def solve_cbs(
                 else:
                     for constraint in pair:
                         plan = plan_child(node, constraint)
-                        if plan.status == "time_limit":
+                        if plan.status == PlanStatus.TIME_LIMIT:
                             return finish(
-                                "time_limit",
+                                Status.TIME_LIMIT,
                                 None,
                                 f,
                                 f"time limit {time_limit} s reached, bound {f}",
@@ -662,7 +659,9 @@ def solve_cbs(
                 child.mdds = {b: m for b, m in node.mdds.items() if b not in moved}
             counts["generated"] += 1
             heapq.heappush(heap, (child.f, len(child.conflicts), next(tick), child))
-    return finish("infeasible", None, None, "every branch of the constraint tree is infeasible")
+    return finish(
+        Status.INFEASIBLE, None, None, "every branch of the constraint tree is infeasible"
+    )
 
 
 def _positive(conflict: Conflict, pair: tuple, node: _Node, kind: object) -> PositiveConstraint:
@@ -687,25 +686,3 @@ def _narrow(m: MDD, c: Conflict) -> int:
     if c.is_edge and m.width(c.k + 1) != 1:
         return 0
     return 1
-
-
-def _with_fallback(env: Environment, failed: MAPFResult) -> MAPFResult:
-    """Replace a CBS result without paths by prioritized planning's safe paths."""
-    backup = solve_prioritized(env, safe=True)
-    s, b = failed.stats, backup.stats
-    stats = SearchStats(
-        nodes_expanded=s.nodes_expanded,
-        nodes_generated=s.nodes_generated,
-        low_level_calls=s.low_level_calls + b.low_level_calls,
-        low_level_expansions=s.low_level_expansions + b.low_level_expansions,
-        runtime_s=s.runtime_s + b.runtime_s,
-    )
-    return dataclasses.replace(
-        backup,
-        status="fallback_prioritized",
-        solver="cbs",
-        lower_bound=failed.lower_bound,
-        stats=stats,
-        fallback_from=failed.status,
-        message=f"{failed.message}; fallback: {backup.message}",
-    )

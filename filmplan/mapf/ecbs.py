@@ -48,12 +48,14 @@ import math
 import time
 from collections.abc import Callable
 
+from filmplan.mapf.astar import PlanStatus
 from filmplan.mapf.env import (
     Conflict,
     Constraint,
     Environment,
     MAPFResult,
     SearchStats,
+    Status,
     conflict_order,
 )
 from filmplan.mapf.focal import Occupancy, focal_plan
@@ -161,7 +163,7 @@ class _Search:
             plan = focal_plan(self.env, a, (), self.w, occ, self.deadline)
             self.calls += 1
             self.low += plan.expanded
-            if plan.status == "time_limit":
+            if plan.status == PlanStatus.TIME_LIMIT:
                 raise _Stop
             if plan.cost is None:
                 return None
@@ -190,7 +192,7 @@ class _Search:
             )
             self.calls += 1
             self.low += plan.expanded
-            if plan.status == "time_limit":
+            if plan.status == PlanStatus.TIME_LIMIT:
                 raise _Stop
             if plan.cost is None:
                 continue
@@ -287,29 +289,32 @@ def _run(
     w: float,
     time_limit: float | None,
     node_limit: int | None,
-    high_level: Callable[[_Search, _Node, int | None], tuple[str, _Node | None, int | None]],
+    high_level: Callable[[_Search, _Node, int | None], tuple[Status, _Node | None, int | None]],
     bypass: bool,
 ) -> MAPFResult:
     _check(w, time_limit, node_limit)
     t0 = time.perf_counter()
     search = _Search(env, float(w), None if time_limit is None else t0 + time_limit, bypass)
-    status: str
+    status: Status
     node: _Node | None = None
     bound: int | None = None
     try:
         root = search.root()
         if root is None:
-            status, message = "infeasible", "an agent cannot reach its goal even alone"
+            status, message = Status.INFEASIBLE, "an agent cannot reach its goal even alone"
         else:
             status, node, bound = high_level(search, root, node_limit)
             message = {
-                "solved": f"sum of costs {node.soc if node else None} <= {w} x bound {bound}",
-                "node_limit": f"node limit {node_limit} reached, bound {bound}",
-                "time_limit": f"time limit {time_limit} s reached, bound {bound}",
-                "infeasible": "every branch of the constraint tree is infeasible",
+                Status.SOLVED: f"sum of costs {node.soc if node else None} <= {w} x bound {bound}",
+                Status.NODE_LIMIT: f"node limit {node_limit} reached, bound {bound}",
+                Status.TIME_LIMIT: f"time limit {time_limit} s reached, bound {bound}",
+                Status.INFEASIBLE: "every branch of the constraint tree is infeasible",
             }[status]
     except _Stop:
-        status, message = "time_limit", f"time limit {time_limit} s reached in a low-level search"
+        status, message = (
+            Status.TIME_LIMIT,
+            f"time limit {time_limit} s reached in a low-level search",
+        )
         bound = search.last_bound
     stats = search.stats(t0)
     logger.debug("%s: %s", name, message)
@@ -330,17 +335,17 @@ def _run(
     )
 
 
-def _limit_hit(search: _Search, node_limit: int | None) -> str | None:
+def _limit_hit(search: _Search, node_limit: int | None) -> Status | None:
     if node_limit is not None and search.expanded >= node_limit:
-        return "node_limit"
+        return Status.NODE_LIMIT
     if search.deadline is not None and time.perf_counter() > search.deadline:
-        return "time_limit"
+        return Status.TIME_LIMIT
     return None
 
 
 def _ecbs(
     search: _Search, root: _Node, node_limit: int | None
-) -> tuple[str, _Node | None, int | None]:
+) -> tuple[Status, _Node | None, int | None]:
     w = search.w
     # OPEN by lower bound; FOCAL (soc <= w * min LB) by conflicts; the rest aside by soc.
     open_: list[tuple[int, int, _Node]] = [(root.lb, root.id, root)]
@@ -352,7 +357,7 @@ def _ecbs(
         while open_ and _dead(open_[0]):
             pop(open_)
         if not open_:
-            return "infeasible", None, None
+            return Status.INFEASIBLE, None, None
         lb_min = open_[0][0]
         search.last_bound = lb_min
         nb = math.floor(w * lb_min + 1e-9)
@@ -369,7 +374,7 @@ def _ecbs(
         node = focal[0][3]
         if not node.conflicts:
             search.expanded += 1
-            return "solved", node, lb_min
+            return Status.SOLVED, node, lb_min
         hit = _limit_hit(search, node_limit)
         if hit:
             return hit, None, lb_min
@@ -389,7 +394,7 @@ def _ecbs(
 
 def _eecbs(
     search: _Search, root: _Node, node_limit: int | None
-) -> tuple[str, _Node | None, int | None]:
+) -> tuple[Status, _Node | None, int | None]:
     w = search.w
     cleanup: list[tuple[int, int, _Node]] = [(root.lb, root.id, root)]
     open_: list[tuple[float, int, int, _Node]] = [(root.fhat, len(root.conflicts), root.id, root)]
@@ -405,7 +410,7 @@ def _eecbs(
         while cleanup and _dead(cleanup[0]):
             pop(cleanup)
         if not cleanup:
-            return "infeasible", None, None
+            return Status.INFEASIBLE, None, None
         while _dead(open_[0]):
             pop(open_)
         best_lb = cleanup[0][0]
@@ -429,7 +434,7 @@ def _eecbs(
             node = cleanup[0][2]
         if not node.conflicts:
             search.expanded += 1
-            return "solved", node, best_lb
+            return Status.SOLVED, node, best_lb
         hit = _limit_hit(search, node_limit)
         if hit:
             return hit, None, best_lb

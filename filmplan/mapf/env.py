@@ -39,6 +39,7 @@ __all__ = [
     "Conflict",
     "conflict_order",
     "SearchStats",
+    "Status",
     "MAPFResult",
     "Capability",
     "Environment",
@@ -208,6 +209,19 @@ class SearchStats:
     low_level_expansions: int
     runtime_s: float
 
+    @classmethod
+    def total(cls, parts: Iterable[SearchStats]) -> SearchStats:
+        """The counts of several runs added up, field by field (the one summing rule:
+        a fallback's and a loop's figures are the sums of every search that ran)."""
+        rows = list(parts)
+        return cls(
+            nodes_expanded=sum(r.nodes_expanded for r in rows),
+            nodes_generated=sum(r.nodes_generated for r in rows),
+            low_level_calls=sum(r.low_level_calls for r in rows),
+            low_level_expansions=sum(r.low_level_expansions for r in rows),
+            runtime_s=sum(r.runtime_s for r in rows),
+        )
+
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class SearchInputs:
@@ -232,6 +246,33 @@ class SearchInputs:
     min_join: int
 
 
+class Status(StrEnum):
+    """How a MAPF solver run ended (:attr:`MAPFResult.status`; a ``str``, so plan.json
+    writes the word)."""
+
+    #: CBS, LaCAM*: the paths are optimal (minimum sum of join times).
+    OPTIMAL = "optimal"
+    #: Every agent reaches its goal (not proven optimal; bounded for ECBS/EECBS).
+    SOLVED = "solved"
+    #: The wall-clock budget ran out; no paths.
+    TIME_LIMIT = "time_limit"
+    #: The node budget ran out; no paths.
+    NODE_LIMIT = "node_limit"
+    #: Proven: no plan exists.
+    INFEASIBLE = "infeasible"
+    #: PIBT and prioritized planning: some agents do not reach their goals.
+    FAILED = "failed"
+    #: :func:`~filmplan.mapf.fallback.solve_with_fallback`: CBS stopped, LaCAM's paths.
+    FALLBACK_LACAM = "fallback_lacam"
+    #: :func:`~filmplan.mapf.fallback.solve_with_fallback`: CBS and LaCAM stopped,
+    #: prioritized planning's collision-free paths.
+    FALLBACK_PRIORITIZED = "fallback_prioritized"
+
+    def __repr__(self) -> str:
+        return repr(self.value)  # reads as the word it is in files: 'optimal'
+
+
+
 @dataclass(frozen=True, slots=True, kw_only=True)
 class MAPFResult:
     """Paths for every agent, with cost, bound, status and statistics.
@@ -251,12 +292,11 @@ class MAPFResult:
         cost); None when no bound is known (an agent cannot reach its goal at all).
     makespan : int or None
         Steps of the longest path (``len - 1``); None without paths.
-    status : str
-        ``"optimal"``, ``"time_limit"``, ``"node_limit"``, ``"infeasible"``,
-        ``"fallback_prioritized"`` (CBS stopped, paths come from prioritized planning;
-        see ``fallback_from``), or prioritized planning's ``"solved"`` / ``"failed"``.
+    status : Status
+        How the run ended; a fallback's says which solver's paths these are (see
+        ``fallback_from``).
     solver : str
-        Name of the solver called (``"cbs"`` also when its fallback made the paths).
+        Name of the solver whose paths these are (after a fallback, the fallback's).
     stats : SearchStats
         Counters; for a fallback, those of both runs together.
     failed_agents : tuple of int
@@ -264,7 +304,7 @@ class MAPFResult:
     unsafe_agents : tuple of int
         Agents for which not even a collision-free holding path exists (their start is
         run over by a moving obstacle they cannot escape); their paths break a rule.
-    fallback_from : str or None
+    fallback_from : Status or None
         Status of the CBS run that triggered the fallback.
     message : str
         One line saying what happened, for logs.
@@ -275,12 +315,12 @@ class MAPFResult:
     soc: int | None
     lower_bound: int | None
     makespan: int | None
-    status: str
+    status: Status
     solver: str
     stats: SearchStats
     failed_agents: tuple[int, ...] = ()
     unsafe_agents: tuple[int, ...] = ()
-    fallback_from: str | None = None
+    fallback_from: Status | None = None
     message: str = ""
 
     @property
@@ -292,7 +332,7 @@ class MAPFResult:
     def without_paths(
         cls,
         *,
-        status: str,
+        status: Status,
         solver: str,
         stats: SearchStats,
         lower_bound: int | None,

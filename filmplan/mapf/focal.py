@@ -35,7 +35,7 @@ from collections.abc import Set as AbstractSet
 from dataclasses import dataclass
 
 from filmplan.grid import UNREACHABLE
-from filmplan.mapf.astar import track_goals
+from filmplan.mapf.astar import PlanStatus, track_goals
 from filmplan.mapf.env import Conflict, Constraint, Environment, track_join_time
 
 __all__ = ["FocalPlan", "Occupancy", "focal_plan", "focal_search"]
@@ -334,7 +334,7 @@ def focal_search(
     h0 = rows[0][start]
     if start in vforb or not moves[start] or h0 >= UNREACHABLE or final_from >= UNREACHABLE:
         return FocalPlan(
-            path=(), cost=None, lower_bound=0, conflicts=0, expanded=0, status="no_path"
+            path=(), cost=None, lower_bound=0, conflicts=0, expanded=0, status=PlanStatus.NO_PATH
         )
 
     if occupancy is not None and (occupancy.vertex or occupancy.swap):
@@ -399,7 +399,7 @@ def focal_search(
                     lower_bound=fmin,
                     conflicts=0,
                     expanded=expanded,
-                    status="time_limit",
+                    status=PlanStatus.TIME_LIMIT,
                 )
         k1 = k + 1
         ck = k if k < S else S
@@ -453,7 +453,12 @@ def focal_search(
                 push(aside, (nf, -k1, x, nc))
     if goal_key < 0:
         return FocalPlan(
-            path=(), cost=None, lower_bound=fmin, conflicts=0, expanded=expanded, status="no_path"
+            path=(),
+            cost=None,
+            lower_bound=fmin,
+            conflicts=0,
+            expanded=expanded,
+            status=PlanStatus.NO_PATH,
         )
     rev = []
     key = goal_key
@@ -470,5 +475,5 @@ def focal_search(
         lower_bound=fmin,
         conflicts=goal_c,
         expanded=expanded,
-        status="found",
+        status=PlanStatus.FOUND,
     )

@@ -29,6 +29,7 @@ import heapq
 import time
 from collections.abc import Mapping, Sequence
 
+from filmplan.mapf.astar import PlanStatus
 from filmplan.mapf.env import Constraint, Environment
 
 __all__ = ["HEURISTICS", "min_vertex_cover", "pair_delta"]
@@ -191,7 +192,7 @@ def pair_delta(
             plan = env.plan(agent, cons, avoid=avoid, deadline=deadline)
             calls += 1
             low += plan.expanded
-            if plan.status == "time_limit":
+            if plan.status == PlanStatus.TIME_LIMIT:
                 return cost - base, calls, low
             if plan.cost is None:
                 continue

@@ -58,7 +58,7 @@ from collections import deque
 from dataclasses import dataclass
 
 from filmplan.grid import UNREACHABLE
-from filmplan.mapf.env import Environment, MAPFResult, SearchStats
+from filmplan.mapf.env import Environment, MAPFResult, SearchStats, Status
 from filmplan.mapf.pibt import (
     PIBTStepper,
     World,
@@ -422,7 +422,7 @@ class _Search:
                         self.stack.append(w)
 
     # ---------------------------------------------------------------- the loop
-    def run(self, roots: list[_High], node_limit: int | None, deadline: float | None) -> str:
+    def run(self, roots: list[_High], node_limit: int | None, deadline: float | None) -> Status:
         """Search until done or a limit; the status word."""
         self.stack.extend(roots)
         c = self.counts
@@ -430,24 +430,24 @@ class _Search:
             node = self.stack[-1]
             if self.best is not None and (not self.anytime or node.f >= self.best.g):
                 if not self.anytime:
-                    return "solved"
+                    return Status.SOLVED
                 self.stack.pop()
                 continue
             if not node.tree and not node.later:
                 self.stack.pop()
                 continue
             if node_limit is not None and c.expanded >= node_limit:
-                return "node_limit"
+                return Status.NODE_LIMIT
             if (
                 deadline is not None
                 and c.expanded % _CLOCK_EVERY == 0
                 and time.perf_counter() > deadline
             ):
-                return "time_limit"
+                return Status.TIME_LIMIT
             self.expand(node)
         if self.best is None:
-            return "infeasible"
-        return "optimal" if self.anytime else "solved"
+            return Status.INFEASIBLE
+        return Status.OPTIMAL if self.anytime else Status.SOLVED
 
 
 def _backtrack(node: _High, parents: dict[int, _High] | None) -> list[tuple[int, ...]]:
@@ -592,7 +592,7 @@ def solve_lacam(
     dist = distance_tables(env, goals)
     search: _Search | None = None
 
-    def finish(status: str, lower_bound: int | None, message: str) -> MAPFResult:
+    def finish(status: Status, lower_bound: int | None, message: str) -> MAPFResult:
         c = search.counts if search is not None else _Counts()
         stats = SearchStats(
             nodes_expanded=c.expanded,
@@ -621,7 +621,7 @@ def solve_lacam(
             paths=paths,
             costs=costs,
             soc=soc,
-            lower_bound=soc if status == "optimal" else lower_bound,
+            lower_bound=soc if status == Status.OPTIMAL else lower_bound,
             makespan=max(len(p) for p in paths) - 1,
             status=status,
             solver="lacam",
@@ -632,16 +632,18 @@ def solve_lacam(
     unreachable = [a for a in range(n) if dist[a][starts[a]] >= UNREACHABLE]
     if unreachable:
         return finish(
-            "infeasible", None, f"agent {unreachable[0]} cannot reach its goal even alone"
+            Status.INFEASIBLE, None, f"agent {unreachable[0]} cannot reach its goal even alone"
         )
     lower_bound = track_lower_bound(env, world, dist)
     trapped = world.trapped()
     if trapped:
-        return finish("infeasible", None, trapped)
+        return finish(Status.INFEASIBLE, None, trapped)
     stepper = PIBTStepper(env, goals, dist, seed=seed, swap=swap)
     doomed = [a for a in range(n) if starts[a] in stepper.dead(a, 0)]
     if doomed:
-        return finish("infeasible", None, f"agent {doomed[0]} cannot reach its goal even alone")
+        return finish(
+            Status.INFEASIBLE, None, f"agent {doomed[0]} cannot reach its goal even alone"
+        )
     search = _Search(env, world, stepper, anytime, reinsert)
     # Steer by the stepper's distances (they see obstacles that stay for good).
     priorities = initial_priorities(starts, stepper.dist, env.n_vertices)
@@ -649,22 +651,24 @@ def solve_lacam(
         done = search.everyone if anytime else 0
         search.best = search.node(tuple(starts), 0, done, None, priorities)
         return finish(
-            "optimal" if anytime else "solved", lower_bound, "every agent starts on its goal"
+            Status.OPTIMAL if anytime else Status.SOLVED,
+            lower_bound,
+            "every agent starts on its goal",
         )
     roots = search.roots(priorities)
     with _RecursionLimit(4 * n + 200):
         status = search.run(roots, node_limit, deadline)
     c = search.counts
     messages = {
-        "solved": f"solved with {c.generated} configurations",
-        "optimal": f"optimal after {c.expanded} expansions",
-        "node_limit": f"node limit {node_limit} reached",
-        "time_limit": f"time limit {time_limit} s reached",
-        "infeasible": f"all {c.generated} reachable nodes explored without reaching the goals",
+        Status.SOLVED: f"solved with {c.generated} configurations",
+        Status.OPTIMAL: f"optimal after {c.expanded} expansions",
+        Status.NODE_LIMIT: f"node limit {node_limit} reached",
+        Status.TIME_LIMIT: f"time limit {time_limit} s reached",
+        Status.INFEASIBLE: f"all {c.generated} reachable nodes explored without reaching the goals",
     }
-    if status in ("node_limit", "time_limit") and search.best is not None:
-        return finish("solved", lower_bound, f"{messages[status]} with a solution")
-    return finish(status, None if status == "infeasible" else lower_bound, messages[status])
+    if status in (Status.NODE_LIMIT, Status.TIME_LIMIT) and search.best is not None:
+        return finish(Status.SOLVED, lower_bound, f"{messages[status]} with a solution")
+    return finish(status, None if status == Status.INFEASIBLE else lower_bound, messages[status])
 
 
 def _backtrack_root(node: _High) -> _High:

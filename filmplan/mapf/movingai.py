@@ -25,7 +25,7 @@ from filmplan.errors import FilmplanError, SceneError
 from filmplan.grid import Grid
 from filmplan.mapf.cbs import solve_cbs
 from filmplan.mapf.ecbs import solve_ecbs, solve_eecbs
-from filmplan.mapf.env import GridEnvironment, MAPFResult
+from filmplan.mapf.env import GridEnvironment, MAPFResult, Status
 from filmplan.mapf.lacam import solve_lacam
 from filmplan.mapf.pibt import solve_pibt
 from filmplan.mapf.prioritized import solve_prioritized
@@ -303,7 +303,7 @@ def run_mapf(
     else:
         result = solve_prioritized(env, time_limit=time_limit)
     # "optimal" for CBS, "solved" for the others: paths that reach every goal.
-    solved = result.status in ("optimal", "solved")
+    solved = result.status in (Status.OPTIMAL, Status.SOLVED)
     if solved and paths_out is not None:
         doc = paths_document(map_path, grid, env, result)
         try:

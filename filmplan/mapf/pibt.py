@@ -45,7 +45,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from filmplan.grid import UNREACHABLE, bfs
-from filmplan.mapf.env import Environment, MAPFResult, SearchStats
+from filmplan.mapf.env import Environment, MAPFResult, SearchStats, Status
 from filmplan.mapf.validate import join_times
 
 __all__ = [
@@ -805,7 +805,7 @@ def solve_pibt(
     trapped = world.trapped()
     if unreachable or trapped:
         return MAPFResult.without_paths(
-            status="infeasible",
+            status=Status.INFEASIBLE,
             solver="pibt",
             stats=stats(0),
             lower_bound=None,
@@ -815,7 +815,7 @@ def solve_pibt(
     doomed = [a for a in range(n) if starts[a] in stepper.dead(a, 0)]
     if doomed:
         return MAPFResult.without_paths(
-            status="infeasible",
+            status=Status.INFEASIBLE,
             solver="pibt",
             stats=stats(0),
             lower_bound=None,
@@ -827,18 +827,18 @@ def solve_pibt(
     configs: list[list[int]] = [list(starts)]
     goal_list = list(goals)
     firsts = env.first_moves
-    status = "failed"
+    status = Status.FAILED
     with _RecursionLimit(4 * n + 200):
         while True:
             q = configs[-1]
             k = len(configs) - 1
             if q == goal_list and k >= horizon:
-                status = "solved"
+                status = Status.SOLVED
                 break
             if len(configs) - 1 >= limit:
                 break
             if deadline is not None and time.perf_counter() > deadline:
-                status = "time_limit"
+                status = Status.TIME_LIMIT
                 break
             fixed = [(a, v) for a, v in enumerate(firsts) if v is not None] if k == 0 else []
             nxt = stepper.step(q, order, fixed, strict=bool(fixed), k=k)
@@ -855,7 +855,7 @@ def solve_pibt(
     soc = None if failed else sum(c for c in costs if c is not None)
     message = (
         f"all agents on their goals after {steps} steps, sum of costs {soc}"
-        if status == "solved"
+        if status == Status.SOLVED
         else f"{len(failed)} agents off their goals after {steps} steps ({status})"
     )
     logger.debug("pibt: %s", message)

@@ -36,8 +36,8 @@ from collections.abc import Sequence
 
 from filmplan.errors import SceneError
 from filmplan.grid import UNREACHABLE
-from filmplan.mapf.astar import AgentPlan
-from filmplan.mapf.env import Environment, MAPFResult, SearchStats
+from filmplan.mapf.astar import AgentPlan, PlanStatus
+from filmplan.mapf.env import Environment, MAPFResult, SearchStats, Status
 
 __all__ = ["solve_prioritized"]
 
@@ -135,15 +135,17 @@ def solve_prioritized(
                 reserved.append(held)
                 continue
             if deadline is not None and time.perf_counter() > deadline:
-                plan = AgentPlan(path=(), cost=None, expanded=0, status="time_limit")
+                plan = AgentPlan(path=(), cost=None, expanded=0, status=PlanStatus.TIME_LIMIT)
             else:
                 plan = env.plan(a, reserved=reserved, mode="goal", deadline=deadline)
                 calls += 1
                 low += plan.expanded
             if plan.cost is None:
                 if not safe:
-                    status = "time_limit" if plan.status == "time_limit" else "failed"
-                    why = "time limit" if status == "time_limit" else "no path"
+                    status = (
+                        Status.TIME_LIMIT if plan.status == PlanStatus.TIME_LIMIT else Status.FAILED
+                    )
+                    why = "time limit" if status == Status.TIME_LIMIT else "no path"
                     return _result(
                         env,
                         {},
@@ -176,7 +178,7 @@ def solve_prioritized(
         demoted = retry + [a for a in demoted if a not in retry]
     assert best is not None  # the loop only ends after a complete round
     _, demoted, paths, costs, unsafe = best
-    status = "failed" if demoted else "solved"
+    status = Status.FAILED if demoted else Status.SOLVED
     if demoted:
         message = f"{len(demoted)} agents hold instead of reaching their goals: {sorted(demoted)}"
     else:
@@ -218,7 +220,7 @@ def _result(
     env: Environment,
     paths: dict[int, tuple[int, ...]],
     costs: dict[int, int | None],
-    status: str,
+    status: Status,
     lower_bound: int | None,
     failed: tuple[int, ...],
     unsafe: tuple[int, ...],
