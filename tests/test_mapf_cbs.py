@@ -6,7 +6,7 @@ from dataclasses import replace
 import pytest
 
 from filmplan.grid import Grid
-from filmplan.mapf.cbs import candidate_conflicts, choose_conflict, solve_cbs
+from filmplan.mapf.cbs import CBSOptions, candidate_conflicts, choose_conflict, solve_cbs
 from filmplan.mapf.env import Conflict, GridEnvironment
 from filmplan.mapf.movingai import BENCHMARK_DIR, read_scenario
 from filmplan.mapf.validate import join_times, validate_paths
@@ -184,7 +184,9 @@ def test_cardinal_lookahead_keeps_the_optimum():
     grid = Grid.from_rows(["....", ".@..", "....", "..@."])
     starts, goals = [0, 3, 12, 15, 6], [[15], [12], [3], [0], [9]]
     runs = [
-        solve_and_check(grid, starts, goals, cardinal_lookahead=n, time_limit=None)
+        solve_and_check(
+            grid, starts, goals, options=CBSOptions(cardinal_lookahead=n), time_limit=None
+        )
         for n in (1, 2, 8, 100)
     ]
     assert {(r.status, r.soc) for r in runs} == {("optimal", 29)}
@@ -196,7 +198,7 @@ def test_conflict_avoidance_off_gives_the_same_optimum():
     grid = Grid.from_rows(["....", "....", "...."])
     starts, goals = [0, 3, 8, 11], [[11], [8], [3], [0]]
     a = solve_and_check(grid, starts, goals)
-    b = solve_and_check(grid, starts, goals, conflict_avoidance=False)
+    b = solve_and_check(grid, starts, goals, options=CBSOptions(conflict_avoidance=False))
     assert a.status == b.status == "optimal" and a.soc == b.soc
 
 

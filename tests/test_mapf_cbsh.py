@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from test_mapf_properties import KNOWN, brute_force_soc, random_instance
 
 from filmplan.grid import Grid
-from filmplan.mapf.cbs import CONFLICT_SELECTIONS, solve_cbs
+from filmplan.mapf.cbs import CONFLICT_SELECTIONS, CBSOptions, solve_cbs
 from filmplan.mapf.env import (
     Conflict,
     Constraint,
@@ -173,7 +173,7 @@ def test_every_switch_combination_is_optimal_on_known_instances(name, combo):
     grid, starts, goals, bv, be, _ = KNOWN[name]
     brute = brute_force_soc(grid, starts, goals, bv, be)
     env = GridEnvironment(grid, starts, goals, blocked_vertices=bv, blocked_edges=be)
-    r = solve_cbs(env, node_limit=5000, time_limit=None, **combo)
+    r = solve_cbs(env, node_limit=5000, time_limit=None, options=CBSOptions(**combo))
     assert r.status == "optimal" and r.soc == brute
     assert r.lower_bound == r.soc
     assert validate_paths(grid, starts, goals, r.paths, blocked_vertices=bv, blocked_edges=be) == []
@@ -191,7 +191,7 @@ def test_every_switch_combination_matches_brute_force(seed, combo):
         starts, goals = starts[:2], goals[:2]
     brute = brute_force_soc(grid, starts, goals, bv, be)
     env = GridEnvironment(grid, starts, goals, blocked_vertices=bv, blocked_edges=be)
-    r = solve_cbs(env, node_limit=300, time_limit=None, **combo)
+    r = solve_cbs(env, node_limit=300, time_limit=None, options=CBSOptions(**combo))
     if brute is None:
         assert r.status != "optimal"
         return
@@ -207,20 +207,21 @@ def test_heuristic_raises_the_root_bound_and_saves_nodes():
     # Four agents pairwise forced through one pocket: WDG sees the cost of each pair.
     grid = Grid.from_rows(["@.@", "..."])
     env = GridEnvironment(grid, starts=[3, 5], goals=[[5], [3]])
-    plain = solve_cbs(env, heuristic="none", conflict_selection="earliest", bypass=False)
+    plain = solve_cbs(
+        env, options=CBSOptions(heuristic="none", conflict_selection="earliest", bypass=False)
+    )
     best = solve_cbs(env)
     assert plain.soc == best.soc == 7
     assert best.stats.nodes_expanded <= plain.stats.nodes_expanded
 
 
 def test_bad_switch_values():
-    env = GridEnvironment(Grid.from_rows(["..."]), starts=[0], goals=[[2]])
     with pytest.raises(ValueError, match="heuristic must be one of"):
-        solve_cbs(env, heuristic="max")
+        CBSOptions(heuristic="max")
     with pytest.raises(ValueError, match="conflict_selection must be one of"):
-        solve_cbs(env, conflict_selection="random")
+        CBSOptions(conflict_selection="random")
     with pytest.raises(ValueError, match="wdg_node_budget"):
-        solve_cbs(env, wdg_node_budget=0)
+        CBSOptions(wdg_node_budget=0)
 
 
 # ---------------------------------------------------------------- target reasoning
@@ -260,7 +261,7 @@ def test_target_reasoning_passes_a_parked_agent_optimally():
     starts, goals = [7, 6], [[8], [11]]
     brute = brute_force_soc(grid, starts, goals)
     env = GridEnvironment(grid, starts, goals)
-    on = solve_cbs(env, target_reasoning=True)
-    off = solve_cbs(env, target_reasoning=False, heuristic="none", bypass=False)
+    on = solve_cbs(env, options=CBSOptions(target_reasoning=True))
+    off = solve_cbs(env, options=CBSOptions(target_reasoning=False, heuristic="none", bypass=False))
     assert on.soc == off.soc == brute
     assert validate_paths(grid, starts, goals, on.paths) == []

@@ -16,7 +16,7 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from mapf_oracles import brute_force_soc, joint_feasible
 
-from filmplan.mapf.cbs import solve_cbs
+from filmplan.mapf.cbs import CBSOptions, solve_cbs
 from filmplan.mapf.ecbs import solve_ecbs, solve_eecbs
 from filmplan.mapf.env import GraphEnvironment, UnsupportedError
 from filmplan.mapf.lacam import solve_lacam
@@ -205,7 +205,9 @@ def test_a_solver_asked_for_a_capability_the_world_lacks_says_so():
     env = Bare(GRAPH, [6, 9], [[9], [6]])
     with pytest.raises(UnsupportedError, match="'mdd' capability"):
         solve_cbs(env, time_limit=None)
-    r = solve_cbs(env, time_limit=None, conflict_selection="earliest", heuristic="none")
+    r = solve_cbs(
+        env, time_limit=None, options=CBSOptions(conflict_selection="earliest", heuristic="none")
+    )
     assert r.status == "optimal" and validate_on(env, r.paths) == []
 
 

@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from mapf_oracles import brute_force_soc
 
 from filmplan.grid import Grid
-from filmplan.mapf.cbs import solve_cbs
+from filmplan.mapf.cbs import CBSOptions, solve_cbs
 from filmplan.mapf.env import GridEnvironment
 from filmplan.mapf.fallback import solve_with_fallback
 from filmplan.mapf.prioritized import solve_prioritized
@@ -162,7 +162,9 @@ def test_cbs_matches_brute_force_on_tiny_worlds(seed, lookahead):
         starts, goals = starts[:2], goals[:2]
     brute = brute_force_soc(grid, starts, goals, bv, be)
     env = GridEnvironment(grid, starts, goals, blocked_vertices=bv, blocked_edges=be)
-    r = solve_cbs(env, node_limit=400, time_limit=None, cardinal_lookahead=lookahead)
+    r = solve_cbs(
+        env, node_limit=400, time_limit=None, options=CBSOptions(cardinal_lookahead=lookahead)
+    )
     if brute is None:
         assert r.status != "optimal"
         return

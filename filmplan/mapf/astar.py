@@ -66,7 +66,6 @@ class PlanStatus(StrEnum):
         return repr(self.value)  # reads as the word it is in files: 'optimal'
 
 
-
 @dataclass(frozen=True, slots=True, kw_only=True)
 class AgentPlan:
     """The answer of one low-level search.

@@ -234,39 +234,12 @@ def _all_conflicts(env: Environment, paths: Sequence[Sequence[int]]) -> list[Con
     return out
 
 
-def solve_cbs(
-    env: Environment,
-    *,
-    time_limit: float | None = 60.0,
-    node_limit: int | None = None,
-    conflict_avoidance: bool = True,
-    cardinal_lookahead: int = 8,
-    conflict_selection: str = "mdd",
-    heuristic: str = "wdg",
-    bypass: bool = True,
-    wdg_node_budget: int = 4,
-    target_reasoning: bool = True,
-    disjoint_splitting: bool = True,
-) -> MAPFResult:
-    """Optimal paths (minimum sum of join times) by conflict-based search.
+@dataclasses.dataclass(frozen=True, slots=True, kw_only=True)
+class CBSOptions:
+    """The improvements :func:`solve_cbs` uses; each keeps the optimum.
 
-    The defaults are CBSH2-style (Li et al. 2021): conflicts prioritised by MDDs, the
-    WDG heuristic, bypassing, target reasoning and disjoint splitting (no rectangle or
-    corridor reasoning). Every combination of switches returns the same optimal sum of
-    costs; they change how many nodes it takes.
-
-    Parameters
+    Attributes
     ----------
-    env : Environment
-        The world and the agents (e.g. :class:`~filmplan.mapf.env.GridEnvironment`).
-        ``conflict_selection="mdd"`` and the heuristics other than ``"none"`` need its
-        :attr:`~filmplan.mapf.env.Capability.MDD` (every
-        :class:`~filmplan.mapf.env.GraphEnvironment` has it).
-    time_limit : float or None
-        Wall-clock budget [s]; None for none. The run stops with status
-        ``"time_limit"`` when it passes, also inside a low-level search.
-    node_limit : int or None
-        Budget of high-level expansions; None for none. Deterministic.
     conflict_avoidance : bool
         Break ties in the low level towards fewer conflicts with the other agents'
         current paths (fewer high-level nodes, same optimum).
@@ -302,6 +275,67 @@ def solve_cbs(
         ``"mdd"`` or ``"earliest"``; ``x`` is the agent whose MDD is narrow there, else
         the lower one). Target conflicts keep their target split.
 
+    Raises
+    ------
+    ValueError
+        If a switch value is unknown.
+    """
+
+    conflict_avoidance: bool = True
+    cardinal_lookahead: int = 8
+    conflict_selection: str = "mdd"
+    heuristic: str = "wdg"
+    bypass: bool = True
+    wdg_node_budget: int = 4
+    target_reasoning: bool = True
+    disjoint_splitting: bool = True
+
+    def __post_init__(self) -> None:
+        if self.conflict_selection not in CONFLICT_SELECTIONS:
+            raise ValueError(
+                f"conflict_selection must be one of {CONFLICT_SELECTIONS}, "
+                f"got {self.conflict_selection!r}"
+            )
+        if self.heuristic not in HEURISTICS:
+            raise ValueError(f"heuristic must be one of {HEURISTICS}, got {self.heuristic!r}")
+        if self.wdg_node_budget < 1:
+            raise ValueError(f"wdg_node_budget must be >= 1, got {self.wdg_node_budget}")
+
+    @property
+    def uses_mdd(self) -> bool:
+        """Whether these options need the environment's MDDs."""
+        return self.conflict_selection == "mdd" or self.heuristic != "none"
+
+
+def solve_cbs(
+    env: Environment,
+    *,
+    time_limit: float | None = 60.0,
+    node_limit: int | None = None,
+    options: CBSOptions = CBSOptions(),
+) -> MAPFResult:
+    """Optimal paths (minimum sum of join times) by conflict-based search.
+
+    The default :class:`CBSOptions` are CBSH2-style (Li et al. 2021): conflicts
+    prioritised by MDDs, the WDG heuristic, bypassing, target reasoning and disjoint
+    splitting (no rectangle or corridor reasoning). Every combination of switches returns
+    the same optimal sum of costs; they change how many nodes it takes.
+
+    Parameters
+    ----------
+    env : Environment
+        The world and the agents (e.g. :class:`~filmplan.mapf.env.GridEnvironment`).
+        ``options.conflict_selection="mdd"`` and the heuristics other than ``"none"``
+        need its :attr:`~filmplan.mapf.env.Capability.MDD` (every
+        :class:`~filmplan.mapf.env.GraphEnvironment` has it).
+    time_limit : float or None
+        Wall-clock budget [s]; None for none. The run stops with status
+        ``"time_limit"`` when it passes, also inside a low-level search.
+    node_limit : int or None
+        Budget of high-level expansions; None for none. Deterministic.
+    options : CBSOptions
+        The improvements to use (all on by default, see :class:`CBSOptions`).
+
     Returns
     -------
     MAPFResult
@@ -332,73 +366,93 @@ def solve_cbs(
         raise ValueError(f"time_limit must be >= 0 s or None, got {time_limit}")
     if node_limit is not None and node_limit < 0:
         raise ValueError(f"node_limit must be >= 0 or None, got {node_limit}")
-    if conflict_selection not in CONFLICT_SELECTIONS:
-        raise ValueError(
-            f"conflict_selection must be one of {CONFLICT_SELECTIONS}, got {conflict_selection!r}"
-        )
-    if heuristic not in HEURISTICS:
-        raise ValueError(f"heuristic must be one of {HEURISTICS}, got {heuristic!r}")
-    if wdg_node_budget < 1:
-        raise ValueError(f"wdg_node_budget must be >= 1, got {wdg_node_budget}")
-    uses_mdd = conflict_selection == "mdd" or heuristic != "none"
-    if uses_mdd:
+    if options.uses_mdd:
         require(
             env,
             Capability.MDD,
-            f"solve_cbs(conflict_selection={conflict_selection!r}, heuristic={heuristic!r})",
+            f"solve_cbs(conflict_selection={options.conflict_selection!r}, "
+            f"heuristic={options.heuristic!r})",
         )
-    t0 = time.perf_counter()
-    deadline = None if time_limit is None else t0 + time_limit
-    counts = {"expanded": 0, "generated": 0, "calls": 0, "low": 0}
-    pair_cache: dict[tuple, int] = {}
+    return _CBS(env, options, time_limit, node_limit).run()
 
+
+class _TimeUp(Exception):
+    """The wall clock ran out inside a low-level search."""
+
+
+#: One child of a split: the constraint added, and the agents re-planned for it.
+_Child = tuple[Any, list[tuple[int, AgentPlan]]]
+
+
+class _CBS:
+    """One run of :func:`solve_cbs`: the constraint tree, its counters and caches."""
+
+    def __init__(
+        self,
+        env: Environment,
+        options: CBSOptions,
+        time_limit: float | None,
+        node_limit: int | None,
+    ) -> None:
+        self.env, self.opts = env, options
+        self.time_limit, self.node_limit = time_limit, node_limit
+        self.t0 = time.perf_counter()
+        self.deadline = None if time_limit is None else self.t0 + time_limit
+        self.expanded = self.generated = self.calls = self.low = 0
+        self.pair_cache: dict[tuple, int] = {}
+        self.use_kinds = options.conflict_selection == "mdd"
+        self.tracks = env.goals if options.target_reasoning else None
+        self.heap: list[tuple[int, int, int, _Node]] = []
+        self.tick = itertools.count(1)
+
+    # ---------------------------------------------------------------- results
     def finish(
-        status: Status, node: _Node | None, lower_bound: int | None, message: str
+        self, status: Status, node: _Node | None, lower_bound: int | None, message: str
     ) -> MAPFResult:
         stats = SearchStats(
-            nodes_expanded=counts["expanded"],
-            nodes_generated=counts["generated"],
-            low_level_calls=counts["calls"],
-            low_level_expansions=counts["low"],
-            runtime_s=time.perf_counter() - t0,
+            nodes_expanded=self.expanded,
+            nodes_generated=self.generated,
+            low_level_calls=self.calls,
+            low_level_expansions=self.low,
+            runtime_s=time.perf_counter() - self.t0,
         )
-        if node is not None:
-            result = MAPFResult(
-                paths=node.paths,
-                costs=node.costs,
-                soc=node.soc,
-                lower_bound=lower_bound,
-                makespan=max(len(p) for p in node.paths) - 1 if node.paths else 0,
-                status=status,
-                solver="cbs",
-                stats=stats,
-                message=message,
-            )
-        else:
-            result = MAPFResult.without_paths(
+        logger.debug("cbs: %s", message)
+        if node is None:
+            return MAPFResult.without_paths(
                 status=status, solver="cbs", stats=stats, lower_bound=lower_bound, message=message
             )
-        logger.debug("cbs: %s", message)
-        return result
+        return MAPFResult(
+            paths=node.paths,
+            costs=node.costs,
+            soc=node.soc,
+            lower_bound=lower_bound,
+            makespan=max(len(p) for p in node.paths) - 1 if node.paths else 0,
+            status=status,
+            solver="cbs",
+            stats=stats,
+            message=message,
+        )
 
-    def mdd_of(node: _Node, a: int) -> MDD:
+    # ---------------------------------------------------------------- MDDs and h
+    def mdd_of(self, node: _Node, a: int) -> MDD:
         m = node.mdds.get(a)
         if m is None:
-            m = env.mdd(a, node.constraints_of(a), node.costs[a])  # type: ignore[attr-defined]  # Capability.MDD
+            m = self.env.mdd(a, node.constraints_of(a), node.costs[a])  # type: ignore[attr-defined]  # Capability.MDD
             node.mdds[a] = m
         return m
 
-    def kind(node: _Node, c: Conflict) -> int:
+    def kind(self, node: _Node, c: Conflict) -> int:
         """2 cardinal, 1 semi-cardinal, 0 non-cardinal."""
-        return _narrow(mdd_of(node, c.a), c) + _narrow(mdd_of(node, c.b), c)
+        return _narrow(self.mdd_of(node, c.a), c) + _narrow(self.mdd_of(node, c.b), c)
 
-    def h_value(node: _Node) -> int | None:
+    def h_value(self, node: _Node) -> int | None:
         """The node's heuristic [steps]; None when a pair cannot be solved at all."""
+        heuristic = self.opts.heuristic
         pairs: dict[tuple[int, int], int] = {}
         for c in node.conflicts:
             key = (c.a, c.b)
             if pairs.get(key, 0) < 2:
-                pairs[key] = max(pairs.get(key, 0), kind(node, c))
+                pairs[key] = max(pairs.get(key, 0), self.kind(node, c))
         edges: dict[tuple[int, int], int] = {}
         for (a, b), best in pairs.items():
             if heuristic == "cg":
@@ -406,54 +460,63 @@ def solve_cbs(
                     edges[(a, b)] = 1
                 continue
             pkey = (a, b, node.constraint_set(a), node.constraint_set(b))
-            w = pair_cache.get(pkey)
+            w = self.pair_cache.get(pkey)
             if w is None:
-                if best == 2:
-                    w = 1
-                else:
-                    w = int(mdds_dependent(mdd_of(node, a), mdd_of(node, b)))
-                if w and heuristic == "wdg":
-                    delta, calls, low = pair_delta(
-                        env,
-                        a,
-                        b,
-                        node.constraints_of(a),
-                        node.constraints_of(b),
-                        node.paths[a],
-                        node.paths[b],
-                        node.costs[a],
-                        node.costs[b],
-                        node_budget=wdg_node_budget,
-                        deadline=deadline,
-                    )
-                    counts["calls"] += calls
-                    counts["low"] += low
-                    w = max(w, delta)
-                pair_cache[pkey] = w
+                w = self.pair_weight(node, a, b, best)
+                self.pair_cache[pkey] = w
             if w >= INFEASIBLE:
                 return None
             if w:
                 edges[(a, b)] = w
         return min_vertex_cover(edges)
 
-    def plan_child(node: _Node, constraint: Constraint) -> AgentPlan:
-        a = constraint.agent
-        plan = env.plan(
-            a,
-            [constraint, *node.constraints_of(a)],
-            avoid=node.paths if conflict_avoidance else None,
-            deadline=deadline,
+    def pair_weight(self, node: _Node, a: int, b: int, best: int) -> int:
+        """DG's 0/1 dependency of agents ``a`` and ``b``; WDG's cost rise beyond it."""
+        w = 1 if best == 2 else int(mdds_dependent(self.mdd_of(node, a), self.mdd_of(node, b)))
+        if w and self.opts.heuristic == "wdg":
+            delta, calls, low = pair_delta(
+                self.env,
+                a,
+                b,
+                node.constraints_of(a),
+                node.constraints_of(b),
+                node.paths[a],
+                node.paths[b],
+                node.costs[a],
+                node.costs[b],
+                node_budget=self.opts.wdg_node_budget,
+                deadline=self.deadline,
+            )
+            self.calls += calls
+            self.low += low
+            w = max(w, delta)
+        return w
+
+    # ---------------------------------------------------------------- low level
+    def plan(self, agent: int, constraints: list[Any], node: _Node) -> AgentPlan:
+        """``agent``'s path under ``constraints`` (raises :class:`_TimeUp`)."""
+        plan = self.env.plan(
+            agent,
+            constraints,
+            avoid=node.paths if self.opts.conflict_avoidance else None,
+            deadline=self.deadline,
         )
-        counts["calls"] += 1
-        counts["low"] += plan.expanded
+        self.calls += 1
+        self.low += plan.expanded
+        if plan.status == PlanStatus.TIME_LIMIT:
+            raise _TimeUp
         return plan
 
-    def child_conflicts(node: _Node, a: int, path: tuple[int, ...]) -> list[Conflict]:
+    def plan_child(self, node: _Node, constraint: Constraint) -> AgentPlan:
+        a = constraint.agent
+        return self.plan(a, [constraint, *node.constraints_of(a)], node)
+
+    def child_conflicts(self, node: _Node, a: int, path: tuple[int, ...]) -> list[Conflict]:
         kept = [c for c in node.conflicts if c.a != a and c.b != a]
-        kept.extend(env.conflicts_with(a, path, node.paths))
+        kept.extend(self.env.conflicts_with(a, path, node.paths))
         return kept
 
-    def many_conflicts(node: _Node, changes: list[tuple[int, AgentPlan]]) -> list[Conflict]:
+    def many_conflicts(self, node: _Node, changes: list[tuple[int, AgentPlan]]) -> list[Conflict]:
         moved = {a for a, _ in changes}
         new_paths = list(node.paths)
         for a, plan in changes:
@@ -462,206 +525,207 @@ def solve_cbs(
         kept = [c for c in node.conflicts if c.a not in moved and c.b not in moved]
         done: set[int] = set()
         for a in sorted(moved):
-            for c in env.conflicts_with(a, paths_now[a], paths_now):
+            for c in self.env.conflicts_with(a, paths_now[a], paths_now):
                 if (c.b if c.a == a else c.a) not in done:
                     kept.append(c)
             done.add(a)
         return kept
 
-    # Root: each agent alone, ties broken away from the paths planned before it.
-    paths: list[tuple[int, ...]] = []
-    costs: list[int] = []
-    for a in range(env.n_agents):
-        plan = env.plan(a, avoid=paths if conflict_avoidance else None, deadline=deadline)
-        counts["calls"] += 1
-        counts["low"] += plan.expanded
-        if plan.status == PlanStatus.TIME_LIMIT:
-            return finish(
-                Status.TIME_LIMIT, None, None, f"time limit while planning agent {a} at the root"
+    # ---------------------------------------------------------------- splitting
+    def root(self) -> _Node | MAPFResult:
+        """Each agent alone, ties broken away from the paths planned before it; or the
+        result when that already ends the search."""
+        env = self.env
+        paths: list[tuple[int, ...]] = []
+        costs: list[int] = []
+        for a in range(env.n_agents):
+            plan = env.plan(
+                a, avoid=paths if self.opts.conflict_avoidance else None, deadline=self.deadline
             )
-        if plan.cost is None:
-            return finish(
-                Status.INFEASIBLE, None, None, f"agent {a} cannot reach its goal even alone"
-            )
-        paths.append(plan.path)
-        costs.append(plan.cost)
-    root_paths = tuple(paths)
-    root = _Node(root_paths, tuple(costs), tuple(_all_conflicts(env, root_paths)), None, None)
-    root.relation = _Relation(env.vertex_conflicts, env.edge_conflicts)
-    counts["generated"] = 1
-    heap: list[tuple[int, int, int, _Node]] = [(root.f, len(root.conflicts), 0, root)]
-    use_kinds = conflict_selection == "mdd"
-    tracks = env.goals if target_reasoning else None
+            self.calls += 1
+            self.low += plan.expanded
+            if plan.status == PlanStatus.TIME_LIMIT:
+                return self.finish(
+                    Status.TIME_LIMIT,
+                    None,
+                    None,
+                    f"time limit while planning agent {a} at the root",
+                )
+            if plan.cost is None:
+                return self.finish(
+                    Status.INFEASIBLE, None, None, f"agent {a} cannot reach its goal even alone"
+                )
+            paths.append(plan.path)
+            costs.append(plan.cost)
+        root_paths = tuple(paths)
+        root = _Node(root_paths, tuple(costs), tuple(_all_conflicts(env, root_paths)), None, None)
+        root.relation = _Relation(env.vertex_conflicts, env.edge_conflicts)
+        return root
 
-    def split(node: _Node, conflict: Conflict) -> tuple:
-        if tracks is not None:
-            pair = target_split(conflict, node.costs, tracks)
+    def split(self, node: _Node, conflict: Conflict) -> tuple:
+        if self.tracks is not None:
+            pair = target_split(conflict, node.costs, self.tracks)
             if pair is not None:
                 return pair
-        return env.split(conflict)
+        return self.env.split(conflict)
 
-    tick = itertools.count(1)
+    def children(self, node: _Node) -> tuple[list[_Child], bool]:
+        """The children of the conflict chosen in ``node``, and whether it is cardinal."""
+        if self.opts.conflict_selection == "lookahead":
+            return self.lookahead(node)
+        cardinal = False
+        if self.use_kinds:
+            conflict = min(node.conflicts, key=lambda c: (-self.kind(node, c), *conflict_order(c)))
+            cardinal = self.kind(node, conflict) == 2
+        else:
+            conflict = choose_conflict(node.conflicts)
+        pair = self.split(node, conflict)
+        if self.opts.disjoint_splitting and not isinstance(pair[0], LengthConstraint):
+            return self.disjoint(node, conflict, pair), cardinal
+        return [(c, [(c.agent, self.plan_child(node, c))]) for c in pair], cardinal
 
-    while heap:
-        f, _, _, node = heapq.heappop(heap)
-        if not node.conflicts:
-            # Every node taken off the open list counts as expanded, the solution too
-            # (libMultiRobotPlanning's convention): a conflict-free root is 1, not 0.
-            counts["expanded"] += 1
-            return finish(Status.OPTIMAL, node, node.soc, f"optimal sum of costs {node.soc}")
-        if node_limit is not None and counts["expanded"] >= node_limit:
-            return finish(Status.NODE_LIMIT, None, f, f"node limit {node_limit} reached, bound {f}")
-        if deadline is not None and time.perf_counter() > deadline:
-            return finish(
-                Status.TIME_LIMIT, None, f, f"time limit {time_limit} s reached, bound {f}"
+    def lookahead(self, node: _Node) -> tuple[list[_Child], bool]:
+        """Trial splits of the earliest conflicts: the first cardinal one, else the one
+        whose children cost most."""
+        best_gain, children = (-1, -1), []
+        for conflict in candidate_conflicts(node.conflicts, self.opts.cardinal_lookahead):
+            tried: list[_Child] = [
+                (c, [(c.agent, self.plan_child(node, c))]) for c in self.split(node, conflict)
+            ]
+            # Cost increase of each child; a child without a path counts as infinite.
+            rises = sorted(
+                _NO_PATH if p.cost is None else p.cost - node.costs[c.agent]
+                for c, [(_, p)] in tried
             )
-        if heuristic != "none" and not node.h_done:
-            node.h_done = True
-            h = h_value(node)
-            if h is None:
-                continue
-            if node.soc + h > f:
-                node.f = node.soc + h
-                heapq.heappush(heap, (node.f, len(node.conflicts), next(tick), node))
-                continue
-        counts["expanded"] += 1
-        while True:
-            children: list[tuple[Any, list[tuple[int, AgentPlan]]]] = []
-            cardinal = False
-            if conflict_selection == "lookahead":
-                best_gain = (-1, -1)
-                for conflict in candidate_conflicts(node.conflicts, cardinal_lookahead):
-                    tried: list[tuple[Any, list[tuple[int, AgentPlan]]]] = []
-                    for constraint in split(node, conflict):
-                        plan = plan_child(node, constraint)
-                        if plan.status == PlanStatus.TIME_LIMIT:
-                            return finish(
-                                Status.TIME_LIMIT,
-                                None,
-                                f,
-                                f"time limit {time_limit} s reached, bound {f}",
-                            )
-                        tried.append((constraint, [(constraint.agent, plan)]))
-                    # Cost increase of each child; a child without a path counts as infinite.
-                    rises = sorted(
-                        _NO_PATH if p.cost is None else p.cost - node.costs[c.agent]
-                        for c, [(_, p)] in tried
-                    )
-                    gain = (rises[0], rises[-1])
-                    if gain > best_gain:
-                        best_gain, children = gain, tried
-                    if gain[0] > 0:
-                        break
-                cardinal = best_gain[0] > 0
-            else:
-                if use_kinds:
-                    conflict = min(
-                        node.conflicts, key=lambda c: (-kind(node, c), *conflict_order(c))
-                    )
-                    cardinal = kind(node, conflict) == 2
-                else:
-                    conflict = choose_conflict(node.conflicts)
-                pair = split(node, conflict)
-                if disjoint_splitting and not isinstance(pair[0], LengthConstraint):
-                    pos = _positive(conflict, pair, node, kind if use_kinds else None)
-                    neg = pair[0] if pair[0].agent == pos.agent else pair[1]
-                    plan = plan_child(node, neg)
-                    if plan.status == PlanStatus.TIME_LIMIT:
-                        return finish(
-                            Status.TIME_LIMIT,
-                            None,
-                            f,
-                            f"time limit {time_limit} s reached, bound {f}",
-                        )
-                    children.append((neg, [(neg.agent, plan)]))
-                    changes = []
-                    for y, p in enumerate(node.paths):
-                        if y != pos.agent and _violates(p, pos, node.relation):
-                            plan = env.plan(
-                                y,
-                                [*_implied(pos, y, node.relation), *node.constraints_of(y)],
-                                avoid=node.paths if conflict_avoidance else None,
-                                deadline=deadline,
-                            )
-                            counts["calls"] += 1
-                            counts["low"] += plan.expanded
-                            if plan.status == PlanStatus.TIME_LIMIT:
-                                return finish(
-                                    Status.TIME_LIMIT,
-                                    None,
-                                    f,
-                                    f"time limit {time_limit} s reached, bound {f}",
-                                )
-                            changes.append((y, plan))
-                            if plan.cost is None:
-                                break
-                    children.append((pos, changes))
-                else:
-                    for constraint in pair:
-                        plan = plan_child(node, constraint)
-                        if plan.status == PlanStatus.TIME_LIMIT:
-                            return finish(
-                                Status.TIME_LIMIT,
-                                None,
-                                f,
-                                f"time limit {time_limit} s reached, bound {f}",
-                            )
-                        children.append((constraint, [(constraint.agent, plan)]))
-            made: list[tuple[Constraint, list[tuple[int, AgentPlan]], list[Conflict]]] = []
-            adopted = False
-            for constraint, changes in children:
-                if any(plan.cost is None for _, plan in changes):
-                    continue
-                if len(changes) != 1:
-                    made.append((constraint, changes, many_conflicts(node, changes)))
-                    continue
-                a, plan = changes[0]
-                kept = child_conflicts(node, a, plan.path)
-                if (
-                    bypass
-                    and not cardinal
-                    and plan.cost == node.costs[a]
-                    and len(kept) < len(node.conflicts)
-                ):
-                    # Same cost, same constraints (the child's are stricter): the node
-                    # keeps its bound, its MDDs and its place in the tree.
-                    twin = _Node(
-                        node.paths[:a] + (plan.path,) + node.paths[a + 1 :],
-                        node.costs,
-                        tuple(kept),
-                        node.constraint,
-                        node.parent,
-                    )
-                    twin.f, twin.h_done, twin.mdds = node.f, True, node.mdds
-                    twin._cmap, twin._sets = node._cmap, node._sets
-                    node = twin
-                    adopted = True
+            gain = (rises[0], rises[-1])
+            if gain > best_gain:
+                best_gain, children = gain, tried
+            if gain[0] > 0:
+                break
+        return children, best_gain[0] > 0
+
+    def disjoint(self, node: _Node, conflict: Conflict, pair: tuple) -> list[_Child]:
+        """Disjoint splitting's two children: the negative constraint, and the positive
+        one with every other agent it moves re-planned."""
+        pos = _positive(conflict, pair, node, self.kind if self.use_kinds else None)
+        neg = pair[0] if pair[0].agent == pos.agent else pair[1]
+        children: list[_Child] = [(neg, [(neg.agent, self.plan_child(node, neg))])]
+        changes = []
+        for y, p in enumerate(node.paths):
+            if y != pos.agent and _violates(p, pos, node.relation):
+                plan = self.plan(
+                    y, [*_implied(pos, y, node.relation), *node.constraints_of(y)], node
+                )
+                changes.append((y, plan))
+                if plan.cost is None:
                     break
-                made.append((constraint, changes, kept))
-            if not adopted:
+        children.append((pos, changes))
+        return children
+
+    def sort_children(
+        self, node: _Node, children: list[_Child], cardinal: bool
+    ) -> tuple[list[tuple[Constraint, list[tuple[int, AgentPlan]], list[Conflict]]], _Node | None]:
+        """The children with their conflicts; or the node with a child's path adopted
+        (bypass: same cost, fewer conflicts), which then replaces ``node``."""
+        made = []
+        for constraint, changes in children:
+            if any(plan.cost is None for _, plan in changes):
+                continue
+            if len(changes) != 1:
+                made.append((constraint, changes, self.many_conflicts(node, changes)))
+                continue
+            a, plan = changes[0]
+            kept = self.child_conflicts(node, a, plan.path)
+            if (
+                self.opts.bypass
+                and not cardinal
+                and plan.cost == node.costs[a]
+                and len(kept) < len(node.conflicts)
+            ):
+                # Same cost, same constraints (the child's are stricter): the node
+                # keeps its bound, its MDDs and its place in the tree.
+                twin = _Node(
+                    node.paths[:a] + (plan.path,) + node.paths[a + 1 :],
+                    node.costs,
+                    tuple(kept),
+                    node.constraint,
+                    node.parent,
+                )
+                twin.f, twin.h_done, twin.mdds = node.f, True, node.mdds
+                twin._cmap, twin._sets = node._cmap, node._sets
+                return made, twin
+            made.append((constraint, changes, kept))
+        return made, None
+
+    def expand(self, node: _Node) -> None:
+        """Split ``node`` (after any bypasses) and put its children on the open list."""
+        while True:
+            children, cardinal = self.children(node)
+            made, twin = self.sort_children(node, children, cardinal)
+            if twin is None:
                 break
+            node = twin
             if not node.conflicts:
-                counts["generated"] += 1
-                heapq.heappush(heap, (node.f, 0, next(tick), node))
-                break
-        else:  # pragma: no cover - the loop always breaks
-            made = []
-        if adopted:
-            continue
+                self.generated += 1
+                heapq.heappush(self.heap, (node.f, 0, next(self.tick), node))
+                return
         for constraint, changes, kept in made:
             new_paths, new_costs = list(node.paths), list(node.costs)
             for a, plan in changes:
                 new_paths[a] = plan.path
                 new_costs[a] = plan.cost  # type: ignore[assignment]
             child = _Node(tuple(new_paths), tuple(new_costs), tuple(kept), constraint, node)
-            if uses_mdd:
+            if self.opts.uses_mdd:
                 moved = {a for a, _ in changes}
                 child.mdds = {b: m for b, m in node.mdds.items() if b not in moved}
-            counts["generated"] += 1
-            heapq.heappush(heap, (child.f, len(child.conflicts), next(tick), child))
-    return finish(
-        Status.INFEASIBLE, None, None, "every branch of the constraint tree is infeasible"
-    )
+            self.generated += 1
+            heapq.heappush(self.heap, (child.f, len(child.conflicts), next(self.tick), child))
+
+    # ---------------------------------------------------------------- the search
+    def run(self) -> MAPFResult:
+        root = self.root()
+        if isinstance(root, MAPFResult):
+            return root
+        self.generated = 1
+        heap = self.heap
+        heap.append((root.f, len(root.conflicts), 0, root))
+        node_limit, deadline = self.node_limit, self.deadline
+        while heap:
+            f, _, _, node = heapq.heappop(heap)
+            if not node.conflicts:
+                # Every node taken off the open list counts as expanded, the solution too
+                # (libMultiRobotPlanning's convention): a conflict-free root is 1, not 0.
+                self.expanded += 1
+                return self.finish(
+                    Status.OPTIMAL, node, node.soc, f"optimal sum of costs {node.soc}"
+                )
+            if node_limit is not None and self.expanded >= node_limit:
+                return self.finish(
+                    Status.NODE_LIMIT, None, f, f"node limit {node_limit} reached, bound {f}"
+                )
+            if deadline is not None and time.perf_counter() > deadline:
+                return self.finish(
+                    Status.TIME_LIMIT, None, f, f"time limit {self.time_limit} s reached, bound {f}"
+                )
+            if self.opts.heuristic != "none" and not node.h_done:
+                node.h_done = True
+                h = self.h_value(node)
+                if h is None:
+                    continue
+                if node.soc + h > f:
+                    node.f = node.soc + h
+                    heapq.heappush(heap, (node.f, len(node.conflicts), next(self.tick), node))
+                    continue
+            self.expanded += 1
+            try:
+                self.expand(node)
+            except _TimeUp:
+                return self.finish(
+                    Status.TIME_LIMIT, None, f, f"time limit {self.time_limit} s reached, bound {f}"
+                )
+        return self.finish(
+            Status.INFEASIBLE, None, None, "every branch of the constraint tree is infeasible"
+        )
 
 
 def _positive(conflict: Conflict, pair: tuple, node: _Node, kind: object) -> PositiveConstraint:

@@ -272,7 +272,6 @@ class Status(StrEnum):
         return repr(self.value)  # reads as the word it is in files: 'optimal'
 
 
-
 @dataclass(frozen=True, slots=True, kw_only=True)
 class MAPFResult:
     """Paths for every agent, with cost, bound, status and statistics.

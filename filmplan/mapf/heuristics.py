@@ -34,7 +34,7 @@ from filmplan.mapf.env import Constraint, Environment
 
 __all__ = ["HEURISTICS", "min_vertex_cover", "pair_delta"]
 
-#: Names accepted by ``solve_cbs(heuristic=...)``.
+#: Names accepted by ``CBSOptions(heuristic=...)``.
 HEURISTICS = ("none", "cg", "dg", "wdg")
 #: Pair rise that stands for "this pair has no joint solution".
 INFEASIBLE = 1 << 20

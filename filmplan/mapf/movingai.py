@@ -23,7 +23,7 @@ from typing import Any
 
 from filmplan.errors import FilmplanError, SceneError
 from filmplan.grid import Grid
-from filmplan.mapf.cbs import solve_cbs
+from filmplan.mapf.cbs import CBSOptions, solve_cbs
 from filmplan.mapf.ecbs import solve_ecbs, solve_eecbs
 from filmplan.mapf.env import GridEnvironment, MAPFResult, Status
 from filmplan.mapf.lacam import solve_lacam
@@ -290,7 +290,9 @@ def run_mapf(
         **switches,
     }
     if solver == "cbs":
-        result = solve_cbs(env, time_limit=time_limit, node_limit=node_limit, **options)
+        result = solve_cbs(
+            env, time_limit=time_limit, node_limit=node_limit, options=CBSOptions(**options)
+        )
     elif solver in ("ecbs", "eecbs"):
         solve = solve_ecbs if solver == "ecbs" else solve_eecbs
         result = solve(
