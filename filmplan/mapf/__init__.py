@@ -28,7 +28,7 @@ Examples
 """
 
 from filmplan.mapf.astar import AgentPlan, space_time_astar
-from filmplan.mapf.cbs import choose_conflict, solve_cbs
+from filmplan.mapf.cbs import CBSOptions, choose_conflict, solve_cbs
 from filmplan.mapf.ecbs import solve_ecbs, solve_eecbs
 from filmplan.mapf.env import (
     Capability,
@@ -52,6 +52,7 @@ from filmplan.mapf.validate import join_times, validate_on, validate_paths
 
 __all__ = [
     "AgentPlan",
+    "CBSOptions",
     "Capability",
     "Conflict",
     "Constraint",
