@@ -58,8 +58,8 @@ def test_the_graph_has_every_degree_from_1_to_6_and_is_no_grid():
 
 
 def _instance(seed: int):
-    """Starts, goal tracks, obstacles, first moves and whether the relation holds,
-    drawn on GRAPH."""
+    """Starts, goal tracks, obstacles, first moves and whether the conflict relation
+    holds, drawn on GRAPH."""
     rng = np.random.default_rng(seed)
     n = len(GRAPH)
     m = int(rng.integers(2, 5))
@@ -83,20 +83,36 @@ def _instance(seed: int):
         bv.append(frozenset())
         be.append(frozenset())
     firsts = [int(rng.choice([s, *GRAPH[s]])) if rng.random() < 0.3 else None for s in starts]
-    return starts, goals, bv, be, firsts
+    related = bool(rng.random() < 0.5)
+    for x, y in VERTEX_CONFLICTS:  # related starts or final goals are refused
+        if {x, y} <= set(starts) or {x, y} <= set(finals):
+            related = False
+    return starts, goals, bv, be, firsts, related
 
 
 def _env(inst) -> GraphEnvironment:
-    starts, goals, bv, be, firsts = inst
+    starts, goals, bv, be, firsts, related = inst
     return GraphEnvironment(
-        GRAPH, starts, goals, blocked_vertices=bv, blocked_edges=be, first_moves=firsts
+        GRAPH,
+        starts,
+        goals,
+        blocked_vertices=bv,
+        blocked_edges=be,
+        first_moves=firsts,
+        vertex_conflicts=VERTEX_CONFLICTS if related else (),
+        edge_conflicts=EDGE_CONFLICTS if related else (),
     )
 
 
 def _oracles(env: GraphEnvironment, inst):
-    starts, goals, bv, be, firsts = inst
+    """The optimum by the joint A* (None: no plan), checked against the joint BFS."""
+    starts, goals, bv, be, firsts, _ = inst
     args = (list(env.moves), starts, goals, bv, be)
-    return joint_feasible(*args, first_moves=firsts), brute_force_soc(*args, first_moves=firsts)
+    rel = (env.vertex_conflicts, env.edge_conflicts)
+    optimum = brute_force_soc(*args, first_moves=firsts, relation=rel)
+    if len(starts) <= 3:  # the BFS of 4 agents is seconds
+        assert joint_feasible(*args, first_moves=firsts, relation=rel) == (optimum is not None)
+    return optimum is not None, optimum
 
 
 def _check(env: GraphEnvironment, r) -> None:
@@ -108,14 +124,18 @@ def _check(env: GraphEnvironment, r) -> None:
 @settings(max_examples=100)
 @given(seed=st.integers(0, 2**32 - 1))
 @example(seed=0)
+# LaCAM* fixed an agent done from the start twice (its track and its first move), so
+# that root could never move: it missed the optimum (8 for 7). Found by the fuzzing run.
+@example(seed=262603)
 def test_every_solver_keeps_its_claims_on_a_graph(seed):
     inst = _instance(seed)
     env = _env(inst)
     feasible, optimum = _oracles(env, inst)
-    assert feasible == (optimum is not None)
 
-    cbs = solve_cbs(env, time_limit=None, node_limit=2000)
-    assert cbs.status in ("optimal", "infeasible")
+    # CBS cannot always prove a draw infeasible: then a small budget runs out.
+    budget = 2000 if feasible else 100
+    cbs = solve_cbs(env, time_limit=None, node_limit=budget)
+    assert cbs.status in ("optimal", "infeasible", "node_limit")
     assert (cbs.status == "optimal") == feasible
     if feasible:
         _check(env, cbs)
@@ -132,8 +152,8 @@ def test_every_solver_keeps_its_claims_on_a_graph(seed):
         assert lacam.soc >= optimum
 
     for solve in (solve_ecbs, solve_eecbs):
-        r = solve(env, w=W, time_limit=None, node_limit=2000)
-        assert r.status in ("solved", "infeasible")
+        r = solve(env, w=W, time_limit=None, node_limit=budget)
+        assert r.status in ("solved", "infeasible", "node_limit")
         assert (r.status == "solved") == feasible
         if feasible:
             _check(env, r)
@@ -191,10 +211,6 @@ def test_the_conflict_relation_is_kept_by_every_solver():
         assert r.soc >= 4, r.solver
     assert solve_cbs(env, time_limit=None).soc == 4
     assert any("conflicting moves" in e for e in validate_on(env, [(1, 7), (9, 4, 8)]))
-    # 7 and 9 can never be held together: no plan, and LaCAM proves it.
-    env = GraphEnvironment(GRAPH, [2, 5], [[7], [9]], vertex_conflicts=VERTEX_CONFLICTS)
-    assert solve_lacam(env, time_limit=None).status == "infeasible"
-    assert solve_cbs(env, time_limit=None, node_limit=200).status in ("node_limit", "infeasible")
 
 
 def test_a_solver_asked_for_a_capability_the_world_lacks_says_so():
@@ -216,3 +232,7 @@ def test_a_graph_that_is_not_undirected_is_refused():
 
     with pytest.raises(SceneError, match="undirected"):
         GraphEnvironment([[1], []], [0], [[1]])
+    with pytest.raises(SceneError, match="starts of agents 0 and 1 .* conflict"):
+        GraphEnvironment(GRAPH, [7, 9], [[0], [1]], vertex_conflicts=VERTEX_CONFLICTS)
+    with pytest.raises(SceneError, match="final goals of agents 0 and 1 .* conflict"):
+        GraphEnvironment(GRAPH, [0, 1], [[7], [9]], vertex_conflicts=VERTEX_CONFLICTS)

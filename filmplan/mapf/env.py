@@ -649,8 +649,9 @@ class GraphEnvironment:
     ------
     SceneError
         If the graph is not undirected, if a relation names a vertex twice or a move
-        that is not an edge, if a start or goal is out of the graph or not
-        usable, if two starts or two final goals coincide, if the counts of starts and
+        that is not an edge, if two starts or two final goals conflict in it, if a
+        start or goal is out of the graph or not usable, if two starts or two final
+        goals coincide, if the counts of starts and
         goals differ, or if a first move is not a move from its agent's start to a
         usable vertex.
 
@@ -805,6 +806,15 @@ class GraphEnvironment:
         self._path_cache: dict[tuple[int, ...], _PathKeys] = {}
         self._distances: dict[int, list[int]] = {}
         self._vrel, self._erel = self._relation(nbrs, vertex_conflicts, edge_conflicts)
+        if self._vrel is not None:
+            for what, vs in (("starts", self._starts), ("final goals", [t[-1] for t in tracks])):
+                for a, v in enumerate(vs):
+                    near = [b for b, w in enumerate(vs) if w in self._vrel[v]]
+                    if near:
+                        raise SceneError(
+                            f"the {what} of agents {a} and {near[0]} ({v} and {vs[near[0]]}) "
+                            "conflict in vertex_conflicts: no plan can hold both"
+                        )
 
     def _relation(
         self,

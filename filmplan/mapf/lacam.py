@@ -394,8 +394,9 @@ class _Search:
             c = c.parent
         chain.reverse()
         if k == 0:
-            # The first moves, for the agents the tree has not fixed yet.
-            ruled = {a for a, _ in chain}
+            # The first moves, for the agents neither done (their track's next vertex,
+            # which the roots make their first move) nor fixed by the tree yet.
+            ruled = {a for a, _ in fixed} | {a for a, _ in chain}
             fixed += [(a, v) for a, v in enumerate(self.first) if v is not None and a not in ruled]
         return fixed + chain, done
 
