@@ -17,6 +17,8 @@ two cuts, so a move that passes is collision-free at every instant, not only at 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from filmplan.grid import Grid
@@ -27,7 +29,7 @@ __all__ = ["actor_blocks"]
 
 def actor_blocks(
     grid: Grid,
-    actors: tuple[Actor, ...],
+    actors: Sequence[Actor],
     t0: float,
     dt: float,
     steps: int,

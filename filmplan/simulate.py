@@ -37,11 +37,11 @@ from filmplan.mapf import (
     solve_with_fallback,
 )
 from filmplan.obstacles import actor_blocks
-from filmplan.scene import PlannerSettings, Scene
+from filmplan.scene import Actor, PlannerSettings, Scene
 from filmplan.smooth import Flight, FlightStage, hover
 from filmplan.smooth.stage import BOX_MARGIN, BRAKE, border_cells, stopping_point
 from filmplan.spline import PiecewisePolynomial
-from filmplan.viewpoints import make_viewpoints, ring_viewpoints, viewpoint_tracks
+from filmplan.viewpoints import ViewpointSet, make_viewpoints, ring_viewpoints, viewpoint_tracks
 
 __all__ = ["Replan", "Execution", "camera_yaw", "run_online", "sample"]
 
@@ -350,6 +350,10 @@ def _start_cells(
 def run_online(scene: Scene, *, progress: Callable[[int, int], None] | None = None) -> Execution:
     """Run the receding-horizon loop over the whole shot.
 
+    Each re-plan reads as its stages: the actors' tracks (:meth:`_Loop.predict`), the
+    drones' start cells and commitments, viewpoints, assignment, routes, flights, and
+    the record (:meth:`_Loop.replan`).
+
     Parameters
     ----------
     scene : Scene
@@ -363,204 +367,327 @@ def run_online(scene: Scene, *, progress: Callable[[int, int], None] | None = No
         Routes, altitudes, filming targets per step, every re-plan's record and, with
         smoothing, the flown trajectories.
     """
-    grid, tm, dr, pl = scene.grid, scene.time, scene.drones, scene.planner
-    m, K, H, R = dr.count, tm.total_steps, tm.horizon_steps, tm.replan_steps
-    passable = grid.clear_of_obstacles(dr.radius)
-    routes = np.zeros((m, K + 1), dtype=np.int64)
-    # Starts were checked to lie in free cells of the map at load.
-    routes[:, 0] = [grid.vertex(*grid.cell_of(*p)) for p in dr.starts]
-    altitude = np.zeros((m, K + 1))
-    altitude[:, 0] = 0.5 * (dr.altitude[0] + dr.altitude[1])
-    targets = np.full((m, K + 1), -1, dtype=np.int64)
-    previous: Assignment | None = None
-    replans: list[Replan] = []
-    smooth = pl.trajectory == "smooth"
-    radii = np.array([a.radius for a in scene.actors])
-    # Actors a drone cannot outrun: a route that has one arrive where the drone just was
-    # leaves no room for the drone to fall behind it.
-    fast_actors = tuple(a for a in scene.actors if a.max_speed > dr.max_speed)
-    if smooth:
-        stage = FlightStage(
-            grid=grid,
-            world=ObstacleWorld.from_grid(grid),
-            radius=dr.radius,
-            max_speed=dr.max_speed,
-            max_accel=dr.max_accel,
-            altitude=dr.altitude,
-            max_yaw_rate=pl.max_yaw_rate,
-            dt=tm.dt,
-            refine=pl.refine,
-        )
-        states = np.zeros((m, 3, 4))  # position, velocity, acceleration of x, y, z, yaw
-        states[:, 0, :2] = dr.starts
-        states[:, 0, 2] = altitude[:, 0]
-        flights: list[Flight] = []  # resting at the starts, set at the first re-plan
-        flown: list[list[PiecewisePolynomial]] = [[] for _ in range(m)]
+    loop = _Loop(scene)
+    tm = scene.time
+    starts = range(0, tm.total_steps, tm.replan_steps)
+    for done, k0 in enumerate(starts, 1):
+        loop.replan(k0)
+        if progress is not None:
+            progress(done, len(starts))
+    return loop.execution()
 
-    def actors_at(times: np.ndarray) -> np.ndarray:
-        flat = np.asarray(times, dtype=float).ravel()
-        return np.stack([a.positions(flat).reshape(np.shape(times) + (2,)) for a in scene.actors])
 
-    # Paper: viewpoint quality looks 5 samples ahead, spaced by the re-plan period.
-    n_future = max(1, round(tm.horizon / tm.replan_every))
-    n_replans = len(range(0, K, R))
-    for k0 in range(0, K, R):
+@dataclass(frozen=True, slots=True)
+class _Routes:
+    """The route stage's answer: the search result, and what it was searched in."""
+
+    result: MAPFResult
+    cur: list[int]
+    firsts: list[int | None] | None
+    goals: list[tuple[int, ...]]
+    blocked: tuple[tuple[frozenset[int], ...], tuple[frozenset[tuple[int, int]], ...]]
+    demoted: int
+
+
+class _Loop:
+    """The online loop's state between re-plans, and its stages (see :func:`run_online`)."""
+
+    def __init__(self, scene: Scene) -> None:
+        grid, tm, dr, pl = scene.grid, scene.time, scene.drones, scene.planner
+        self.scene = scene
+        m, K = dr.count, tm.total_steps
+        self.passable = grid.clear_of_obstacles(dr.radius)
+        self.routes = np.zeros((m, K + 1), dtype=np.int64)
+        # Starts were checked to lie in free cells of the map at load.
+        self.routes[:, 0] = [grid.vertex(*grid.cell_of(*p)) for p in dr.starts]
+        self.altitude = np.zeros((m, K + 1))
+        self.altitude[:, 0] = 0.5 * (dr.altitude[0] + dr.altitude[1])
+        self.targets = np.full((m, K + 1), -1, dtype=np.int64)
+        self.previous: Assignment | None = None
+        self.replans: list[Replan] = []
+        self.smooth = pl.trajectory == "smooth"
+        # Paper: viewpoint quality looks 5 samples ahead, spaced by the re-plan period.
+        self.n_future = max(1, round(tm.horizon / tm.replan_every))
+        if self.smooth:
+            self.stage = FlightStage(
+                grid=grid,
+                world=ObstacleWorld.from_grid(grid),
+                radius=dr.radius,
+                max_speed=dr.max_speed,
+                max_accel=dr.max_accel,
+                altitude=dr.altitude,
+                max_yaw_rate=pl.max_yaw_rate,
+                dt=tm.dt,
+                refine=pl.refine,
+            )
+            # Position, velocity, acceleration of x, y, z, yaw.
+            self.states = np.zeros((m, 3, 4))
+            self.states[:, 0, :2] = dr.starts
+            self.states[:, 0, 2] = self.altitude[:, 0]
+            self.flights: list[Flight] = []  # resting at the starts, set at the first re-plan
+            self.flown: list[list[PiecewisePolynomial]] = [[] for _ in range(m)]
+
+    # ---------------------------------------------------------------- observe, predict
+    def predict(self, t0: float) -> Sequence[Actor]:
+        """The actors' tracks the re-plan at ``t0`` plans against: the one place they
+        come from (today the known waypoints; a predictor from observations replaces
+        this)."""
+        return self.scene.actors
+
+    # ---------------------------------------------------------------- one re-plan
+    def replan(self, k0: int) -> None:
+        """Plan from step ``k0`` and fly to the next re-plan."""
+        scene, tm = self.scene, self.scene.time
         t0 = k0 * tm.dt
         clock = _time.perf_counter()
-        actor_xy = np.array([a.position(t0) for a in scene.actors])
-        future_t = t0 + tm.replan_every * np.arange(1, n_future + 1)
-        future_xy = np.stack([a.positions(future_t) for a in scene.actors])
-        firsts: list[int | None] | None = None
-        if smooth:
-            own, firsts, late = _start_cells(
-                grid,
-                passable,
-                states[:, 0, :2],
-                states[:, 1, :2],
-                BRAKE * dr.max_accel,
-                dr.radius + BOX_MARGIN,
-            )
-            routes[:, k0] = late if firsts is None else own
-        cur = [int(v) for v in routes[:, k0]]
+        actors = self.predict(t0)
+        actor_xy = np.array([a.position(t0) for a in actors])
+        future_t = t0 + tm.replan_every * np.arange(1, self.n_future + 1)
+        future_xy = np.stack([a.positions(future_t) for a in actors])
+        cur, firsts, late = self.start_cells(k0)
         # A committed drone reaches everything through its first move, a step later.
+        grid = scene.grid
         dist = np.stack(
             [
                 grid.distance_map(v) if f is None else _one_step_later(grid.distance_map(f))
-                for v, f in zip(cur, firsts or [None] * m, strict=True)
+                for v, f in zip(cur, firsts or [None] * len(cur), strict=True)
             ]
         )
-        if pl.assignment == "ilp":
-            vps = make_viewpoints(scene, t0, actor_xy, passable, future_xy=future_xy)
-        else:
-            vps = ring_viewpoints(scene, t0, actor_xy, passable)
+        vps = self.viewpoints(t0, actor_xy, future_xy)
         t_vp = _time.perf_counter()
-        if pl.assignment == "ilp":
-            assignment = assign_ilp(vps, dist, grid.cell_size, pl, previous=previous)
-        else:
-            assignment = assign_ring_greedy(vps, dist, grid.cell_size, pl, previous=previous)
+        assignment = self.assign(vps, dist)
         t_as = _time.perf_counter()
-        blocked_v, blocked_e = actor_blocks(grid, scene.actors, t0, tm.dt, H, dr.radius, passable)
+        blocked = actor_blocks(
+            grid, actors, t0, tm.dt, tm.horizon_steps, scene.drones.radius, self.passable
+        )
         t_ob = _time.perf_counter()
-        horizon_t = t0 + tm.dt * np.arange(H + 1)
-        goals, demoted = _goal_tracks(scene, assignment, cur, dist, horizon_t, passable, blocked_v)
+        routed = self.route(k0, t0, assignment, cur, firsts, late, dist, blocked)
+        t_rt = _time.perf_counter()
+        z_target = self.film_targets(k0, assignment)
+        if self.smooth:
+            trajectory, timing_extra = self.fly(
+                k0, t0, actors, actor_xy, assignment, routed, z_target
+            )
+        else:
+            trajectory, timing_extra = {}, {}
+            self.fly_linear(k0, routed.result, z_target)
+        t_tr = _time.perf_counter()
+        timing = {
+            "viewpoints": t_vp - clock,
+            "assignment": t_as - t_vp,
+            "obstacles": t_ob - t_as,
+            "routes": t_rt - t_ob,
+            **timing_extra,
+            "total": t_tr - clock,
+        }
+        self.record(t0, assignment, vps, routed, timing, trajectory)
+        self.previous = assignment
+
+    def start_cells(self, k0: int) -> tuple[list[int], list[int | None] | None, list[int]]:
+        """The drones' cells at ``k0``, their committed first moves (None: none) and the
+        late start cells (:func:`_start_cells`; with linear flight the route's cells)."""
+        if not self.smooth:
+            cur = [int(v) for v in self.routes[:, k0]]
+            return cur, None, cur
+        dr = self.scene.drones
+        own, firsts, late = _start_cells(
+            self.scene.grid,
+            self.passable,
+            self.states[:, 0, :2],
+            self.states[:, 1, :2],
+            BRAKE * dr.max_accel,
+            dr.radius + BOX_MARGIN,
+        )
+        self.routes[:, k0] = late if firsts is None else own
+        return [int(v) for v in self.routes[:, k0]], firsts, late
+
+    def viewpoints(self, t0: float, actor_xy: np.ndarray, future_xy: np.ndarray) -> ViewpointSet:
+        scene = self.scene
+        if scene.planner.assignment == "ilp":
+            return make_viewpoints(scene, t0, actor_xy, self.passable, future_xy=future_xy)
+        return ring_viewpoints(scene, t0, actor_xy, self.passable)
+
+    def assign(self, vps: ViewpointSet, dist: np.ndarray) -> Assignment:
+        grid, pl = self.scene.grid, self.scene.planner
+        if pl.assignment == "ilp":
+            return assign_ilp(vps, dist, grid.cell_size, pl, previous=self.previous)
+        return assign_ring_greedy(vps, dist, grid.cell_size, pl, previous=self.previous)
+
+    def route(
+        self,
+        k0: int,
+        t0: float,
+        assignment: Assignment,
+        cur: list[int],
+        firsts: list[int | None] | None,
+        late: list[int],
+        dist: np.ndarray,
+        blocked: tuple[tuple[frozenset[int], ...], tuple[frozenset[tuple[int, int]], ...]],
+    ) -> _Routes:
+        """Goal tracks from the assignment, then collision-free routes (committed first
+        moves kept, else from the late starts)."""
+        scene, tm = self.scene, self.scene.time
+        horizon_t = t0 + tm.dt * np.arange(tm.horizon_steps + 1)
+        goals, demoted = _goal_tracks(
+            scene, assignment, cur, dist, horizon_t, self.passable, blocked[0]
+        )
         environment = partial(
             GridEnvironment,
-            grid,
+            scene.grid,
             goals=goals,
-            passable=passable,
-            blocked_vertices=blocked_v,
-            blocked_edges=blocked_e,
+            passable=self.passable,
+            blocked_vertices=blocked[0],
+            blocked_edges=blocked[1],
         )
         if firsts is None:
-            result = _routes(environment(cur), pl)
+            result = _routes(environment(cur), scene.planner)
         else:
             result, starts_late = _committed_routes(
-                environment(cur, first_moves=firsts), pl, partial(environment, late)
+                environment(cur, first_moves=firsts), scene.planner, partial(environment, late)
             )
             if starts_late:
                 cur = [int(v) for v in late]
-                routes[:, k0] = cur
+                self.routes[:, k0] = cur
                 firsts = None
-        t_rt = _time.perf_counter()
-        steps = min(R, K - k0)
-        z_target = np.empty(m)
-        for d in range(m):
+        return _Routes(result, cur, firsts, goals, blocked, demoted)
+
+    def film_targets(self, k0: int, assignment: Assignment) -> np.ndarray:
+        """Each drone's target altitude, and the actor it films until the next re-plan."""
+        dr, tm = self.scene.drones, self.scene.time
+        steps = min(tm.replan_steps, tm.total_steps - k0)
+        z_target = np.empty(dr.count)
+        for d in range(dr.count):
             vp = assignment.viewpoint[d]
-            z = vp.position[2] if vp is not None else altitude[d, k0]
+            z = vp.position[2] if vp is not None else self.altitude[d, k0]
             z_target[d] = min(max(z, dr.altitude[0]), dr.altitude[1])
             actor = assignment.actor[d]
-            targets[d, k0 : k0 + steps + 1] = -1 if actor is None else actor
-        trajectory: dict = {}
-        timing_extra: dict = {}
-        if smooth:
-            paths = [
-                [int(path[min(k, len(path) - 1)]) for k in range(H + 1)] for path in result.paths
+            self.targets[d, k0 : k0 + steps + 1] = -1 if actor is None else actor
+        return z_target
+
+    def fly(
+        self,
+        k0: int,
+        t0: float,
+        actors: Sequence[Actor],
+        actor_xy: np.ndarray,
+        assignment: Assignment,
+        routed: _Routes,
+        z_target: np.ndarray,
+    ) -> tuple[dict, dict]:
+        """Smoothed, certified flights along the routes (the flight stage), flown to the
+        next re-plan; the record's ``trajectory`` and timing parts."""
+        scene, tm, dr = self.scene, self.scene.time, self.scene.drones
+        m, H = dr.count, tm.horizon_steps
+        states = self.states
+        paths = [
+            [int(path[min(k, len(path) - 1)]) for k in range(H + 1)] for path in routed.result.paths
+        ]
+        film = np.array(
+            [math.nan if vp is None else math.hypot(*vp.offset) for vp in assignment.viewpoint]
+        )
+        look = np.array([-1 if a is None else a for a in assignment.actor])
+        if k0 == 0:
+            # Before take-off each drone turns to the actor it films first (the
+            # nearest one without a task) and rests there.
+            n = len(actors)
+            states[:, 0, 3] = camera_yaw(
+                states[:, 0, :2], look, np.broadcast_to(actor_xy[:, None], (n, m, 2))
+            )
+            self.flights = [
+                Flight(spline=hover(0.0, H * tm.dt, states[d, 0]), source="start") for d in range(m)
             ]
-            film = np.array(
-                [math.nan if vp is None else math.hypot(*vp.offset) for vp in assignment.viewpoint]
-            )
-            look = np.array([-1 if a is None else a for a in assignment.actor])
-            if k0 == 0:
-                # Before take-off each drone turns to the actor it films first (the
-                # nearest one without a task) and rests there.
-                n = len(scene.actors)
-                states[:, 0, 3] = camera_yaw(
-                    states[:, 0, :2], look, np.broadcast_to(actor_xy[:, None], (n, m, 2))
-                )
-                flights = [
-                    Flight(spline=hover(0.0, H * tm.dt, states[d, 0]), source="start")
-                    for d in range(m)
-                ]
-            urgent = None
-            if fast_actors:
-                fast_v, _ = actor_blocks(grid, fast_actors, t0, tm.dt, H, dr.radius, passable)
-                urgent = [_run_down(path, fast_v) for path in paths]
-            win = stage.window(
-                t0,
+        urgent = None
+        # Actors a drone cannot outrun: a route that has one arrive where the drone just
+        # was leaves no room for the drone to fall behind it.
+        fast = tuple(a for a in actors if a.max_speed > dr.max_speed)
+        if fast:
+            fast_v, _ = actor_blocks(scene.grid, fast, t0, tm.dt, H, dr.radius, self.passable)
+            urgent = [_run_down(path, fast_v) for path in paths]
+
+        def actors_at(times: np.ndarray) -> np.ndarray:
+            flat = np.asarray(times, dtype=float).ravel()
+            return np.stack([a.positions(flat).reshape(np.shape(times) + (2,)) for a in actors])
+
+        win = self.stage.window(
+            t0,
+            H,
+            paths,
+            states,
+            self.flights,
+            z_target,
+            look,
+            film,
+            actors_at,
+            np.array([a.radius for a in actors]),
+            reroute=partial(
+                evasive_route,
+                scene.grid,
+                self.passable,
+                routed.cur,
+                routed.goals,
+                routed.blocked[0],
+                routed.blocked[1],
                 H,
-                paths,
-                states,
-                flights,
-                z_target,
-                look,
-                film,
-                actors_at,
-                radii,
-                reroute=partial(
-                    evasive_route,
-                    grid,
-                    passable,
-                    cur,
-                    goals,
-                    blocked_v,
-                    blocked_e,
-                    H,
-                    firsts=firsts,
-                ),
-                urgent=urgent,
-            )
-            paths = [list(r) for r in win.routes]
-            flights = list(win.flights)
-            t_end = t0 + steps * tm.dt
-            step_t = t0 + tm.dt * np.arange(1, steps + 1)
-            for d in range(m):
-                part = flights[d].spline.window(t0, t_end)
-                flown[d].append(part)
-                states[d] = [part(t_end), part.derivative(1)(t_end), part.derivative(2)(t_end)]
-                altitude[d, k0 + 1 : k0 + steps + 1] = part(step_t)[:, 2]
-                for k in range(1, steps + 1):
-                    routes[d, k0 + k] = paths[d][k]
-            sources: dict[str, int] = {}
-            for f in flights:
-                sources[f.source] = sources.get(f.source, 0) + 1
-            trajectory = {
-                "sources": dict(sorted(sources.items())),
-                "uncertified": sum(not f.certified for f in flights),
-                "qp_solves": win.qp_solves,
-                "qp_status": dict(sorted(win.qp_status.items())),
-            }
-            timing_extra = {
-                "trajectory": win.timing["total"],
-                "qp": win.timing["qp"],
-                "refine": win.timing["refine"],
-                "fcl": win.timing["fcl"],
-            }
-        else:
-            for d in range(m):
-                path = result.paths[d]
-                for k in range(1, steps + 1):
-                    routes[d, k0 + k] = path[min(k, len(path) - 1)]
-                for k in range(k0, k0 + steps):
-                    # Climb only with the speed the horizontal move leaves free (max_speed).
-                    h = math.dist(
-                        grid.center(int(routes[d, k])), grid.center(int(routes[d, k + 1]))
-                    )
-                    room = math.sqrt(max((dr.max_speed * tm.dt) ** 2 - h * h, 0.0)) * 0.999
-                    dz = min(max(z_target[d] - altitude[d, k], -room), room)
-                    altitude[d, k + 1] = altitude[d, k] + dz
-        t_tr = _time.perf_counter()
-        stats = result.stats
-        replans.append(
+                firsts=routed.firsts,
+            ),
+            urgent=urgent,
+        )
+        paths = [list(r) for r in win.routes]
+        self.flights = list(win.flights)
+        steps = min(tm.replan_steps, tm.total_steps - k0)
+        t_end = t0 + steps * tm.dt
+        step_t = t0 + tm.dt * np.arange(1, steps + 1)
+        for d in range(m):
+            part = self.flights[d].spline.window(t0, t_end)
+            self.flown[d].append(part)
+            states[d] = [part(t_end), part.derivative(1)(t_end), part.derivative(2)(t_end)]
+            self.altitude[d, k0 + 1 : k0 + steps + 1] = part(step_t)[:, 2]
+            for k in range(1, steps + 1):
+                self.routes[d, k0 + k] = paths[d][k]
+        sources: dict[str, int] = {}
+        for f in self.flights:
+            sources[f.source] = sources.get(f.source, 0) + 1
+        trajectory = {
+            "sources": dict(sorted(sources.items())),
+            "uncertified": sum(not f.certified for f in self.flights),
+            "qp_solves": win.qp_solves,
+            "qp_status": dict(sorted(win.qp_status.items())),
+        }
+        timing = {
+            "trajectory": win.timing["total"],
+            "qp": win.timing["qp"],
+            "refine": win.timing["refine"],
+            "fcl": win.timing["fcl"],
+        }
+        return trajectory, timing
+
+    def fly_linear(self, k0: int, result: MAPFResult, z_target: np.ndarray) -> None:
+        """The linear flight model: cell to cell along the routes, climbing with the
+        speed the horizontal move leaves free."""
+        grid, tm, dr = self.scene.grid, self.scene.time, self.scene.drones
+        routes, altitude = self.routes, self.altitude
+        steps = min(tm.replan_steps, tm.total_steps - k0)
+        for d in range(dr.count):
+            path = result.paths[d]
+            for k in range(1, steps + 1):
+                routes[d, k0 + k] = path[min(k, len(path) - 1)]
+            for k in range(k0, k0 + steps):
+                h = math.dist(grid.center(int(routes[d, k])), grid.center(int(routes[d, k + 1])))
+                room = math.sqrt(max((dr.max_speed * tm.dt) ** 2 - h * h, 0.0)) * 0.999
+                dz = min(max(z_target[d] - altitude[d, k], -room), room)
+                altitude[d, k + 1] = altitude[d, k] + dz
+
+    def record(
+        self,
+        t0: float,
+        assignment: Assignment,
+        vps: ViewpointSet,
+        routed: _Routes,
+        timing: dict,
+        trajectory: dict,
+    ) -> None:
+        result, stats = routed.result, routed.result.stats
+        self.replans.append(
             Replan(
                 t=t0,
                 assignment=assignment,
@@ -578,38 +705,31 @@ def run_online(scene: Scene, *, progress: Callable[[int, int], None] | None = No
                     "nodes_expanded": stats.nodes_expanded,
                     "nodes_generated": stats.nodes_generated,
                     "low_level_expansions": stats.low_level_expansions,
-                    "demoted": demoted,
+                    "demoted": routed.demoted,
                     "runtime_s": stats.runtime_s,
                 },
-                timing={
-                    "viewpoints": t_vp - clock,
-                    "assignment": t_as - t_vp,
-                    "obstacles": t_ob - t_as,
-                    "routes": t_rt - t_ob,
-                    **timing_extra,
-                    "total": t_tr - clock,
-                },
+                timing=timing,
                 trajectory=trajectory,
             )
         )
-        if progress is not None:
-            progress(len(replans), n_replans)
-        previous = assignment
-    flown_tracks = None
-    if smooth:
-        flown_tracks = []
-        for parts in flown:
-            track = parts[0]
-            for part in parts[1:]:
-                track = track.concatenate(part)
-            flown_tracks.append(track)
-    return Execution(
-        routes=routes,
-        altitude=altitude,
-        targets=targets,
-        replans=tuple(replans),
-        flights=None if flown_tracks is None else tuple(flown_tracks),
-    )
+
+    def execution(self) -> Execution:
+        """The executed shot."""
+        flown_tracks = None
+        if self.smooth:
+            flown_tracks = []
+            for parts in self.flown:
+                track = parts[0]
+                for part in parts[1:]:
+                    track = track.concatenate(part)
+                flown_tracks.append(track)
+        return Execution(
+            routes=self.routes,
+            altitude=self.altitude,
+            targets=self.targets,
+            replans=tuple(self.replans),
+            flights=None if flown_tracks is None else tuple(flown_tracks),
+        )
 
 
 def sample(scene: Scene, ex: Execution) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
