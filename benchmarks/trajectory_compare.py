@@ -59,7 +59,12 @@ def fd_dynamics(drones: np.ndarray) -> tuple[float, float]:
 def bounded_track(ref: np.ndarray, h: float, speed: float, accel: float) -> np.ndarray:
     """The ``(T, 2)`` path from rest at ``ref[0]`` closest (least squares) to the ``(T, 2)``
     positions ``ref`` sampled ``h`` apart, with finite-difference speed and acceleration
-    inside the octagon inscribed in the discs of radii ``speed`` and ``accel``."""
+    inside the octagon inscribed in the discs of radii ``speed`` and ``accel``.
+
+    Not the loop's QP (:func:`filmplan.smooth.track.track_reference`) on purpose: this is
+    an upper bound for any flyable flight, so it is a relaxation of it (pure least
+    squares on the samples, no jerk cost, the full bounds, no obstacles) and the loop's
+    QP, with its jerk term and its shares of the bounds, would understate it."""
     T = ref.shape[0]
     d1 = sp.diags([-np.ones(T - 1), np.ones(T - 1)], [0, 1], shape=(T - 1, T)) / h
     d2 = sp.diags([np.ones(T - 2), -2 * np.ones(T - 2), np.ones(T - 2)], [0, 1, 2], (T - 2, T))

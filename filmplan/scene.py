@@ -260,7 +260,7 @@ class PlannerSettings:
     cbs_time_limit : float
         Wall-clock safety limit per CBS call [s].
     trajectory : str
-        ``"smooth"`` (OSQP splines, certified by FCL; see :mod:`filmplan.trajectory`) or
+        ``"smooth"`` (OSQP splines, certified by FCL; see :mod:`filmplan.smooth`) or
         ``"linear"`` (straight flight between cell centres, the paper's model: not
         dynamically feasible, kept for comparison).
     refine : str

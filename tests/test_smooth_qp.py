@@ -1,4 +1,5 @@
-"""Tests of the OSQP smoothing stage and its safe corridors (issue 4, items 1-2)."""
+"""Tests of the safe corridors and of offline smoothing (:func:`filmplan.smooth.smooth_route`),
+which runs the online loop's own tracking QP (:mod:`filmplan.smooth.track`)."""
 
 from __future__ import annotations
 
@@ -7,10 +8,13 @@ import math
 import numpy as np
 import pytest
 
+from filmplan.collision import ObstacleWorld
 from filmplan.errors import FilmplanError, SceneError
 from filmplan.grid import Grid
-from filmplan.smooth import safe_boxes, smooth_route
+from filmplan.smooth import Flight, FlightStage, hover, safe_boxes, smooth_route
 from filmplan.smooth.corridors import NoFreeBox, free_box
+from filmplan.smooth.stage import SAMPLES
+from filmplan.smooth.track import sample_points
 
 KW = dict(z=3.0, max_speed=3.0, max_accel=6.0, altitude=(2.0, 6.0), radius=0.2)
 
@@ -65,199 +69,151 @@ def test_free_box_without_a_free_box_is_an_answer_not_an_input_error():
     assert not isinstance(info.value, FilmplanError)
 
 
-# ------------------------------------------------------------------ QP
-def test_single_segment_is_the_min_jerk_quintic():
-    g = Grid.from_rows(["..", ".."])
-    dt = 2.0
-    res = smooth_route(g, [0, 1], dt, **KW)
-    assert res.status == "solved"
-    t = np.linspace(0.0, dt, 201)
-    s = t / dt
-    x_ref = 0.5 + 1.0 * (10 * s**3 - 15 * s**4 + 6 * s**5)
-    p = res.spline(t)
-    np.testing.assert_allclose(p[:, 0], x_ref, atol=1e-4)
-    np.testing.assert_allclose(p[:, 1], 0.5, atol=1e-6)
-    np.testing.assert_allclose(p[:, 2], 3.0, atol=1e-6)
-    # Known optimum: int jerk^2 = 720 L^2 / T^5.
-    assert res.objective == pytest.approx(720.0 / dt**5, rel=1e-4)
+# ------------------------------------------------------------------ offline smoothing
+#: A 6 x 4 map with a wall; the route turns around it and waits twice (1 m cells, 1 s
+#: steps: at most 1 m/s asked of a 3 m/s drone, so the QP can follow the schedule). It
+#: ends with two waits: the spline ends at rest, and stops short of a route that doesn't.
+ROWS = ["......", ".@@@..", "......", "......"]
+CELLS = [(0, 0), (0, 0), (1, 0), (2, 0), (3, 0), (4, 0), (4, 1), (4, 2), (4, 2), (3, 2), (2, 2)]
+CELLS += [(2, 2), (2, 2)]
 
 
-def test_symmetric_route_is_symmetric_and_c2():
-    g = Grid.from_rows(["....."])
-    route = list(range(5))
+def _clearance(g: Grid, p: np.ndarray) -> np.ndarray:
+    """Distance [m] from each ``(N, 2)`` point to the nearest blocked cell or the border."""
+    s = g.cell_size
+    out = np.minimum.reduce([p[:, 0], p[:, 1], g.width * s - p[:, 0], g.height * s - p[:, 1]])
+    for j, i in zip(*np.nonzero(g.blocked), strict=True):
+        dx = np.maximum.reduce([i * s - p[:, 0], p[:, 0] - (i + 1) * s, np.zeros(len(p))])
+        dy = np.maximum.reduce([j * s - p[:, 1], p[:, 1] - (j + 1) * s, np.zeros(len(p))])
+        out = np.minimum(out, np.hypot(dx, dy))
+    return out
+
+
+def test_smoothed_route_follows_the_route_in_free_space_within_the_bounds():
+    g = Grid.from_rows(ROWS)
+    route = _route(g, CELLS)
     res = smooth_route(g, route, 1.0, **KW)
-    assert res.solved
+    assert res.status == "solved" and res.solved and res.flyable
     sp = res.spline
-    for order in (0, 1, 2):
-        assert sp.continuity_error(order) < 1e-6
-    t = np.linspace(0.0, 4.0, 81)
-    # Rest-to-rest along a line: x(t) - 2.5 is odd about t = 2.
-    np.testing.assert_allclose(sp(t)[:, 0] - 2.5, -(sp(4.0 - t)[:, 0] - 2.5), atol=1e-5)
+    assert sp.dims == 4 and sp.pieces == len(route) - 1
+    assert sp.breaks.tolist() == pytest.approx(list(range(len(route))))
+    centres = np.array([g.center(v) for v in route])
+    # From rest at the first centre (exact), at rest at the end, near every centre.
+    assert sp(0.0)[:3] == pytest.approx([*centres[0], 3.0], abs=1e-9)
+    assert np.abs(sp.derivative(1)(0.0)).max() < 1e-9
+    assert np.abs(sp.derivative(1)(sp.t1)).max() < 1e-9
+    assert np.abs(sp.derivative(2)(sp.t1)).max() < 1e-9
+    at_steps = sp(np.arange(len(route), dtype=float))
+    assert np.linalg.norm(at_steps[:, :2] - centres, axis=1).max() < 0.15
+    assert np.linalg.norm(at_steps[-1, :2] - centres[-1]) < 0.05
+    # The drone's disc stays in free space (the boxes hold it at the samples; between
+    # them a quintic bulges by far less than the stage's 2 cm box margin).
+    t, p, speed, accel = _fd(sp)
+    assert _clearance(g, p[:, :2]).min() >= KW["radius"]
+    assert np.all((p[:, 2] >= 2.0 - 1e-9) & (p[:, 2] <= 6.0 + 1e-9))
+    assert speed.max() <= KW["max_speed"] and accel.max() <= KW["max_accel"]
+    # Every QP sample lies in its corridor box, and the boxes are free space.
+    ts = np.arange(sp.pieces)[:, None] + sample_points(SAMPLES)[None, :]
+    xy = sp(ts.ravel())[:, :2].reshape(ts.shape + (2,))
+    assert np.all(xy >= res.box_lo - 1e-6) and np.all(xy <= res.box_hi + 1e-6)
+    corners = np.stack([res.box_lo, res.box_hi]).reshape(-1, 2)
+    assert _clearance(g, corners).min() >= KW["radius"] - 1e-9
 
 
-def test_waypoints_at_their_times_and_yaw_axis():
-    g = Grid.from_rows(["....", "....", "...."])
-    route = _route(g, [(0, 0), (1, 0), (1, 1), (1, 1), (2, 1), (2, 2), (3, 2)])
-    yaw = np.linspace(3.0, 3.6, len(route))
-    yaw[-1] -= 2 * math.pi  # a wrap that must be unwrapped
-    res = smooth_route(g, route, 1.0, yaw=yaw, **KW)
-    assert res.solved and res.spline.dims == 4
-    got = res.spline(np.arange(len(route)) * 1.0)
-    want = np.array([g.center(v) for v in route])
-    np.testing.assert_allclose(got[:, :2], want, atol=1e-6)
-    np.testing.assert_allclose(got[:, 3], np.unwrap(yaw), atol=1e-6)
-    assert res.spline.continuity_error(2) < 1e-6
+def test_yaw_is_tracked_within_its_rate_bound():
+    g = Grid.from_rows(ROWS)
+    route = _route(g, CELLS)
+    yaw = np.linspace(0.0, 3.0, len(route))
+    res = smooth_route(g, route, 1.0, yaw=yaw, max_yaw_rate=0.5, **KW)
+    assert res.flyable
+    t = np.linspace(0.0, res.spline.t1, 2001)
+    rate = res.spline.derivative(1)(t)[:, 3]
+    assert np.abs(rate).max() <= 0.5 * 1.02  # bounded at the samples; a little between
+    assert res.spline(0.0)[3] == pytest.approx(0.0, abs=1e-9)
+    assert res.spline(res.spline.t1)[3] == pytest.approx(3.0, abs=0.1)
 
 
-def test_waypoint_tolerance_is_a_box():
-    g = Grid.from_rows(["....", "....", "...."])
-    route = _route(g, [(0, 0), (1, 0), (1, 1), (2, 1), (2, 2)])
-    exact = smooth_route(g, route, 1.0, **KW)
-    loose = smooth_route(g, route, 1.0, waypoint_tol=0.2, **KW)
-    assert loose.solved and loose.objective < exact.objective
-    got = loose.spline(np.arange(len(route)) * 1.0)[:, :2]
-    want = np.array([g.center(v) for v in route])
-    assert np.all(np.abs(got - want) <= 0.2 + 1e-4)  # OSQP eps_abs
+def test_start_state_is_kept_exactly():
+    g = Grid.from_rows(ROWS)
+    route = _route(g, CELLS[1:])
+    res = smooth_route(g, route, 1.0, start_velocity=(0.5, 0.0, 0.0), start_accel=(0.2, 0, 0), **KW)
+    assert res.flyable
+    assert res.spline.derivative(1)(0.0)[:3] == pytest.approx([0.5, 0.0, 0.0], abs=1e-9)
+    assert res.spline.derivative(2)(0.0)[:3] == pytest.approx([0.2, 0.0, 0.0], abs=1e-9)
 
 
-@pytest.mark.parametrize("polygon", ["octagon", "box"])
-def test_speed_and_accel_bounds_hold_under_finite_differences(polygon):
-    g = Grid.from_rows(["......", "......", "......"])
-    route = _route(g, [(0, 0), (1, 0), (2, 0), (2, 1), (3, 1), (4, 1), (4, 2), (5, 2)])
-    vmax, amax = 2.5, 5.0
-    res = smooth_route(
-        g,
-        route,
-        1.0,
-        z=3.0,
-        max_speed=vmax,
-        max_accel=amax,
-        altitude=(2.0, 6.0),
-        radius=0.2,
-        samples=8,
-        speed_polygon=polygon,
+def test_a_drone_that_cannot_stop_in_its_corridor_gets_no_spline():
+    # A dead-end corridor one cell wide, the drone flying into it at 3 m/s.
+    g = Grid.from_rows(["....", "@@@@"])
+    route = _route(g, [(1, 0), (2, 0), (3, 0)])
+    kw = dict(KW, max_accel=0.5)
+    res = smooth_route(g, route, 1.0, start_velocity=(3.0, 0.0, 0.0), **kw)
+    assert res.spline is None and not res.flyable and not res.solved
+    assert res.status in ("primal_infeasible", "maximum_iterations_reached")
+
+
+def test_the_workspace_is_reused():
+    g = Grid.from_rows(ROWS)
+    route = _route(g, CELLS)
+    first = smooth_route(g, route, 1.0, **KW)
+    solver = first.workspace.solver
+    again = smooth_route(g, route, 1.0, workspace=first.workspace, **KW)
+    assert again.workspace is first.workspace and again.workspace.solver is solver
+    t = np.linspace(0.0, first.spline.t1, 200)
+    assert np.abs(again.spline(t) - first.spline(t)).max() < 1e-2
+
+
+def test_offline_smoothing_is_the_loops_first_attempt():
+    """The stage's window for one drone, with no actors, flies exactly what
+    smooth_route returns for its route (the same reference, boxes and QP)."""
+    g = Grid.from_rows(ROWS)
+    route = _route(g, CELLS)
+    res = smooth_route(g, route, 1.0, max_yaw_rate=2.0, **KW)
+    stage = FlightStage(
+        grid=g,
+        world=ObstacleWorld.from_grid(g),
+        radius=KW["radius"],
+        max_speed=KW["max_speed"],
+        max_accel=KW["max_accel"],
+        altitude=KW["altitude"],
+        max_yaw_rate=2.0,
+        dt=1.0,
     )
-    assert res.solved
-    _, _, speed, accel = _fd(res.spline)
-    assert speed.max() <= vmax * 1.02
-    assert accel.max() <= amax * 1.02
-    # A bound that actually binds: tighter speed, still solved, still respected.
-    tight = smooth_route(
-        g,
-        route,
-        1.0,
-        z=3.0,
-        max_speed=2.0,
-        max_accel=amax,
-        altitude=(2.0, 6.0),
-        radius=0.2,
-        samples=8,
-        speed_polygon=polygon,
+    state = np.zeros((1, 3, 4))
+    state[0, 0, :3] = [*g.center(route[0]), 3.0]
+    steps = len(route) - 1
+    win = stage.window(
+        0.0,
+        steps,
+        [route],
+        state,
+        [Flight(spline=hover(0.0, float(steps), state[0, 0]), source="start")],
+        np.array([3.0]),
+        np.array([-1]),
+        np.array([math.nan]),
+        lambda times: np.zeros((0,) + np.shape(times) + (2,)),
+        np.zeros(0),
     )
-    assert tight.solved
-    _, _, speed, _ = _fd(tight.spline)
-    assert speed.max() <= 2.0 * 1.02
+    (flight,) = win.flights
+    assert flight.source == "qp" and flight.certified
+    assert win.qp_solves == 1
+    t = np.linspace(0.0, float(steps), 500)
+    assert np.abs(flight.spline(t) - res.spline(t)).max() < 1e-9
 
 
-def test_corridor_keeps_a_corner_inside_free_cells():
-    # An L around a blocked cell: the unconstrained min-jerk curve cuts the corner.
-    g = Grid.from_rows(["...", "@@.", "@@.", "@@."])
-    route = _route(g, [(0, 0), (1, 0), (2, 0), (2, 1), (2, 2), (2, 3)])
-    res = smooth_route(
-        g,
-        route,
-        1.0,
-        z=3.0,
-        max_speed=4.0,
-        max_accel=8.0,
-        altitude=(2.0, 6.0),
-        radius=0.2,
-        samples=8,
-    )
-    assert res.solved
-    _, p, _, _ = _fd(res.spline)
-    for x, y in p[:, :2]:
-        assert g.is_free(*g.cell_of(x, y)), (x, y)
-    # With a huge radius-free corridor the same route would cut into (1, 1):
-    # the sampled points stay at least ~radius away from blocked cells.
-    near = p[(p[:, 0] < 2.0) & (p[:, 1] > 0.8)]
-    assert near.size == 0 or near[:, 1].max() <= 1.0 - 0.2 + 0.02
-
-
-def test_altitude_track_and_band():
-    g = Grid.from_rows(["...."])
-    z = [2.5, 3.0, 4.0, 4.0]
-    res = smooth_route(
-        g,
-        [0, 1, 2, 3],
-        1.0,
-        z=z,
-        max_speed=3.0,
-        max_accel=6.0,
-        altitude=(2.0, 4.2),
-        radius=0.2,
-        samples=8,
-    )
-    assert res.solved
-    np.testing.assert_allclose(res.spline(np.arange(4.0))[:, 2], z, atol=1e-6)
-    zs = res.spline(np.linspace(0, 3, 301))[:, 2]
-    assert zs.max() <= 4.2 + 0.02 and zs.min() >= 2.0 - 0.02
-    with pytest.raises(SceneError, match="altitude band"):
-        smooth_route(
-            g,
-            [0, 1, 2, 3],
-            1.0,
-            z=7.0,
-            max_speed=3.0,
-            max_accel=6.0,
-            altitude=(2.0, 6.0),
-            radius=0.2,
-        )
-
-
-def test_infeasible_speed_is_a_status_not_an_exception():
-    g = Grid.from_rows(["......"])
-    res = smooth_route(
-        g, list(range(6)), 0.5, z=3.0, max_speed=0.5, max_accel=3.0, altitude=(2.0, 6.0), radius=0.2
-    )
-    assert res.status != "solved"
-    assert res.spline is None and res.warm is None and math.isnan(res.objective)
-
-
-def test_warm_start_reuses_the_workspace():
-    g = Grid.from_rows(["......", "......", "......"])
-    a = _route(g, [(0, 0), (1, 0), (2, 0), (2, 1), (3, 1), (4, 1), (4, 2)])
-    b = _route(g, [(0, 1), (1, 1), (2, 1), (2, 2), (3, 2), (4, 2), (5, 2)])
-    kw = dict(KW, max_speed=4.0, max_accel=16.0, waypoint_tol=0.1)
-    first = smooth_route(g, a, 0.5, **kw)
-    again = smooth_route(g, a, 0.5, warm=first.warm, **kw)
-    assert first.solved
-    assert again.solved and again.warm.solver is first.warm.solver
-    assert again.iterations <= first.iterations
-    other = smooth_route(g, b, 0.5, warm=first.warm.shifted(1), **kw)
-    cold = smooth_route(g, b, 0.5, **kw)
-    assert other.solved and cold.solved
-    assert other.objective == pytest.approx(cold.objective, rel=1e-3, abs=1e-6)
-    np.testing.assert_allclose(
-        other.spline(np.arange(7) * 0.5)[:, :2], cold.spline(np.arange(7) * 0.5)[:, :2], atol=1e-3
-    )
-
-
-def test_snap_objective_is_c3():
-    g = Grid.from_rows(["....", "...."])
-    route = _route(g, [(0, 0), (1, 0), (1, 1), (2, 1), (3, 1)])
-    res = smooth_route(g, route, 1.0, objective="snap", **KW)
-    assert res.solved
-    assert res.spline.continuity_error(3) < 1e-6
-
-
-def test_bad_arguments_raise_scene_error():
-    g = Grid.from_rows(["...."])
-    with pytest.raises(SceneError, match="objective must be"):
-        smooth_route(g, [0, 1], 1.0, objective="crackle", **KW)
-    with pytest.raises(SceneError, match="degree must be"):
-        smooth_route(g, [0, 1], 1.0, degree=3, **KW)
+def test_smooth_route_rejects_bad_input():
+    g = Grid.from_rows(["...", ".@."])
     with pytest.raises(SceneError, match="dt must be"):
         smooth_route(g, [0, 1], 0.0, **KW)
     with pytest.raises(SceneError, match="z must be"):
         smooth_route(g, [0, 1], 1.0, **dict(KW, z=[3.0]))
+    with pytest.raises(SceneError, match="altitude band"):
+        smooth_route(g, [0, 1], 1.0, **dict(KW, z=9.0))
+    with pytest.raises(SceneError, match="not a 4-connected move"):
+        smooth_route(g, [0, 2], 1.0, **KW)
+    with pytest.raises(SceneError, match="blocked cell"):
+        smooth_route(g, [1, 4], 1.0, **KW)
+    with pytest.raises(SceneError, match="radius must be"):
+        smooth_route(g, [0, 1], 1.0, **dict(KW, radius=0.5))
+    with pytest.raises(SceneError, match="start_velocity"):
+        smooth_route(g, [0, 1], 1.0, start_velocity=(1.0,), **KW)

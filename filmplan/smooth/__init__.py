@@ -4,7 +4,7 @@ Only this subpackage imports osqp and casadi.
 """
 
 from filmplan.smooth.corridors import safe_boxes
-from filmplan.smooth.qp import SmoothResult, SmoothWarm, smooth_route
+from filmplan.smooth.offline import SmoothResult, smooth_route
 from filmplan.smooth.retime import retime
 from filmplan.smooth.stage import CERT_DT, Flight, FlightStage, Window, dynamics_ok, hover
 from filmplan.smooth.track import TrackingResult, TrackingWorkspace, track_reference
@@ -14,7 +14,6 @@ __all__ = [
     "Flight",
     "FlightStage",
     "SmoothResult",
-    "SmoothWarm",
     "TrackingResult",
     "TrackingWorkspace",
     "Window",

@@ -17,7 +17,7 @@ import numpy as np
 from filmplan.errors import SceneError
 from filmplan.grid import Grid
 
-__all__ = ["Box", "free_box", "safe_boxes"]
+__all__ = ["Box", "check_route", "free_box", "safe_boxes"]
 
 #: One corridor box ``(lo_xy, hi_xy)``: two read-only ``(2,)`` arrays [m].
 Box = tuple[np.ndarray, np.ndarray]
@@ -33,7 +33,9 @@ class NoFreeBox(Exception):
     """
 
 
-def _check_route(grid: Grid, route: Sequence[int]) -> list[int]:
+def check_route(grid: Grid, route: Sequence[int]) -> list[int]:
+    """The route's vertices as ints; raises :class:`SceneError` unless it has two steps or
+    more, each a free cell of ``grid``, and every move is a 4-connected one or a wait."""
     verts = [int(v) for v in route]
     if len(verts) < 2:
         raise SceneError(f"route must have at least 2 steps, got {len(verts)}")
@@ -95,7 +97,7 @@ def safe_boxes(grid: Grid, route: Sequence[int], radius: float, *, max_grow: int
         )
     if max_grow < 0:
         raise SceneError(f"max_grow must be >= 0, got {max_grow}")
-    verts = _check_route(grid, route)
+    verts = check_route(grid, route)
     return [
         free_box(grid, {a, b}, radius, max_grow=max_grow)
         for a, b in zip(verts[:-1], verts[1:], strict=True)

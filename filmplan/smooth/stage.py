@@ -416,6 +416,51 @@ class FlightStage:
         hi[change] = np.minimum(hi[change], hi[change + 1])
         return lo.reshape(move.shape), hi.reshape(move.shape)
 
+    def reference(
+        self,
+        pts: np.ndarray,
+        step_t: np.ndarray,
+        ts: np.ndarray,
+        state: np.ndarray,
+        pace: tuple[float, float] = (REF_SPEED, REF_ACCEL),
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """What the tracking QP follows at the sample times ``ts``, and its boxes.
+
+        The route ``pts`` (``(K + 1, 2)`` [m], row 0 where the drone is) pulled straight
+        through free boxes and retimed (:func:`retime`) at ``pace``, shares of the
+        drone's speed and acceleration bounds, from the drone's speed along its first
+        move (``state``: ``(3, 4)`` position, velocity, acceleration at ``step_t[0]``);
+        its per-sample corridor boxes (:meth:`sample_boxes`). At the usual pace
+        (``REF_SPEED``, ``REF_ACCEL``) the QP tracks the route's own schedule ``step_t``
+        (``LEAD``) instead, inside the retimed reference's boxes.
+
+        Returns
+        -------
+        track_xy, lo, hi : numpy.ndarray
+            ``ts.shape + (2,)`` each: the positions to track and the boxes' bounds [m].
+        """
+        v0 = state[1, :2]
+        first = pts[1] - pts[0] if len(pts) > 1 else np.zeros(2)
+        norm = float(np.linalg.norm(first))
+        start_speed = max(0.0, float(v0 @ first) / norm) if norm > 1e-9 else 0.0
+        speed = pace[0] * self.max_speed
+        ref_xy, move = retime(
+            pts,
+            step_t,
+            ts,
+            speed=speed,
+            accel=pace[1] * self.max_accel,
+            start_speed=min(start_speed, speed),
+            corner_deviation=CORNER_DEVIATION,
+            shortcut=self._shortcut(self._cells(pts)),
+        )  # (P, S, 2)
+        lo, hi = self.sample_boxes(pts, move, state[0, :2], state[1, :2])
+        track_xy = ref_xy
+        if LEAD > 0.0 and pace == (REF_SPEED, REF_ACCEL):
+            sched = np.stack([np.interp(ts, step_t, pts[:, c]) for c in (0, 1)], axis=-1)
+            track_xy = (1.0 - LEAD) * ref_xy + LEAD * sched
+        return track_xy, lo, hi
+
     def _cells(self, pts: np.ndarray) -> list[int]:
         return [self.grid.vertex(*self.grid.cell_of(float(x), float(y))) for x, y in pts]
 
@@ -712,11 +757,6 @@ class FlightStage:
             # takes to fly there, and makes it up at the route's waits.
             pts = np.concatenate([state[None, 0, :2], pts])
             step_t = late_schedule(pts, t0, dt, grid.cell_size)
-        v0 = state[1, :2]
-        first = pts[1] - pts[0] if len(pts) > 1 else np.zeros(2)
-        norm = float(np.linalg.norm(first))
-        start_speed = max(0.0, float(v0 @ first) / norm) if norm > 1e-9 else 0.0
-        shortcut = self._shortcut(self._cells(pts))
         ws = self.workspaces.setdefault(d, TrackingWorkspace())
         solves = 0
         # (source, (speed share, accel share) of the reference); the usual one is
@@ -735,22 +775,7 @@ class FlightStage:
         boxes: dict[tuple[float, float], tuple[np.ndarray, ...]] = {}
         for source, pace in attempts:
             if pace not in boxes:
-                speed = pace[0] * self.max_speed
-                ref_xy, move = retime(
-                    pts,
-                    step_t,
-                    ts,
-                    speed=speed,
-                    accel=pace[1] * self.max_accel,
-                    start_speed=min(start_speed, speed),
-                    corner_deviation=CORNER_DEVIATION,
-                    shortcut=shortcut,
-                )  # (P, S, 2)
-                lo, hi = self.sample_boxes(pts, move, state[0, :2], state[1, :2])
-                track_xy = ref_xy
-                if LEAD > 0.0 and pace == usual:
-                    sched = np.stack([np.interp(ts, step_t, pts[:, c]) for c in (0, 1)], axis=-1)
-                    track_xy = (1.0 - LEAD) * ref_xy + LEAD * sched
+                track_xy, lo, hi = self.reference(pts, step_t, ts, state, pace)
                 ref = np.concatenate(
                     [
                         track_xy,

@@ -1,12 +1,15 @@
-"""The tracking QP of the online loop: one drone's horizon as a C3 spline, in OSQP.
+"""The tracking QP: one drone's horizon as a C3 spline, in OSQP — the one QP builder.
 
-Where :func:`filmplan.smooth.smooth_route` passes through a route's cell centres at their
-step times, the online loop needs a trajectory that starts from the drone's *current*
-state (position, velocity, acceleration, yaw, as flown) and follows a reference that is
-itself dynamically plausible (:func:`filmplan.trajectory.retime`). The QP here
+The online loop's continuous stage (:class:`filmplan.smooth.stage.FlightStage`) and the
+offline smoothing of a route (:func:`filmplan.smooth.smooth_route`) both solve this QP:
+a trajectory that starts from a given state (position, velocity, acceleration, yaw; in
+the loop the state as flown) and follows a reference (in the loop: the route's own
+schedule, inside corridor boxes along the route pulled straight and retimed by
+:func:`filmplan.smooth.retime.retime`). The QP here
 
 * has ``P`` pieces of degree ``n`` (one per discrete step, duration ``dt``) in four axes
-  ``x, y, z, yaw``, Bernstein coefficients as variables (see ``qp.py``);
+  ``x, y, z, yaw``: a uniform B-spline per axis, its ``P + n`` control points the
+  variables (:func:`bspline_matrix` maps a piece's ``n + 1`` of them to its polynomial);
 * minimises the integral of squared jerk plus ``track_weight`` times the time integral of
   the squared distance to the reference at ``samples`` points per piece (yaw weighted by
   ``yaw_weight``);
@@ -41,7 +44,6 @@ import numpy as np
 import scipy.sparse as sp
 
 from filmplan.errors import BackendError
-from filmplan.smooth.qp import _gram, _power_basis
 from filmplan.spline import PiecewisePolynomial
 
 __all__ = [
@@ -49,9 +51,13 @@ __all__ = [
     "TrackingResult",
     "TrackingWorkspace",
     "control_to_spline",
+    "bspline_matrix",
     "end_basis",
+    "gram_matrix",
     "jerk_matrix",
+    "power_basis",
     "sample_matrix",
+    "sample_points",
     "track_reference",
 ]
 
@@ -74,6 +80,31 @@ _SETTINGS: dict[str, Any] = {
     "eps_prim_inf": 1e-3,
     "warm_starting": True,
 }
+
+
+def power_basis(n: int, m: int, s: np.ndarray) -> np.ndarray:
+    """``(len(s), n + 1)``: the ``m``-th derivative wrt ``s`` of ``s**k``, ``k <= n``, at ``s``.
+
+    >>> power_basis(3, 1, np.array([2.0])).tolist()
+    [[0.0, 1.0, 4.0, 12.0]]
+    """
+    k = np.arange(n + 1)
+    fall = np.ones(n + 1)
+    for j in range(m):
+        fall = fall * (k - j)
+    power = np.clip(k - m, 0, None)
+    return fall[None, :] * np.asarray(s, float)[:, None] ** power[None, :] * (k >= m)
+
+
+def gram_matrix(n: int, r: int) -> np.ndarray:
+    """``Q[i, j] = int_0^1 (d^r s^i / ds^r) (d^r s^j / ds^r) ds`` (exact), ``i, j <= n``."""
+    q = np.zeros((n + 1, n + 1))
+    for i in range(r, n + 1):
+        fi = math.factorial(i) / math.factorial(i - r)
+        for j in range(r, n + 1):
+            fj = math.factorial(j) / math.factorial(j - r)
+            q[i, j] = fi * fj / (i + j - 2 * r + 1)
+    return q
 
 
 @functools.lru_cache(maxsize=8)
@@ -108,7 +139,7 @@ def end_basis(degree: int, dt: float) -> np.ndarray:
     """``(3, 2, degree + 1)``: derivative ``m`` (0-2) at the start (``s = 0``) and the end
     (``s = 1``) of a piece, as a linear map of the piece's ``degree + 1`` control points."""
     M = bspline_matrix(degree)
-    return np.stack([_power_basis(degree, m, np.array([0.0, 1.0])) @ M / dt**m for m in range(3)])
+    return np.stack([power_basis(degree, m, np.array([0.0, 1.0])) @ M / dt**m for m in range(3)])
 
 
 def sample_points(samples: int) -> np.ndarray:
@@ -121,7 +152,7 @@ def sample_matrix(pieces: int, degree: int, samples: int, dt: float, m: int) -> 
     """``(P S, P + degree)``: the ``m``-th time derivative at every sample point of a
     uniform B-spline, as a linear map of its control points (one axis)."""
     s = sample_points(samples)
-    b = _power_basis(degree, m, s) @ bspline_matrix(degree) / dt**m  # (S, k+1)
+    b = power_basis(degree, m, s) @ bspline_matrix(degree) / dt**m  # (S, k+1)
     rows = np.repeat(np.arange(pieces * samples), degree + 1)
     cols = (np.repeat(np.arange(pieces), samples)[:, None] + np.arange(degree + 1)).ravel()
     data = np.tile(b, (pieces, 1)).ravel()
@@ -131,7 +162,7 @@ def sample_matrix(pieces: int, degree: int, samples: int, dt: float, m: int) -> 
 def jerk_matrix(pieces: int, degree: int, dt: float) -> np.ndarray:
     """``(P + degree, P + degree)``: ``c' J c`` is the integral of the squared jerk."""
     M = bspline_matrix(degree)
-    per_piece = (M.T @ _gram(degree, 3) @ M) * dt ** (1 - 2 * 3)
+    per_piece = (M.T @ gram_matrix(degree, 3) @ M) * dt ** (1 - 2 * 3)
     J = np.zeros((pieces + degree, pieces + degree))
     for p in range(pieces):
         J[p : p + degree + 1, p : p + degree + 1] += per_piece
@@ -160,13 +191,13 @@ def _layout(
     n_vars = _AXES * n_ctrl
     M = bspline_matrix(k)
     s = sample_points(samples)
-    basis = np.stack([_power_basis(k, m, s) @ M / dt**m for m in range(3)])
+    basis = np.stack([power_basis(k, m, s) @ M / dt**m for m in range(3)])
     ends = end_basis(k, dt)
     weights = np.array([1.0, 1.0, 1.0, yaw_weight])
 
     # 0.5 x'Px: per piece, the jerk integral plus track_weight * dt/S * sum of squared
     # sampled positions (the linear part of the tracking term is q).
-    per_piece = 2.0 * (M.T @ _gram(k, 3) @ M) * dt ** (1 - 2 * 3)
+    per_piece = 2.0 * (M.T @ gram_matrix(k, 3) @ M) * dt ** (1 - 2 * 3)
     per_piece = per_piece + 2.0 * track_weight * (dt / samples) * basis[0].T @ basis[0]
     blocks_p = []
     for w in weights:
@@ -345,7 +376,7 @@ def track_reference(
     track_weight, yaw_weight : float
         Weight of the tracking term [1/s^6], and of yaw inside it and the jerk term.
     degree : int
-        Polynomial degree (7: the Crazyswarm format).
+        Polynomial degree of the pieces (the loop uses the default, 5).
     slots : int
         Half-plane rows per sample (part of the pattern).
     workspace : TrackingWorkspace, optional
