@@ -23,15 +23,15 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from filmplan.plot import (
-    _ACTOR,
-    _ACTOR_TRACE,
-    _OBSTACLE,
-    _colours,
-    _draw,
-    _map_inches,
-    _new_figure,
-    _read,
-    _title,
+    ACTOR_COLOUR,
+    ACTOR_TRACE_COLOUR,
+    OBSTACLE_COLOUR,
+    draw_frame,
+    map_inches,
+    new_figure,
+    palette,
+    plan_title,
+    read_plan_doc,
 )
 
 if TYPE_CHECKING:
@@ -55,7 +55,7 @@ def _as_dict(plan: Any) -> Any:
         from filmplan.planfile import plan_to_dict
 
         return plan_to_dict(plan)
-    return plan  # _read names the wrong type
+    return plan  # read_plan_doc names the wrong type
 
 
 def _check(fps: float, stride: int, width_px: int, trail_s: float) -> None:
@@ -80,16 +80,16 @@ def _frame_times(p: Any, stride: int) -> np.ndarray:
 def _render(p: Any, times: np.ndarray, width_px: int, trail_s: float) -> list[np.ndarray]:
     """One ``(height, width_px, 3)`` uint8 array per time."""
     dpi = 100.0
-    w_in, h_in = _map_inches(p, 1.0)
+    w_in, h_in = map_inches(p, 1.0)
     # Room for the title above and the tick labels around the map.
     height_px = int(round(width_px * (h_in / w_in) * 0.88 + 0.12 * width_px))
-    fig = _new_figure(width_px / dpi, height_px / dpi)
+    fig = new_figure(width_px / dpi, height_px / dpi)
     ax = fig.add_subplot()
     frames = []
     for n, t in enumerate(times):
         ax.cla()
-        _draw(ax, p, float(t), trail=trail_s)
-        ax.set_title(f"{_title(p)}, t = {t:.1f} s", fontsize=9)
+        draw_frame(ax, p, float(t), trail=trail_s)
+        ax.set_title(f"{plan_title(p)}, t = {t:.1f} s", fontsize=9)
         ax.tick_params(labelsize=7)
         ax.set_xlabel("x [m]", fontsize=8, labelpad=1)
         ax.set_ylabel("y [m]", fontsize=8, labelpad=1)
@@ -108,8 +108,8 @@ def _palette(p: Any, frames: list[np.ndarray]) -> Image.Image:
     from matplotlib.colors import to_rgb
     from PIL import Image
 
-    keys = ["white", "black", _OBSTACLE, "0.3", _ACTOR_TRACE, _ACTOR]
-    keys += _colours(len(p.drones), "tab10")
+    keys = ["white", "black", OBSTACLE_COLOUR, "0.3", ACTOR_TRACE_COLOUR, ACTOR_COLOUR]
+    keys += palette(len(p.drones), "tab10")
     exact = []
     for c in keys:
         rgb = tuple(round(255 * v) for v in to_rgb(c))
@@ -183,7 +183,7 @@ def animate_plan(
     """
     _check(fps, stride, width_px, trail_s)
     doc = _as_dict(plan)
-    p = _read(doc)
+    p = read_plan_doc(doc)
     times = _frame_times(p, int(stride))
     frames = _render(p, times, int(width_px), float(trail_s))
     pal = _palette(p, frames)

@@ -35,16 +35,17 @@ from typing import Any
 
 from filmplan import __version__
 from filmplan.errors import BackendError, FilmplanError, SceneError
+from filmplan.planfile import write_text_atomic
 from filmplan.scene import (
+    Checker,
     PlannerSettings,
     Scene,
     TimeSettings,
-    _Check,
-    _fmt,
-    _kind,
-    _parse_planner,
-    _parse_time,
+    fmt,
+    parse_planner,
+    parse_time,
     read_yaml,
+    type_name,
 )
 
 try:  # POSIX only; elsewhere two batches on one folder are not kept apart
@@ -261,7 +262,7 @@ def run_id(scenario: Scenario, method: Method, seed: int) -> str:
 
 
 # --------------------------------------------------------------------------- config
-class _Keyed(_Check):
+class _Keyed(Checker):
     """The scene checker with every key prefixed (``methods[1].`` + ``planner.x``)."""
 
     def __init__(self, source: str, prefix: str = "") -> None:
@@ -334,7 +335,7 @@ def parse_config(
     label = c.string(d["name"], "name") if "name" in d else name
     description = d.get("description", "")
     if not isinstance(description, str):
-        raise c.fail("description", f"must be a string, got {_kind(description)}")
+        raise c.fail("description", f"must be a string, got {type_name(description)}")
     if "grid" in d:
         scenarios = _parse_grid(c, d["grid"])
     else:
@@ -342,8 +343,8 @@ def parse_config(
     seeds = _parse_seeds(c, d["seeds"])
     base_planner = c.mapping(d.get("planner", {}), "planner", _PLANNER_KEYS)
     base_time = c.mapping(d.get("time", {}), "time", _TIME_KEYS)
-    _parse_planner(c, base_planner)
-    _parse_time(c, base_time)
+    parse_planner(c, base_planner)
+    parse_time(c, base_time)
     methods = _parse_methods(c, d["methods"], base_planner, base_time)
     for m in methods:
         dt = m.settings()[1].dt
@@ -352,8 +353,8 @@ def parse_config(
                 where = f"methods[{methods.index(m)}].time.dt"
                 raise c.fail(
                     where,
-                    f"{_fmt(dt)} is too short for max_speed {_fmt(s.max_speed)}: one "
-                    f"{_fmt(_CELL)} m cell per step needs {_fmt(_CELL / dt)} m/s "
+                    f"{fmt(dt)} is too short for max_speed {fmt(s.max_speed)}: one "
+                    f"{fmt(_CELL)} m cell per step needs {fmt(_CELL / dt)} m/s "
                     "(rule: cell_size / time.dt <= max_speed)",
                 )
     return BatchConfig(
@@ -371,7 +372,7 @@ _PLANNER_KEYS = {f.name for f in fields(PlannerSettings)}
 _TIME_KEYS = {f.name for f in fields(TimeSettings)}
 
 
-def _scenario_value(c: _Check, key: str, value: Any, where: str) -> Any:
+def _scenario_value(c: Checker, key: str, value: Any, where: str) -> Any:
     if key in ("drones", "actors"):
         return c.integer(value, where, minimum=1)
     if key == "size":
@@ -379,12 +380,12 @@ def _scenario_value(c: _Check, key: str, value: Any, where: str) -> Any:
     if key == "density":
         v = c.number(value, where, minimum=0.0)
         if v >= 1.0:
-            raise c.fail(where, f"must be below 1, got {_fmt(v)}")
+            raise c.fail(where, f"must be below 1, got {fmt(v)}")
         return v
     return c.number(value, where, positive=True)
 
 
-def _parse_grid(c: _Check, value: Any) -> tuple[Scenario, ...]:
+def _parse_grid(c: Checker, value: Any) -> tuple[Scenario, ...]:
     g = c.mapping(value, "grid", set(SCENARIO_KEYS), {"drones", "actors", "density"})
     axes: list[list[Any]] = []
     for key in SCENARIO_KEYS:
@@ -396,7 +397,7 @@ def _parse_grid(c: _Check, value: Any) -> tuple[Scenario, ...]:
                 if v in vals[:n]:
                     raise c.fail(
                         f"grid.{key}[{n}]",
-                        f"{_fmt(v)} repeats grid.{key}[{vals.index(v)}] (values must be unique)",
+                        f"{fmt(v)} repeats grid.{key}[{vals.index(v)}] (values must be unique)",
                     )
         else:
             vals = [_scenario_value(c, key, raw, f"grid.{key}")]
@@ -406,7 +407,7 @@ def _parse_grid(c: _Check, value: Any) -> tuple[Scenario, ...]:
     )
 
 
-def _parse_configurations(c: _Check, value: Any) -> tuple[Scenario, ...]:
+def _parse_configurations(c: Checker, value: Any) -> tuple[Scenario, ...]:
     items = c.seq(value, "configurations", min_len=1)
     out: list[Scenario] = []
     for n, item in enumerate(items):
@@ -424,14 +425,16 @@ def _parse_configurations(c: _Check, value: Any) -> tuple[Scenario, ...]:
     return tuple(out)
 
 
-def _parse_seeds(c: _Check, value: Any) -> tuple[int, ...]:
+def _parse_seeds(c: Checker, value: Any) -> tuple[int, ...]:
     if isinstance(value, Mapping):
         m = c.mapping(value, "seeds", {"start", "count"}, {"count"})
         start = c.integer(m.get("start", 0), "seeds.start", minimum=0)
         count = c.integer(m["count"], "seeds.count", minimum=1)
         return tuple(range(start, start + count))
     if not isinstance(value, (list, tuple)):
-        raise c.fail("seeds", f"must be a list of integers or {{start, count}}, got {_kind(value)}")
+        raise c.fail(
+            "seeds", f"must be a list of integers or {{start, count}}, got {type_name(value)}"
+        )
     items = c.seq(value, "seeds", min_len=1)
     seeds = [c.integer(v, f"seeds[{n}]", minimum=0) for n, v in enumerate(items)]
     for n, s in enumerate(seeds):
@@ -443,7 +446,7 @@ def _parse_seeds(c: _Check, value: Any) -> tuple[int, ...]:
 
 
 def _parse_methods(
-    c: _Check, value: Any, base_planner: dict, base_time: dict
+    c: Checker, value: Any, base_planner: dict, base_time: dict
 ) -> tuple[Method, ...]:
     items = c.seq(value, "methods", min_len=1)
     out: list[Method] = []
@@ -457,7 +460,7 @@ def _parse_methods(
         planner = {**base_planner, **mc.mapping(m.get("planner", {}), "planner", _PLANNER_KEYS)}
         time = {**base_time, **mc.mapping(m.get("time", {}), "time", _TIME_KEYS)}
         # The scene parser checks (and normalises) the values: one rule set for both.
-        ps, ts = _parse_planner(mc, planner), _parse_time(mc, time)
+        ps, ts = parse_planner(mc, planner), parse_time(mc, time)
         out.append(
             Method(
                 name=name,
@@ -780,7 +783,7 @@ def run_batch(
         if limit is not None:
             todo = todo[:limit]
         if config.text:
-            _write_text_atomic(out / "config.yaml", config.text)
+            write_text_atomic(config.text, out / "config.yaml")
         log.info("%d runs: %d stored, %d to run", len(runs), skipped, len(todo))
         failed = ran = 0
         own, client = None, None
@@ -853,9 +856,3 @@ def run_batch(
         wall_s=_time.perf_counter() - start,
         store=store.path,
     )
-
-
-def _write_text_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)

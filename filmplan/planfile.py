@@ -17,7 +17,15 @@ from typing import Any
 
 from filmplan.pipeline import DIGITS, Plan
 
-__all__ = ["FORMAT", "TIMING_KEYS", "plan_to_dict", "write_json_atomic", "write_plan", "read_plan"]
+__all__ = [
+    "FORMAT",
+    "TIMING_KEYS",
+    "plan_to_dict",
+    "write_json_atomic",
+    "write_text_atomic",
+    "write_plan",
+    "read_plan",
+]
 
 FORMAT = "filmplan.plan/1"
 #: Keys that hold wall-clock figures (the only things two runs of one scene may differ in).
@@ -124,23 +132,28 @@ def plan_to_dict(p: Plan) -> dict:
     return _clean(doc)
 
 
-def write_json_atomic(doc: dict, path: str | Path) -> Path:
-    """Write ``doc`` as JSON to ``path`` via a temporary file and a rename."""
+def write_text_atomic(text: str, path: str | Path) -> Path:
+    """Write ``text`` to ``path`` via a temporary file and a rename: a reader never sees
+    half a file, and a crash leaves the old one (or none)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
     try:
         umask = os.umask(0)
         os.umask(umask)
-        os.fchmod(fd, 0o666 & ~umask)  # mkstemp makes 0600; a plan is for others to read
+        os.fchmod(fd, 0o666 & ~umask)  # mkstemp makes 0600; results are for others to read
         with os.fdopen(fd, "w") as f:
-            json.dump(doc, f, separators=(",", ":"), sort_keys=False)
-            f.write("\n")
+            f.write(text)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def write_json_atomic(doc: dict, path: str | Path) -> Path:
+    """Write ``doc`` as JSON to ``path`` atomically (:func:`write_text_atomic`)."""
+    return write_text_atomic(json.dumps(doc, separators=(",", ":"), sort_keys=False) + "\n", path)
 
 
 def write_plan(p: Plan, out_dir: str | Path) -> Path:

@@ -38,9 +38,9 @@ if TYPE_CHECKING:
 __all__ = ["plot_plan", "plot_snapshots", "plot_mapf_benchmark"]
 
 _BLOCKED = frozenset("@TOW")
-_OBSTACLE = "0.55"
-_ACTOR = "gold"
-_ACTOR_TRACE = "0.3"
+OBSTACLE_COLOUR = "0.55"
+ACTOR_COLOUR = "gold"
+ACTOR_TRACE_COLOUR = "0.3"
 _DPI = 100
 _FORMATS = frozenset({"png", "pdf", "svg"})
 
@@ -97,7 +97,7 @@ class _Plan:
         return actor
 
 
-def _read(plan: Any) -> _Plan:
+def read_plan_doc(plan: Any) -> _Plan:
     """Check the keys the pictures need and turn them into arrays."""
     if not isinstance(plan, dict):
         raise SceneError(f"plan: must be a dict (parsed plan.json), got {type(plan).__name__}")
@@ -162,7 +162,7 @@ def _read(plan: Any) -> _Plan:
 
 
 # --------------------------------------------------------------------------- drawing
-def _colours(n: int, name: str) -> list[Any]:
+def palette(n: int, name: str) -> list[Any]:
     from matplotlib import colormaps
 
     cmap = colormaps[name]
@@ -177,18 +177,20 @@ def _legend_handles() -> list[Any]:
     from matplotlib.patches import Patch
 
     return [
-        Patch(facecolor=_OBSTACLE, edgecolor="0.3", label="obstacle"),
-        Line2D([], [], ls="none", marker="*", ms=11, mfc=_ACTOR, mec="black", label="actor"),
+        Patch(facecolor=OBSTACLE_COLOUR, edgecolor="0.3", label="obstacle"),
+        Line2D([], [], ls="none", marker="*", ms=11, mfc=ACTOR_COLOUR, mec="black", label="actor"),
         Line2D([], [], ls="none", marker="o", ms=8, mfc="tab:blue", mec="black", label="drone"),
         Patch(facecolor="tab:blue", alpha=0.2, edgecolor="tab:blue", label="field of view"),
         Line2D([], [], color="0.2", lw=1.5, label="drone path"),
-        Line2D([], [], color=_ACTOR_TRACE, lw=1.2, ls="--", label="actor path"),
+        Line2D([], [], color=ACTOR_TRACE_COLOUR, lw=1.2, ls="--", label="actor path"),
         Line2D([], [], ls="none", marker="^", ms=6, mfc="none", mec="0.2", label="start"),
         Line2D([], [], color="0.2", lw=0.8, ls=":", label="assignment"),
     ]
 
 
-def _draw(ax: Axes, p: _Plan, t: float, *, labels: bool = True, trail: float | None = None) -> None:
+def draw_frame(
+    ax: Axes, p: _Plan, t: float, *, labels: bool = True, trail: float | None = None
+) -> None:
     """Draw plan ``p`` at time ``t`` [s] into ``ax``.
 
     ``trail`` [s]: draw only the last ``trail`` seconds of each trace, and no start
@@ -210,7 +212,7 @@ def _draw(ax: Axes, p: _Plan, t: float, *, labels: bool = True, trail: float | N
         ax.set_axisbelow(True)
     squares = [Rectangle((i * s, j * s), s, s) for j, i in np.argwhere(p.blocked)]
     ax.add_collection(
-        PatchCollection(squares, facecolor=_OBSTACLE, edgecolor="0.3", lw=0.5, zorder=1)
+        PatchCollection(squares, facecolor=OBSTACLE_COLOUR, edgecolor="0.3", lw=0.5, zorder=1)
     )
     ax.add_patch(Rectangle((0, 0), w * s, h * s, fill=False, ec="black", lw=1.0, zorder=7))
 
@@ -225,11 +227,15 @@ def _draw(ax: Axes, p: _Plan, t: float, *, labels: bool = True, trail: float | N
     since = None if trail is None else max(t - trail, 0.0)
     for a in p.actors:
         tr = a.trace(t, since)
-        ax.plot(tr[:, 0], tr[:, 1], ls="--", lw=1.2, color=_ACTOR_TRACE, zorder=3)
+        ax.plot(tr[:, 0], tr[:, 1], ls="--", lw=1.2, color=ACTOR_TRACE_COLOUR, zorder=3)
         if trail is None:
-            ax.plot(*a.xy[0], ls="none", marker="^", ms=6, mfc="none", mec=_ACTOR_TRACE, zorder=4)
+            ax.plot(
+                *a.xy[0], ls="none", marker="^", ms=6, mfc="none", mec=ACTOR_TRACE_COLOUR, zorder=4
+            )
         xy, _ = a.at(t)
-        ax.plot(*xy, ls="none", marker="*", ms=star, mfc=_ACTOR, mec="black", mew=0.7, zorder=6)
+        ax.plot(
+            *xy, ls="none", marker="*", ms=star, mfc=ACTOR_COLOUR, mec="black", mew=0.7, zorder=6
+        )
         if name_them:
             ax.annotate(
                 a.id,
@@ -241,7 +247,7 @@ def _draw(ax: Axes, p: _Plan, t: float, *, labels: bool = True, trail: float | N
             )
 
     positions = {a.id: a.at(t)[0] for a in p.actors}
-    for d, c in zip(p.drones, _colours(len(p.drones), "tab10"), strict=True):
+    for d, c in zip(p.drones, palette(len(p.drones), "tab10"), strict=True):
         at, yaw = d.at(t)
         pos = (float(at[0]), float(at[1]))
         yaw_deg = math.degrees(yaw)
@@ -281,7 +287,7 @@ def _draw(ax: Axes, p: _Plan, t: float, *, labels: bool = True, trail: float | N
             )
 
 
-def _title(p: _Plan) -> str:
+def plan_title(p: _Plan) -> str:
     cov = "n/a" if p.coverage is None else f"{p.coverage:.1%}"
     return f"{p.scene} — coverage {cov}"
 
@@ -293,7 +299,7 @@ def _check_time(p: _Plan, t: float) -> float:
     return min(max(t, 0.0), p.t_end)
 
 
-def _new_figure(width: float, height: float) -> Figure:
+def new_figure(width: float, height: float) -> Figure:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -302,7 +308,7 @@ def _new_figure(width: float, height: float) -> Figure:
     return fig
 
 
-def _save(fig: Figure, path: str | Path, dpi: float) -> None:
+def save_figure(fig: Figure, path: str | Path, dpi: float) -> None:
     """Write ``fig`` atomically: a temp file in the same folder, then rename."""
     path = Path(path)
     fmt = path.suffix[1:].lower()
@@ -316,7 +322,7 @@ def _save(fig: Figure, path: str | Path, dpi: float) -> None:
         tmp.unlink(missing_ok=True)
 
 
-def _map_inches(p: _Plan, longest: float) -> tuple[float, float]:
+def map_inches(p: _Plan, longest: float) -> tuple[float, float]:
     h, w = p.blocked.shape
     return (longest, longest * h / w) if w >= h else (longest * w / h, longest)
 
@@ -371,18 +377,18 @@ def plot_plan(
     >>> plot_plan(plan).axes[0].get_xlabel()
     'x [m]'
     """
-    p = _read(plan)
+    p = read_plan_doc(plan)
     when = p.t_end if t is None else _check_time(p, t)
     if ax is None:
-        w, h = _map_inches(p, 5.5)
-        fig = _new_figure(w + 1.9, h + 0.7)
+        w, h = map_inches(p, 5.5)
+        fig = new_figure(w + 1.9, h + 0.7)
         ax = fig.add_subplot()
     else:
         fig = ax.get_figure(root=True)  # type: ignore[assignment]
-    _draw(ax, p, when)
+    draw_frame(ax, p, when)
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_title(_title(p) + ("" if t is None else f", t = {when:.1f} s"), fontsize=10)
+    ax.set_title(plan_title(p) + ("" if t is None else f", t = {when:.1f} s"), fontsize=10)
     ax.legend(
         handles=_legend_handles(),
         loc="upper left",
@@ -392,7 +398,7 @@ def plot_plan(
         borderaxespad=0.0,
     )
     if path is not None:
-        _save(fig, path, dpi)
+        save_figure(fig, path, dpi)
     return fig
 
 
@@ -432,7 +438,7 @@ def plot_snapshots(
         When a time lies outside the plan's time range, ``times`` is empty or ``cols``
         is not a positive integer.
     """
-    p = _read(plan)
+    p = read_plan_doc(plan)
     wanted = np.linspace(0.0, p.t_end, 8) if times is None else times
     times = [_check_time(p, tt) for tt in wanted]
     if not times:
@@ -441,27 +447,27 @@ def plot_snapshots(
         raise ValueError(f"cols must be a positive integer, got {cols!r}")
     cols = min(int(cols), len(times))
     rows = math.ceil(len(times) / cols)
-    w, h = _map_inches(p, 3.0)
+    w, h = map_inches(p, 3.0)
     # Axes lose ~0.45 in of width to tick labels; their height follows the map's aspect.
-    fig = _new_figure(cols * w + 0.3, rows * ((w - 0.45) * h / w + 0.6) + 0.8)
+    fig = new_figure(cols * w + 0.3, rows * ((w - 0.45) * h / w + 0.6) + 0.8)
     axes = fig.subplots(rows, cols, squeeze=False)
     for n, ax in enumerate(axes.flat):
         if n >= len(times):
             ax.remove()
             continue
-        _draw(ax, p, times[n], labels=False)
+        draw_frame(ax, p, times[n], labels=False)
         ax.set_title(f"t = {times[n]:.1f} s", fontsize=9)
         ax.tick_params(labelsize=7)
         if n % cols == 0:
             ax.set_ylabel("y [m]", fontsize=8)
         if n + cols >= len(times):
             ax.set_xlabel("x [m]", fontsize=8)
-    fig.suptitle(_title(p), fontsize=11)
+    fig.suptitle(plan_title(p), fontsize=11)
     fig.legend(
         handles=_legend_handles(), loc="outside lower center", ncols=8, fontsize=8, frameon=False
     )
     if path is not None:
-        _save(fig, path, dpi)
+        save_figure(fig, path, dpi)
     return fig
 
 
@@ -485,10 +491,10 @@ def plot_mapf_benchmark(
     -------
     matplotlib.figure.Figure
     """
-    fig = _new_figure(10.0, 4.0)
+    fig = new_figure(10.0, 4.0)
     ax_t, ax_s = fig.subplots(1, 2)
     solvers = list(dict.fromkeys(r["solver"] for r in rows))
-    for colour, name in zip(_colours(len(solvers), "tab10"), solvers, strict=True):
+    for colour, name in zip(palette(len(solvers), "tab10"), solvers, strict=True):
         mine = sorted((r for r in rows if r["solver"] == name), key=lambda r: r["k"])
         ks = [r["k"] for r in mine]
         solved = [bool(r["solved"]) for r in mine]
@@ -528,5 +534,5 @@ def plot_mapf_benchmark(
     if title:
         fig.suptitle(title)
     if path is not None:
-        _save(fig, path, dpi)
+        save_figure(fig, path, dpi)
     return fig

@@ -34,10 +34,10 @@ from filmplan import __version__
 from filmplan.batch import (
     SCENARIO_KEYS,
     BatchConfig,
-    _write_text_atomic,
     read_rows,
 )
 from filmplan.errors import FilmplanError
+from filmplan.planfile import write_text_atomic
 from filmplan.scene import PlannerSettings, TimeSettings
 
 __all__ = [
@@ -141,7 +141,7 @@ def write_csv(rows: Sequence[dict], path: str | Path) -> Path:
     for row in rows:
         w.writerow({k: "" if v is None else v for k, v in row.items()})
     path = Path(path)
-    _write_text_atomic(path, buf.getvalue())
+    write_text_atomic(buf.getvalue(), path)
     return path
 
 
@@ -418,14 +418,14 @@ def _line_plot(
     log_y: bool = False,
     paper: Sequence[tuple[float, float]] = (),
 ) -> Path:
-    from filmplan.plot import _colours, _new_figure, _save
+    from filmplan.plot import new_figure, palette, save_figure
 
-    fig = _new_figure(6.4, 4.2)
+    fig = new_figure(6.4, 4.2)
     ax = fig.subplots()
     for y, suffix, style in ys:
         series = _series(rows, x, y, methods, varying)
         for colour, (name, xs, mean, std) in zip(
-            _colours(len(series), "tab10"), series, strict=True
+            palette(len(series), "tab10"), series, strict=True
         ):
             ax.errorbar(
                 xs,
@@ -446,14 +446,14 @@ def _line_plot(
     ax.set_title(title, fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7)
-    _save(fig, path, 100)
+    save_figure(fig, path, 100)
     return path
 
 
 def _paired_plot(
     rows: Sequence[dict], ilp: str, greedy: str, path: Path, title: str
 ) -> Path | None:
-    from filmplan.plot import _new_figure, _save
+    from filmplan.plot import new_figure, save_figure
 
     by_key: dict[tuple, dict[str, dict]] = {}
     for r in rows:
@@ -468,7 +468,7 @@ def _paired_plot(
         ("agents_total_cost", "agents' total cost [m]", False),
         ("planning_time_s", "planning time [s]", True),
     ]
-    fig = _new_figure(12.0, 3.4)
+    fig = new_figure(12.0, 3.4)
     for ax, (key, label, log) in zip(fig.subplots(1, len(panels)), panels, strict=True):
         a = np.array([p[0][key] for p in pairs], dtype=float)
         b = np.array([p[1][key] for p in pairs], dtype=float)
@@ -483,7 +483,7 @@ def _paired_plot(
         ax.set_title(f"mean: {ilp} {a.mean():.3g}, {greedy} {b.mean():.3g}", fontsize=8)
         ax.grid(True, alpha=0.3)
     fig.suptitle(f"{title}: {len(pairs)} paired runs (same scene)", fontsize=10)
-    _save(fig, path, 100)
+    save_figure(fig, path, 100)
     return path
 
 
@@ -629,11 +629,11 @@ def write_report(config: BatchConfig, out: str | Path, *, command: str = "") -> 
     if parquet is not None:
         written.append(parquet)
     summary = out / "summary.md"
-    _write_text_atomic(summary, summary_markdown(config, rows, command=command))
+    write_text_atomic(summary_markdown(config, rows, command=command), summary)
     written.append(summary)
     written += plot_batch(config, rows, out)
     listed = [store, *([out / "config.yaml"] if (out / "config.yaml").is_file() else [])]
     readme = out / "README.md"
-    _write_text_atomic(readme, _readme(config, rows, [*listed, *written], command))
+    write_text_atomic(_readme(config, rows, [*listed, *written], command), readme)
     log.info("report of %d rows: %s", len(rows), ", ".join(p.name for p in written))
     return [*written, readme]

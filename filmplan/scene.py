@@ -320,7 +320,7 @@ class Scene:
 
 
 # --------------------------------------------------------------------------- checking
-class _Check:
+class Checker:
     """Reads one scene mapping, raising a one-line SceneError at the first broken rule."""
 
     def __init__(self, source: str) -> None:
@@ -333,7 +333,7 @@ class _Check:
         self, value: Any, key: str, allowed: set[str], required: Set[str] = frozenset()
     ) -> dict:
         if not isinstance(value, Mapping):
-            raise self.fail(key or "scene", f"must be a mapping, got {_kind(value)}")
+            raise self.fail(key or "scene", f"must be a mapping, got {type_name(value)}")
         for k in value:
             if k not in allowed:
                 where = f"{key}.{_key_text(k)}" if key else _key_text(k)
@@ -363,11 +363,11 @@ class _Check:
         if not math.isfinite(value):
             raise self.fail(key, f"must be a finite number, got {_show(value)}")
         if positive and value <= 0:
-            raise self.fail(key, f"must be positive, got {_fmt(value)}")
+            raise self.fail(key, f"must be positive, got {fmt(value)}")
         if minimum is not None and value < minimum:
-            raise self.fail(key, f"must be at least {_fmt(minimum)}, got {_fmt(value)}")
+            raise self.fail(key, f"must be at least {fmt(minimum)}, got {fmt(value)}")
         if maximum is not None and value > maximum:
-            raise self.fail(key, f"must be at most {_fmt(maximum)}, got {_fmt(value)}")
+            raise self.fail(key, f"must be at most {fmt(maximum)}, got {fmt(value)}")
         return value
 
     def integer(self, value: Any, key: str, *, minimum: int | None = None) -> int:
@@ -379,7 +379,7 @@ class _Check:
 
     def seq(self, value: Any, key: str, *, min_len: int = 0, length: int | None = None) -> list:
         if not isinstance(value, (list, tuple)):
-            raise self.fail(key, f"must be a list, got {_kind(value)}")
+            raise self.fail(key, f"must be a list, got {type_name(value)}")
         if length is not None and len(value) != length:
             raise self.fail(key, f"must have {length} entries, got {len(value)}")
         if len(value) < min_len:
@@ -399,11 +399,11 @@ class _Check:
         return value
 
 
-def _kind(value: Any) -> str:
+def type_name(value: Any) -> str:
     return "nothing" if value is None else type(value).__name__
 
 
-def _fmt(x: float) -> str:
+def fmt(x: float) -> str:
     return f"{x:g}"
 
 
@@ -731,7 +731,7 @@ def parse_scene(
         At the first broken rule, naming ``source``, the key and the rule; also when the
         estimated planning time or peak memory is above the limits (``docs/limits.md``).
     """
-    c = _Check(source)
+    c = Checker(source)
     d = c.mapping(data, "", _TOP, {"format", "name", "drones", "actors"})
     if d["format"] != FORMAT:
         raise c.fail("format", f"must be {FORMAT!r}, got {_show(d['format'])}")
@@ -740,7 +740,7 @@ def parse_scene(
         raise c.fail("name", f"must match [a-z0-9._-]+, got {_show(name)}")
     seed = c.integer(d.get("seed", 0), "seed", minimum=0)
     # The planner (with its limits) first: the map's size is checked before it is built.
-    planner = _parse_planner(c, d.get("planner", {}))
+    planner = parse_planner(c, d.get("planner", {}))
     scene_limits = _parse_limits(c, d.get("planner", {}))
     active = _override(c, scene_limits, limits)
     grid = _parse_map(c, d.get("map", {}), seed, base_dir, active)
@@ -748,20 +748,20 @@ def parse_scene(
     actors = _parse_actors(c, d["actors"], grid)
     camera = _parse_camera(c, d.get("camera", {}))
     lattice = _parse_lattice(c, d.get("viewpoints", {}))
-    time = _parse_time(c, d.get("time", {}))
+    time = parse_time(c, d.get("time", {}))
     if grid.cell_size / time.dt > drones.max_speed * (1 + 1e-9):
         raise c.fail(
             "time.dt",
-            f"too short: one cell ({_fmt(grid.cell_size)} m) per step of {_fmt(time.dt)} s needs "
-            f"{_fmt(grid.cell_size / time.dt)} m/s, above drones.max_speed "
-            f"{_fmt(drones.max_speed)} "
+            f"too short: one cell ({fmt(grid.cell_size)} m) per step of {fmt(time.dt)} s needs "
+            f"{fmt(grid.cell_size / time.dt)} m/s, above drones.max_speed "
+            f"{fmt(drones.max_speed)} "
             "(rule: map.cell_size / time.dt <= drones.max_speed)",
         )
     if drones.radius > MAX_RADIUS_FRACTION * grid.cell_size:
         raise c.fail(
             "drones.radius",
-            f"{_fmt(drones.radius)} is above {MAX_RADIUS_FRACTION:.4f} x map.cell_size "
-            f"({_fmt(MAX_RADIUS_FRACTION * grid.cell_size)} m), the largest radius grid routes "
+            f"{fmt(drones.radius)} is above {MAX_RADIUS_FRACTION:.4f} x map.cell_size "
+            f"({fmt(MAX_RADIUS_FRACTION * grid.cell_size)} m), the largest radius grid routes "
             "keep collision-free (filmplan rule)",
         )
     scene = Scene(
@@ -780,8 +780,8 @@ def parse_scene(
     if active.max_time_s is not None and planner.cbs_time_limit > active.max_time_s:
         raise c.fail(
             "planner.cbs_time_limit",
-            f"{_fmt(planner.cbs_time_limit)} s is above planner.limits.max_time_s "
-            f"{_fmt(active.max_time_s)} s: one route search could outlast the whole budget "
+            f"{fmt(planner.cbs_time_limit)} s is above planner.limits.max_time_s "
+            f"{fmt(active.max_time_s)} s: one route search could outlast the whole budget "
             "(filmplan rule; see docs/limits.md)",
         )
     broken = check_limits(estimate_scene(scene), active)
@@ -791,7 +791,7 @@ def parse_scene(
     return scene
 
 
-def _parse_limits(c: _Check, planner: Any) -> Limits:
+def _parse_limits(c: Checker, planner: Any) -> Limits:
     """``planner.limits``: a mapping of :class:`Limits` fields (None lifts one), or false."""
     value = planner.get("limits", {}) if isinstance(planner, Mapping) else {}
     if value is False:
@@ -805,7 +805,7 @@ def _parse_limits(c: _Check, planner: Any) -> Limits:
     return replace(Limits(), **given)
 
 
-def _override(c: _Check, limits: Limits, overrides: Mapping[str, float | None] | None) -> Limits:
+def _override(c: Checker, limits: Limits, overrides: Mapping[str, float | None] | None) -> Limits:
     """``limits`` with the caller's overrides (e.g. the command line's) applied."""
     if not overrides:
         return limits
@@ -818,7 +818,7 @@ def _override(c: _Check, limits: Limits, overrides: Mapping[str, float | None] |
     return replace(limits, **overrides)
 
 
-def _check_clear_of_actors(c: _Check, drones: Drones, actors: tuple[Actor, ...]) -> None:
+def _check_clear_of_actors(c: Checker, drones: Drones, actors: tuple[Actor, ...]) -> None:
     """No drone starts inside an actor (discs touching at t = 0): a plan cannot start in a
     collision."""
     first: tuple[int, int, float] | None = None  # (drone, actor, gap)
@@ -833,15 +833,15 @@ def _check_clear_of_actors(c: _Check, drones: Drones, actors: tuple[Actor, ...])
     x, y = drones.starts[d]
     raise c.fail(
         f"drones.starts[{d}]",
-        f"({_fmt(x)}, {_fmt(y)}) is {gap:.3g} m from actor {_show(actors[k].id)} "
+        f"({fmt(x)}, {fmt(y)}) is {gap:.3g} m from actor {_show(actors[k].id)} "
         f"(actors[{k}]) at t = 0, closer than drones.radius + actors[{k}].radius = "
-        f"{_fmt(drones.radius + actors[k].radius)} m: a plan cannot start in a collision "
+        f"{fmt(drones.radius + actors[k].radius)} m: a plan cannot start in a collision "
         "(filmplan rule)",
     )
 
 
 def _parse_map(
-    c: _Check, value: Any, seed: int, base_dir: str | Path | None, limits: Limits
+    c: Checker, value: Any, seed: int, base_dir: str | Path | None, limits: Limits
 ) -> Grid:
     m = c.mapping(value, "map", {"cell_size", "rows", "file", "random"})
     cell = c.number(m.get("cell_size", 1.0), "map.cell_size", positive=True)
@@ -879,19 +879,19 @@ def _parse_map(
     height = c.integer(r["height"], "map.random.height", minimum=1)
     density = c.number(r.get("obstacle_density", 0.0), "map.random.obstacle_density", minimum=0.0)
     if density >= 1.0:
-        raise c.fail("map.random.obstacle_density", f"must be below 1, got {_fmt(density)}")
+        raise c.fail("map.random.obstacle_density", f"must be below 1, got {fmt(density)}")
     _check_map_size(c, "map.random", width, height, limits)
     return Grid.random(width, height, density, np.random.default_rng(seed), cell)
 
 
-def _check_map_size(c: _Check, key: str, width: int, height: int, limits: Limits) -> None:
+def _check_map_size(c: Checker, key: str, width: int, height: int, limits: Limits) -> None:
     """Refuse a map whose grid alone is above the limits, before it is built."""
     broken = check_limits(estimate_map(width, height), limits, what=f"{key} ({width} x {height})")
     if broken is not None:
         raise c.fail(*broken)
 
 
-def _map_file(c: _Check, value: Any, base_dir: str | Path | None) -> Path:
+def _map_file(c: Checker, value: Any, base_dir: str | Path | None) -> Path:
     """The ``map.file`` path: relative, inside the scene's folder, a regular file."""
     f = c.string(value, "map.file")
     shown = _show(f)
@@ -915,17 +915,17 @@ def _map_file(c: _Check, value: Any, base_dir: str | Path | None) -> Path:
     return path
 
 
-def _check_inside(c: _Check, grid: Grid, p: tuple[float, ...], key: str) -> None:
+def _check_inside(c: Checker, grid: Grid, p: tuple[float, ...], key: str) -> None:
     s = grid.cell_size
     if not (0 <= p[0] < grid.width * s and 0 <= p[1] < grid.height * s):
         raise c.fail(
             key,
-            f"({_fmt(p[0])}, {_fmt(p[1])}) lies outside the map "
-            f"[0, {_fmt(grid.width * s)}) x [0, {_fmt(grid.height * s)})",
+            f"({fmt(p[0])}, {fmt(p[1])}) lies outside the map "
+            f"[0, {fmt(grid.width * s)}) x [0, {fmt(grid.height * s)})",
         )
 
 
-def _parse_drones(c: _Check, value: Any, grid: Grid) -> Drones:
+def _parse_drones(c: Checker, value: Any, grid: Grid) -> Drones:
     d = c.mapping(
         value,
         "drones",
@@ -939,7 +939,7 @@ def _parse_drones(c: _Check, value: Any, grid: Grid) -> Drones:
     if lo < 0 or lo >= hi:
         raise c.fail(
             "drones.altitude",
-            f"must be [low, high] with 0 <= low < high, got [{_fmt(lo)}, {_fmt(hi)}]",
+            f"must be [low, high] with 0 <= low < high, got [{fmt(lo)}, {fmt(hi)}]",
         )
     starts = c.seq(d["starts"], "drones.starts", min_len=1)
     seen: dict[tuple[int, int], int] = {}
@@ -950,11 +950,11 @@ def _parse_drones(c: _Check, value: Any, grid: Grid) -> Drones:
         _check_inside(c, grid, p, key)
         cell = grid.cell_of(*p)
         if grid.blocked[cell[1], cell[0]]:
-            raise c.fail(key, f"({_fmt(p[0])}, {_fmt(p[1])}) lies in a blocked cell")
+            raise c.fail(key, f"({fmt(p[0])}, {fmt(p[1])}) lies in a blocked cell")
         if cell in seen:
             raise c.fail(
                 key,
-                f"({_fmt(p[0])}, {_fmt(p[1])}) is in the same cell as drones.starts[{seen[cell]}]",
+                f"({fmt(p[0])}, {fmt(p[1])}) is in the same cell as drones.starts[{seen[cell]}]",
             )
         seen[cell] = n
         pts.append(p)
@@ -975,7 +975,7 @@ def _parse_drones(c: _Check, value: Any, grid: Grid) -> Drones:
     )
 
 
-def _parse_actors(c: _Check, value: Any, grid: Grid) -> tuple[Actor, ...]:
+def _parse_actors(c: Checker, value: Any, grid: Grid) -> tuple[Actor, ...]:
     items = c.seq(value, "actors", min_len=1)
     actors: list[Actor] = []
     ids: set[str] = set()
@@ -995,11 +995,11 @@ def _parse_actors(c: _Check, value: Any, grid: Grid) -> tuple[Actor, ...]:
             wkey = f"{key}.waypoints[{w}]"
             t, x, y = c.point(wp, wkey, 3)
             if t < 0:
-                raise c.fail(wkey, f"time {_fmt(t)} is negative")
+                raise c.fail(wkey, f"time {fmt(t)} is negative")
             if rows and t <= rows[-1][0]:
                 raise c.fail(
                     wkey,
-                    f"time {_fmt(t)} is not after the previous waypoint's {_fmt(rows[-1][0])} "
+                    f"time {fmt(t)} is not after the previous waypoint's {fmt(rows[-1][0])} "
                     "(times must strictly increase)",
                 )
             _check_inside(c, grid, (x, y), wkey)
@@ -1008,17 +1008,20 @@ def _parse_actors(c: _Check, value: Any, grid: Grid) -> tuple[Actor, ...]:
     return tuple(actors)
 
 
-def _parse_camera(c: _Check, value: Any) -> Camera:
+def _parse_camera(c: Checker, value: Any) -> Camera:
     m = c.mapping(value, "camera", {"fov_deg", "min_range", "max_range"})
     fov = c.number(m.get("fov_deg", 90.0), "camera.fov_deg", positive=True, maximum=360.0)
     lo = c.number(m.get("min_range", 1.0), "camera.min_range", minimum=0.0)
     hi = c.number(m.get("max_range", 8.0), "camera.max_range", positive=True)
     if lo >= hi:
-        raise c.fail("camera.min_range", f"{_fmt(lo)} must be below camera.max_range {_fmt(hi)}")
+        raise c.fail(
+            "camera.min_range",
+            f"{fmt(lo)} must be below camera.max_range {fmt(hi)}",
+        )
     return Camera(fov_deg=fov, min_range=lo, max_range=hi)
 
 
-def _parse_lattice(c: _Check, value: Any) -> Lattice:
+def _parse_lattice(c: Checker, value: Any) -> Lattice:
     m = c.mapping(value, "viewpoints", {"yaw_bins", "tilt_deg", "distances"})
     bins = c.integer(m.get("yaw_bins", 16), "viewpoints.yaw_bins", minimum=1)
     tilts = c.seq(m.get("tilt_deg", list(Lattice().tilt_deg)), "viewpoints.tilt_deg", min_len=1)
@@ -1031,7 +1034,7 @@ def _parse_lattice(c: _Check, value: Any) -> Lattice:
     return Lattice(yaw_bins=bins, tilt_deg=tuple(tilts), distances=tuple(dists))
 
 
-def _parse_time(c: _Check, value: Any) -> TimeSettings:
+def parse_time(c: Checker, value: Any) -> TimeSettings:
     m = c.mapping(value, "time", {"dt", "horizon", "replan_every", "duration"})
     dt = c.number(m.get("dt", 0.5), "time.dt", positive=True)
     horizon = c.number(m.get("horizon", 10.0), "time.horizon", positive=True)
@@ -1041,28 +1044,29 @@ def _parse_time(c: _Check, value: Any) -> TimeSettings:
         if v / dt > MAX_STEPS:
             raise c.fail(
                 key,
-                f"{_fmt(v)} is {v / dt:.3g} steps of time.dt ({_fmt(dt)} s), more than "
+                f"{fmt(v)} is {v / dt:.3g} steps of time.dt ({fmt(dt)} s), more than "
                 f"{MAX_STEPS:.0e} (filmplan rule)",
             )
     for key, v in (("time.horizon", horizon), ("time.replan_every", every)):
         if abs(v / dt - round(v / dt)) > 1e-6:
             raise c.fail(
                 key,
-                f"{_fmt(v)} must be a whole number of time.dt steps ({_fmt(dt)} s) (filmplan rule)",
+                f"{fmt(v)} must be a whole number of time.dt steps ({fmt(dt)} s) (filmplan rule)",
             )
         if round(v / dt) < 1:
             raise c.fail(
-                key, f"{_fmt(v)} must be at least one time.dt step ({_fmt(dt)} s) (filmplan rule)"
+                key,
+                f"{fmt(v)} must be at least one time.dt step ({fmt(dt)} s) (filmplan rule)",
             )
     if every > horizon + 1e-9:
         raise c.fail(
             "time.replan_every",
-            f"{_fmt(every)} must not exceed time.horizon {_fmt(horizon)} (filmplan rule)",
+            f"{fmt(every)} must not exceed time.horizon {fmt(horizon)} (filmplan rule)",
         )
     return TimeSettings(dt=dt, horizon=horizon, replan_every=every, duration=duration)
 
 
-def _parse_planner(c: _Check, value: Any) -> PlannerSettings:
+def parse_planner(c: Checker, value: Any) -> PlannerSettings:
     keys = {
         "assignment",
         "min_yaw_separation_deg",

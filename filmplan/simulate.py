@@ -43,7 +43,7 @@ from filmplan.smooth.stage import BOX_MARGIN, BRAKE, border_cells, stopping_poin
 from filmplan.spline import PiecewisePolynomial
 from filmplan.viewpoints import ViewpointSet, make_viewpoints, ring_viewpoints, viewpoint_tracks
 
-__all__ = ["Replan", "Execution", "camera_yaw", "run_online", "sample"]
+__all__ = ["Replan", "Execution", "camera_yaw", "goal_tracks", "run_online", "sample"]
 
 logger = logging.getLogger(__name__)
 
@@ -66,7 +66,7 @@ class Replan:
         Route search result: ``solver``, ``status``, ``fallback_from`` (the CBS outcome that
         made the loop fall back, or None), ``soc``, ``lower_bound``, ``nodes_expanded``,
         ``nodes_generated``, ``low_level_expansions``, ``demoted`` (drones whose viewpoint
-        track had to give way, see ``_goal_tracks``), ``runtime_s``.
+        track had to give way, see ``goal_tracks``), ``runtime_s``.
     timing : dict
         Seconds spent per stage: ``viewpoints``, ``assignment``, ``obstacles``, ``routes``,
         and with smoothing ``trajectory`` with its parts ``qp``, ``refine`` and ``fcl``.
@@ -112,7 +112,7 @@ class Execution:
     flights: tuple[PiecewisePolynomial, ...] | None = None
 
 
-def _goal_tracks(
+def goal_tracks(
     scene: Scene,
     assignment: Assignment,
     cur: list[int],
@@ -528,7 +528,7 @@ class _Loop:
         moves kept, else from the late starts)."""
         scene, tm = self.scene, self.scene.time
         horizon_t = t0 + tm.dt * np.arange(tm.horizon_steps + 1)
-        goals, demoted = _goal_tracks(
+        goals, demoted = goal_tracks(
             scene, assignment, cur, dist, horizon_t, self.passable, blocked[0]
         )
         environment = partial(

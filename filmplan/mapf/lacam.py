@@ -61,8 +61,8 @@ from filmplan.grid import UNREACHABLE
 from filmplan.mapf.env import Environment, MAPFResult, SearchStats, Status
 from filmplan.mapf.pibt import (
     PIBTStepper,
+    RecursionLimit,
     World,
-    _RecursionLimit,
     distance_tables,
     initial_priorities,
     paths_from_configs,
@@ -657,7 +657,7 @@ def solve_lacam(
             "every agent starts on its goal",
         )
     roots = search.roots(priorities)
-    with _RecursionLimit(4 * n + 200):
+    with RecursionLimit(4 * n + 200):
         status = search.run(roots, node_limit, deadline)
     c = search.counts
     messages = {

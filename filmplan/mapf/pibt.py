@@ -676,7 +676,7 @@ class PIBTStepper:
         return False
 
 
-class _RecursionLimit:
+class RecursionLimit:
     """Raise the interpreter's recursion limit for PIBT's pushes (one frame per agent)."""
 
     def __init__(self, depth: int) -> None:
@@ -828,7 +828,7 @@ def solve_pibt(
     goal_list = list(goals)
     firsts = env.first_moves
     status = Status.FAILED
-    with _RecursionLimit(4 * n + 200):
+    with RecursionLimit(4 * n + 200):
         while True:
             q = configs[-1]
             k = len(configs) - 1
