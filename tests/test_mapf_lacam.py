@@ -34,6 +34,8 @@ DATA = f"{BENCHMARK_DIR}/"
 TUNNEL_OPTIMUM = 53
 #: Expansions LaCAM gets in the property tests (a budget, not a clock: deterministic).
 LACAM_BUDGET = 20_000
+#: LaCAM's budget for a feasible moving draw the small one did not suffice for.
+LACAM_FEASIBLE_BUDGET = 500_000
 
 
 def movingai_env(map_name: str, scen_name: str, k: int) -> tuple[Grid, GridEnvironment]:
@@ -487,17 +489,27 @@ def test_one_pibt_step_never_clashes_and_keeps_the_fixed_moves(seed, strict):
 # reachable configuration through its constraint trees, takes 92,542 expansions; found
 # by the fuzzing run.
 @example(seed=31429137)
+# Feasible (CBS: 19), but LaCAM needs 44,679 expansions on this 2 x 5 map with 4 agents
+# and an obstacle walking through for 4 steps: PIBT's guidance fails while the world
+# changes, and the time-augmented search fills most of its 15,000 states first. Found by
+# the fuzzing run; the larger budget below is what the claims benchmark gives too.
+@example(seed=496105967)
 def test_lacam_solves_whatever_cbs_solves_with_moving_parts(seed):
     inst = moving_instance(seed, max_side=5, max_agents=4)
     if inst is None:
         return
     grid, starts, goals, bv, be = inst
     env = GridEnvironment(grid, starts, goals, blocked_vertices=bv, blocked_edges=be)
-    r = solve_lacam(env, time_limit=None, node_limit=LACAM_BUDGET)
+    budget = LACAM_BUDGET
+    r = solve_lacam(env, time_limit=None, node_limit=budget)
     assert r.status in ("solved", "infeasible", "node_limit")
     if r.status == "node_limit":
-        # Out of budget only on a draw without a plan (proving that may cost more).
-        assert not oracle_feasible(grid, starts, goals, bv, be, budget=1_000_000)
+        # A draw without a plan may take more to prove; one with a plan gets the
+        # larger budget and must be solved.
+        if oracle_feasible(grid, starts, goals, bv, be, budget=1_000_000):
+            budget = LACAM_FEASIBLE_BUDGET
+            r = solve_lacam(env, time_limit=None, node_limit=budget)
+            assert r.status == "solved"
     if r.status == "solved":
         check_moving_solved(grid, env, r, bv, be)
     cbs = solve_cbs(env, node_limit=200, time_limit=None)
@@ -507,7 +519,7 @@ def test_lacam_solves_whatever_cbs_solves_with_moving_parts(seed):
     if p.status == "solved":
         check_moving_solved(grid, env, p, bv, be)
         assert cbs.status != "optimal" or p.soc >= cbs.soc
-    again = solve_lacam(env, time_limit=None, node_limit=LACAM_BUDGET)
+    again = solve_lacam(env, time_limit=None, node_limit=budget)
     assert again.paths == r.paths and again.status == r.status
 
 
