@@ -32,7 +32,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from filmplan.errors import BackendError, SceneError
-from filmplan.grid import UNREACHABLE
+from filmplan.grid import UNREACHABLE, wrap_angle
 from filmplan.scene import PlannerSettings
 from filmplan.viewpoints import Viewpoint, ViewpointSet
 
@@ -692,7 +692,7 @@ def assignment_problems(assignment: Assignment, settings: PlannerSettings) -> tu
             u = vps[e]
             if v is None or u is None or u.actor != v.actor:
                 continue
-            gap = abs((u.bearing - v.bearing + math.pi) % _TWO_PI - math.pi)
+            gap = abs(wrap_angle(u.bearing - v.bearing))
             if gap < sep - _ANGLE_TOL:
                 out.append(
                     f"drones {d} and {e} on actor {v.actor} are {math.degrees(gap):.1f} deg "

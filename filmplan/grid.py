@@ -13,19 +13,39 @@ from collections import deque
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import BinaryIO
+from typing import Any, BinaryIO
 
 import numpy as np
 
 from filmplan.errors import SceneError
 
-__all__ = ["Grid", "UNREACHABLE", "BLOCKED_SYMBOLS", "FREE_SYMBOLS", "MAX_MOVINGAI_CELLS", "bfs"]
+__all__ = [
+    "Grid",
+    "UNREACHABLE",
+    "BLOCKED_SYMBOLS",
+    "FREE_SYMBOLS",
+    "MAX_MOVINGAI_CELLS",
+    "bfs",
+    "wrap_angle",
+]
 
 #: Distance-map value for a cell that cannot be reached.
 UNREACHABLE = 1 << 30
 #: MovingAI symbols for blocked cells; ``.`` (and ``G``, ``S``) are free.
 BLOCKED_SYMBOLS = frozenset("@TOW")
 FREE_SYMBOLS = frozenset(".GS")
+
+
+def wrap_angle(angle: Any) -> Any:
+    """``angle`` [rad] (a float or an array) wrapped to ``[-pi, pi)``: the one angle wrap
+    of the package (bearings, camera headings, yaw separations).
+
+    Examples
+    --------
+    >>> round(wrap_angle(3 * math.pi / 2), 6), round(float(wrap_angle(np.array(-math.pi))), 6)
+    (-1.570796, -3.141593)
+    """
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def bfs(neighbours: Sequence[Sequence[int]], source: int) -> list[int]:

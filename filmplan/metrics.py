@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from filmplan.grid import Grid
+from filmplan.grid import Grid, wrap_angle
 from filmplan.scene import Camera
 
 __all__ = ["coverage_mask", "path_length", "min_separation", "collision_times", "percentiles"]
@@ -42,7 +42,7 @@ def coverage_mask(grid: Grid, camera: Camera, drones: np.ndarray, actors: np.nda
         rel = actors[:, :, 1:3] - d[None, :, 1:3]
         dist = np.hypot(rel[..., 0], rel[..., 1])
         bearing = np.arctan2(rel[..., 1], rel[..., 0])
-        off = np.abs((bearing - d[None, :, 4] + math.pi) % (2 * math.pi) - math.pi)
+        off = np.abs(wrap_angle(bearing - d[None, :, 4]))
         cand = (
             (~covered)
             & (dist >= camera.min_range)

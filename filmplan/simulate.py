@@ -762,7 +762,9 @@ def sample(scene: Scene, ex: Execution) -> tuple[np.ndarray, np.ndarray, np.ndar
     if ex.flights is not None:
         for d, track in enumerate(ex.flights):
             xyzw = track(times)
-            yaw = np.angle(np.exp(1j * xyzw[:, 3]))  # wrapped to (-pi, pi]
+            # Wrapped to (-pi, pi] as the plan file has always had it (wrap_angle's
+            # [-pi, pi) differs in the last bit and moves rounded samples).
+            yaw = np.angle(np.exp(1j * xyzw[:, 3]))
             drones[d] = np.column_stack([times, xyzw[:, :3], yaw])
         return times, drones, actors
     for d in range(ex.routes.shape[0]):

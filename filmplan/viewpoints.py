@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from filmplan.errors import SceneError
-from filmplan.grid import Grid
+from filmplan.grid import Grid, wrap_angle
 from filmplan.scene import Camera, Lattice, Scene
 
 __all__ = [
@@ -515,16 +515,14 @@ def _covers(
         bx, by = float(xy[b, 0]), float(xy[b, 1])
         if not (cam.min_range <= math.hypot(bx - cx, by - cy) <= cam.max_range):
             continue
-        if b != own and abs(_wrap(math.atan2(by - cy, bx - cx) - yaw)) > cam.half_fov + _FOV_TOL:
+        if (
+            b != own
+            and abs(wrap_angle(math.atan2(by - cy, bx - cx) - yaw)) > cam.half_fov + _FOV_TOL
+        ):
             continue
         if sight(v, b):
             out.append(b)
     return tuple(out)
-
-
-def _wrap(angle: float) -> float:
-    """``angle`` [rad] wrapped to ``[-pi, pi)``."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def _future_fraction(
