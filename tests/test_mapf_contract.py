@@ -18,7 +18,7 @@ from mapf_oracles import brute_force_soc, joint_feasible
 
 from filmplan.mapf.cbs import CBSOptions, solve_cbs
 from filmplan.mapf.ecbs import solve_ecbs, solve_eecbs
-from filmplan.mapf.env import GraphEnvironment, UnsupportedError
+from filmplan.mapf.env import ConflictRelation, GraphEnvironment, UnsupportedError
 from filmplan.mapf.lacam import solve_lacam
 from filmplan.mapf.pibt import solve_pibt
 from filmplan.mapf.prioritized import solve_prioritized
@@ -48,6 +48,7 @@ EDGE_CONFLICTS = [
     ((1, 7), (9, 4)),
     ((7, 1), (4, 9)),
 ]
+RELATION = ConflictRelation(vertices=VERTEX_CONFLICTS, edges=EDGE_CONFLICTS)
 
 
 def test_the_graph_has_every_degree_from_1_to_6_and_is_no_grid():
@@ -99,8 +100,7 @@ def _env(inst) -> GraphEnvironment:
         blocked_vertices=bv,
         blocked_edges=be,
         first_moves=firsts,
-        vertex_conflicts=VERTEX_CONFLICTS if related else (),
-        edge_conflicts=EDGE_CONFLICTS if related else (),
+        conflicts=RELATION if related else None,
     )
 
 
@@ -191,9 +191,7 @@ def test_the_conflict_relation_is_kept_by_every_solver():
     # Agent 0 from 1 to leaf 7, agent 1 from leaf 9 to 8. Alone each takes its shortest
     # way (1 + 2 steps), but 1 -> 7 beside 9 -> 4 is forbidden, and agent 1 may not
     # wait on 9 while agent 0 is on 7: agent 0 waits a step (sum of costs 4).
-    env = GraphEnvironment(
-        GRAPH, [1, 9], [[7], [8]], vertex_conflicts=VERTEX_CONFLICTS, edge_conflicts=EDGE_CONFLICTS
-    )
+    env = GraphEnvironment(GRAPH, [1, 9], [[7], [8]], conflicts=RELATION)
     free = GraphEnvironment(GRAPH, [1, 9], [[7], [8]])
     assert solve_cbs(free, time_limit=None).soc == 3
     for r in (
@@ -233,6 +231,6 @@ def test_a_graph_that_is_not_undirected_is_refused():
     with pytest.raises(SceneError, match="undirected"):
         GraphEnvironment([[1], []], [0], [[1]])
     with pytest.raises(SceneError, match="starts of agents 0 and 1 .* conflict"):
-        GraphEnvironment(GRAPH, [7, 9], [[0], [1]], vertex_conflicts=VERTEX_CONFLICTS)
+        GraphEnvironment(GRAPH, [7, 9], [[0], [1]], conflicts=RELATION)
     with pytest.raises(SceneError, match="final goals of agents 0 and 1 .* conflict"):
-        GraphEnvironment(GRAPH, [0, 1], [[7], [9]], vertex_conflicts=VERTEX_CONFLICTS)
+        GraphEnvironment(GRAPH, [0, 1], [[7], [9]], conflicts=RELATION)

@@ -37,6 +37,7 @@ __all__ = [
     "HoldOffConstraint",
     "PositiveConstraint",
     "Conflict",
+    "ConflictRelation",
     "conflict_order",
     "SearchStats",
     "Status",
@@ -601,6 +602,39 @@ class _PathKeys:
     swaps: tuple[int, ...]
 
 
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ConflictRelation:
+    """Which agents' positions conflict beyond sharing a vertex or swapping.
+
+    Attributes
+    ----------
+    vertices : tuple of (int, int)
+        Pairs of distinct vertices two agents may not occupy at the same step (too close
+        in space; symmetric, so either order).
+    edges : tuple of ((int, int), (int, int))
+        Pairs of moves ``(u, v), (x, y)`` two agents may not make in the same step (their
+        sweeps come too close) besides a swap; symmetric in the pair, but each direction
+        of travel is its own move (list each that conflicts); waits are not moves of it.
+
+    Examples
+    --------
+    >>> ConflictRelation(vertices=[(2, 3)]).vertices
+    ((2, 3),)
+    """
+
+    vertices: tuple[tuple[int, int], ...] = ()
+    edges: tuple[tuple[tuple[int, int], tuple[int, int]], ...] = ()
+
+    def __init__(
+        self,
+        *,
+        vertices: Iterable[tuple[int, int]] = (),
+        edges: Iterable[tuple[tuple[int, int], tuple[int, int]]] = (),
+    ) -> None:
+        object.__setattr__(self, "vertices", tuple(tuple(p) for p in vertices))
+        object.__setattr__(self, "edges", tuple(tuple(tuple(m) for m in p) for p in edges))
+
+
 class GraphEnvironment:
     """Agents on a graph with wait moves, goal tracks, moving obstacles and commitments.
 
@@ -636,14 +670,9 @@ class GraphEnvironment:
         Per agent, the vertex it is committed to at step 1 (a neighbour of its start,
         or the start itself), or None: a drone flying towards that cell cannot stop or
         turn back within a step. Every solver keeps it.
-    vertex_conflicts : iterable of (int, int), optional
-        The conflict relation on vertices: pairs of distinct vertices two agents may
-        not occupy at the same step (too close in space; symmetric, so either order).
-    edge_conflicts : iterable of ((int, int), (int, int)), optional
-        The conflict relation on moves: pairs of moves ``(u, v), (x, y)`` two agents may
-        not make in the same step (their sweeps come too close) besides a swap; symmetric
-        in the pair, but each direction of travel is its own move (list each that
-        conflicts; waits are not moves of it).
+    conflicts : ConflictRelation, optional
+        Pairs of distinct vertices, and of moves that are no swap, that two agents may
+        not hold or make at the same step; default none.
 
     Raises
     ------
@@ -710,8 +739,7 @@ class GraphEnvironment:
         blocked_vertices: Sequence[Iterable[int]] = (),
         blocked_edges: Sequence[Iterable[tuple[int, int]]] = (),
         first_moves: Sequence[int | None] | None = None,
-        vertex_conflicts: Iterable[tuple[int, int]] = (),
-        edge_conflicts: Iterable[tuple[tuple[int, int], tuple[int, int]]] = (),
+        conflicts: ConflictRelation | None = None,
     ) -> None:
         n = len(neighbours)
         self._n = n
@@ -805,7 +833,8 @@ class GraphEnvironment:
         self._cat_size = 0
         self._path_cache: dict[tuple[int, ...], _PathKeys] = {}
         self._distances: dict[int, list[int]] = {}
-        self._vrel, self._erel = self._relation(nbrs, vertex_conflicts, edge_conflicts)
+        rel = conflicts or ConflictRelation()
+        self._vrel, self._erel = self._relation(nbrs, rel.vertices, rel.edges)
         if self._vrel is not None:
             for what, vs in (("starts", self._starts), ("final goals", [t[-1] for t in tracks])):
                 for a, v in enumerate(vs):
@@ -813,7 +842,7 @@ class GraphEnvironment:
                     if near:
                         raise SceneError(
                             f"the {what} of agents {a} and {near[0]} ({v} and {vs[near[0]]}) "
-                            "conflict in vertex_conflicts: no plan can hold both"
+                            "conflict in conflicts.vertices: no plan can hold both"
                         )
 
     def _relation(
@@ -828,24 +857,24 @@ class GraphEnvironment:
         """The symmetric closure of the conflict relation (None for an empty part)."""
         near: list[set[int]] = [set() for _ in range(self._n)]
         for twins in vertex_conflicts:
-            x, y = (self._vertex_index(v, "vertex_conflicts") for v in twins)
+            x, y = (self._vertex_index(v, "conflicts.vertices") for v in twins)
             if x == y:
-                raise SceneError(f"vertex_conflicts: ({x}, {y}) names one vertex twice")
+                raise SceneError(f"conflicts.vertices: ({x}, {y}) names one vertex twice")
             near[x].add(y)
             near[y].add(x)
         sweeps: dict[tuple[int, int], set[tuple[int, int]]] = {}
         for sweep in edge_conflicts:
             moves: list[tuple[int, int]] = []
             for move in sweep:
-                u, v = (self._vertex_index(x, "edge_conflicts") for x in move)
+                u, v = (self._vertex_index(x, "conflicts.edges") for x in move)
                 if v not in nbrs[u]:
                     raise SceneError(
-                        f"edge_conflicts: ({u}, {v}) is not an edge (waits are no moves)"
+                        f"conflicts.edges: ({u}, {v}) is not an edge (waits are no moves)"
                     )
                 moves.append((u, v))
             e, f = moves
             if e == f or e == (f[1], f[0]):
-                raise SceneError(f"edge_conflicts: {e} and {f} are one move or a swap")
+                raise SceneError(f"conflicts.edges: {e} and {f} are one move or a swap")
             sweeps.setdefault(e, set()).add(f)
             sweeps.setdefault(f, set()).add(e)
         return (
