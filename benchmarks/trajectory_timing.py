@@ -63,9 +63,9 @@ def run(configs: list, seeds: int, duration: float, seeds_50: int | None) -> lis
                         "refine": tm["refine"],
                         "trajectory": tm["trajectory"],
                         "routes": tm["routes"],
-                        "qp_solves": rp.trajectory["qp_solves"],
-                        "held": rp.trajectory["sources"].get("held", 0),
-                        "refined": rp.trajectory["sources"].get("refined", 0),
+                        "qp_solves": rp.trajectory.qp_solves,
+                        "held": rp.trajectory.sources.get("held", 0),
+                        "refined": rp.trajectory.sources.get("refined", 0),
                     }
                 )
             print(

@@ -69,26 +69,26 @@ def _metrics(
             stages.setdefault(stage, []).append(seconds)
     statuses: dict[str, int] = {}
     for rp in ex.replans:
-        statuses[rp.mapf["status"]] = statuses.get(rp.mapf["status"], 0) + 1
+        statuses[rp.mapf.status] = statuses.get(rp.mapf.status, 0) + 1
     sep = min_separation(drones)
     cert = _certificate(scene, ex, drones, actors, radii)
     return {
         "coverage": float(covered.mean()),
         "agents_total_cost": path_length(drones),
         "actors_total_cost": path_length(actors),
-        "nodes_expanded": int(sum(rp.mapf["nodes_expanded"] for rp in ex.replans)),
+        "nodes_expanded": int(sum(rp.mapf.nodes_expanded for rp in ex.replans)),
         "min_separation": None if not np.isfinite(sep) else sep,
         "collisions": int(
             collision_times(scene.grid, drones, scene.drones.radius, actors, radii).sum()
         ),
         "planning_time_s": wall,
         "replans": len(ex.replans),
-        "initial_viewpoints": ex.replans[0].viewpoints["survived"],
+        "initial_viewpoints": ex.replans[0].viewpoints.survived,
         "tracking_accuracy": float(
             np.mean([len(rp.assignment.covered) for rp in ex.replans]) / len(scene.actors)
         ),
-        "nodes_generated": int(sum(rp.mapf["nodes_generated"] for rp in ex.replans)),
-        "low_level_expansions": int(sum(rp.mapf["low_level_expansions"] for rp in ex.replans)),
+        "nodes_generated": int(sum(rp.mapf.nodes_generated for rp in ex.replans)),
+        "low_level_expansions": int(sum(rp.mapf.low_level_expansions for rp in ex.replans)),
         "route_status": dict(sorted(statuses.items())),
         "certificate": {
             "ok": cert.ok,
@@ -162,10 +162,11 @@ def _sources(ex: Execution) -> dict:
     """Flights per source over all re-plans, and the uncertified ones (smoothing only)."""
     out: dict[str, int] = {}
     for rp in ex.replans:
-        for k, n in rp.trajectory.get("sources", {}).items():
+        if rp.trajectory is None:
+            continue
+        for k, n in rp.trajectory.sources.items():
             out[k] = out.get(k, 0) + n
-        if rp.trajectory:
-            out["uncertified"] = out.get("uncertified", 0) + rp.trajectory["uncertified"]
+        out["uncertified"] = out.get("uncertified", 0) + rp.trajectory.uncertified
     return dict(sorted(out.items()))
 
 

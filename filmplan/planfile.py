@@ -8,6 +8,7 @@ and ``timing``, so two runs of one scene differ in nothing else.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -74,7 +75,7 @@ def plan_to_dict(p: Plan) -> dict:
         replans.append(
             {
                 "t": rp.t,
-                "viewpoints": rp.viewpoints,
+                "viewpoints": dataclasses.asdict(rp.viewpoints),
                 "assignment": {
                     "method": a.method,
                     "status": a.status,
@@ -83,8 +84,8 @@ def plan_to_dict(p: Plan) -> dict:
                     "covered": [actor_ids[i] for i in a.covered],
                     "solve_time_s": a.solve_time_s,
                 },
-                "mapf": rp.mapf,
-                **({"trajectory": rp.trajectory} if rp.trajectory else {}),
+                "mapf": dataclasses.asdict(rp.mapf),
+                **({"trajectory": dataclasses.asdict(rp.trajectory)} if rp.trajectory else {}),
                 "timing": rp.timing,
             }
         )

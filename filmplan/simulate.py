@@ -32,6 +32,7 @@ from filmplan.mapf import (
     GridEnvironment,
     MAPFResult,
     SearchStats,
+    Status,
     solve_cbs,
     solve_prioritized,
     solve_with_fallback,
@@ -43,12 +44,98 @@ from filmplan.smooth.stage import BOX_MARGIN, BRAKE, border_cells, stopping_poin
 from filmplan.spline import PiecewisePolynomial
 from filmplan.viewpoints import ViewpointSet, make_viewpoints, ring_viewpoints, viewpoint_tracks
 
-__all__ = ["Replan", "Execution", "camera_yaw", "goal_tracks", "run_online", "sample"]
+__all__ = [
+    "Replan",
+    "ViewpointRecord",
+    "RouteRecord",
+    "FlightRecord",
+    "Execution",
+    "camera_yaw",
+    "goal_tracks",
+    "run_online",
+    "sample",
+]
 
 logger = logging.getLogger(__name__)
 
 #: Sample period of plan.json [s] (10 Hz, spec/plan.md).
 SAMPLE_DT = 0.1
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ViewpointRecord:
+    """How many viewpoints one re-plan made and kept (``replans[].viewpoints``).
+
+    Attributes
+    ----------
+    candidates : int
+        Lattice points generated.
+    survived : int
+        Points left after the filters (free space, camera range, line of sight).
+    per_actor : list of int
+        Survivors per actor.
+    """
+
+    candidates: int
+    survived: int
+    per_actor: list[int]
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class RouteRecord:
+    """The route search of one re-plan (``replans[].mapf``).
+
+    Attributes
+    ----------
+    solver : str
+        Whose paths the routes are (``cbs``, ``lacam``, ``prioritized``).
+    status : Status
+        ``optimal``, ``fallback_lacam`` or ``fallback_prioritized``.
+    fallback_from : Status or None
+        The CBS outcome that made the loop fall back.
+    soc, lower_bound : int or None
+        Sum of costs and proven lower bound [steps].
+    nodes_expanded, nodes_generated, low_level_expansions : int
+        Counters of every search that ran (:meth:`SearchStats.total`).
+    demoted : int
+        Drones whose viewpoint track had to give way (:func:`goal_tracks`).
+    runtime_s : float
+        Wall-clock time of the searches [s].
+    """
+
+    solver: str
+    status: Status
+    fallback_from: Status | None
+    soc: int | None
+    lower_bound: int | None
+    nodes_expanded: int
+    nodes_generated: int
+    low_level_expansions: int
+    demoted: int
+    runtime_s: float
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class FlightRecord:
+    """The flight stage of one re-plan (``replans[].trajectory``; smoothing only).
+
+    Attributes
+    ----------
+    sources : dict
+        Flights per source (``qp``, ``qp_scp``, ``stretched``, ``refined``,
+        ``rerouted``, ``held``, ``dash``, ``escape``, ``start``).
+    uncertified : int
+        Flights that failed their re-check.
+    qp_solves : int
+        QP solves made.
+    qp_status : dict
+        OSQP statuses of those solves, counted.
+    """
+
+    sources: dict[str, int]
+    uncertified: int
+    qp_solves: int
+    qp_status: dict[str, int]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -60,29 +147,21 @@ class Replan:
     t : float
         Time of the re-plan [s].
     assignment : Assignment
-    viewpoints : dict
-        ``candidates``, ``survived`` (total) and ``per_actor`` survivor counts.
-    mapf : dict
-        Route search result: ``solver``, ``status``, ``fallback_from`` (the CBS outcome that
-        made the loop fall back, or None), ``soc``, ``lower_bound``, ``nodes_expanded``,
-        ``nodes_generated``, ``low_level_expansions``, ``demoted`` (drones whose viewpoint
-        track had to give way, see ``goal_tracks``), ``runtime_s``.
+    viewpoints : ViewpointRecord
+    mapf : RouteRecord
     timing : dict
         Seconds spent per stage: ``viewpoints``, ``assignment``, ``obstacles``, ``routes``,
         and with smoothing ``trajectory`` with its parts ``qp``, ``refine`` and ``fcl``.
-    trajectory : dict
-        With smoothing: ``sources`` (flights per source: ``qp``, ``qp_scp``, ``stretched``,
-        ``refined``, ``rerouted``, ``held``, ``dash``, ``escape``), ``uncertified``
-        (flights that failed their re-check), ``qp_solves`` and ``qp_status``; empty for
-        linear flight.
+    trajectory : FlightRecord or None
+        With smoothing, the flight stage's record; None for linear flight.
     """
 
     t: float
     assignment: Assignment
-    viewpoints: dict
-    mapf: dict
+    viewpoints: ViewpointRecord
+    mapf: RouteRecord
     timing: dict
-    trajectory: dict
+    trajectory: FlightRecord | None
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -469,7 +548,7 @@ class _Loop:
                 k0, t0, actors, actor_xy, assignment, routed, z_target
             )
         else:
-            trajectory, timing_extra = {}, {}
+            trajectory, timing_extra = None, {}
             self.fly_linear(k0, routed.result, z_target)
         t_tr = _time.perf_counter()
         timing = {
@@ -573,7 +652,7 @@ class _Loop:
         assignment: Assignment,
         routed: _Routes,
         z_target: np.ndarray,
-    ) -> tuple[dict, dict]:
+    ) -> tuple[FlightRecord, dict]:
         """Smoothed, certified flights along the routes (the flight stage), flown to the
         next re-plan; the record's ``trajectory`` and timing parts."""
         scene, tm, dr = self.scene, self.scene.time, self.scene.drones
@@ -647,12 +726,12 @@ class _Loop:
         sources: dict[str, int] = {}
         for f in self.flights:
             sources[f.source] = sources.get(f.source, 0) + 1
-        trajectory = {
-            "sources": dict(sorted(sources.items())),
-            "uncertified": sum(not f.certified for f in self.flights),
-            "qp_solves": win.qp_solves,
-            "qp_status": dict(sorted(win.qp_status.items())),
-        }
+        trajectory = FlightRecord(
+            sources=dict(sorted(sources.items())),
+            uncertified=sum(not f.certified for f in self.flights),
+            qp_solves=win.qp_solves,
+            qp_status=dict(sorted(win.qp_status.items())),
+        )
         timing = {
             "trajectory": win.timing["total"],
             "qp": win.timing["qp"],
@@ -684,30 +763,30 @@ class _Loop:
         vps: ViewpointSet,
         routed: _Routes,
         timing: dict,
-        trajectory: dict,
+        trajectory: FlightRecord | None,
     ) -> None:
         result, stats = routed.result, routed.result.stats
         self.replans.append(
             Replan(
                 t=t0,
                 assignment=assignment,
-                viewpoints={
-                    "candidates": vps.candidates,
-                    "survived": len(vps.viewpoints),
-                    "per_actor": list(vps.per_actor),
-                },
-                mapf={
-                    "solver": result.solver,
-                    "status": result.status,
-                    "fallback_from": result.fallback_from,
-                    "soc": result.soc,
-                    "lower_bound": result.lower_bound,
-                    "nodes_expanded": stats.nodes_expanded,
-                    "nodes_generated": stats.nodes_generated,
-                    "low_level_expansions": stats.low_level_expansions,
-                    "demoted": routed.demoted,
-                    "runtime_s": stats.runtime_s,
-                },
+                viewpoints=ViewpointRecord(
+                    candidates=vps.candidates,
+                    survived=len(vps.viewpoints),
+                    per_actor=list(vps.per_actor),
+                ),
+                mapf=RouteRecord(
+                    solver=result.solver,
+                    status=result.status,
+                    fallback_from=result.fallback_from,
+                    soc=result.soc,
+                    lower_bound=result.lower_bound,
+                    nodes_expanded=stats.nodes_expanded,
+                    nodes_generated=stats.nodes_generated,
+                    low_level_expansions=stats.low_level_expansions,
+                    demoted=routed.demoted,
+                    runtime_s=stats.runtime_s,
+                ),
                 timing=timing,
                 trajectory=trajectory,
             )

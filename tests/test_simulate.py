@@ -123,7 +123,7 @@ def test_smoothed_routes_start_in_the_drones_cells_and_never_stop_a_fast_drone_d
     for r in p.execution.replans[1:]:
         k0 = round(r.t / tm.dt)
         i = int(np.argmin(np.abs(p.times - r.t)))
-        assert r.mapf["status"] == "optimal"
+        assert r.mapf.status == "optimal"
         for d in range(p.drones.shape[0]):
             x, y = p.drones[d, i, 1:3]
             assert ex.routes[d, k0] == g.vertex(*g.cell_of(x, y))
