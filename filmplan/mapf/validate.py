@@ -20,7 +20,8 @@ included.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Set as AbstractSet
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -132,15 +133,33 @@ def validate_paths(
                     errors.append(
                         f"agent {a}: moves {cell(v)} -> {cell(w)} along a blocked edge at step {k}"
                     )
+    return errors + _pair_errors(paths, horizon, cell)
+
+
+def _pair_errors(
+    paths: Sequence[Sequence[int]],
+    horizon: int,
+    name: Callable[[int], object],
+    near: Sequence[AbstractSet[int]] | None = None,
+    sweeps: Mapping[tuple[int, int], AbstractSet[tuple[int, int]]] | None = None,
+) -> list[str]:
+    """The rules between two agents: one vertex, a swap, and the conflict relation
+    (``near``, ``sweeps``) when given; vertices written by ``name``."""
+    errors = []
     for a in range(len(paths)):
         for b in range(a + 1, len(paths)):
             pa, pb = paths[a], paths[b]
             for k in range(horizon):
                 va, vb = _at(pa, k), _at(pb, k)
                 if va == vb:
-                    errors.append(f"agents {a} and {b}: both on {cell(va)} at step {k}")
+                    errors.append(f"agents {a} and {b}: both on {name(va)} at step {k}")
                 elif _at(pa, k + 1) == vb and _at(pb, k + 1) == va:
-                    errors.append(f"agents {a} and {b}: swap {cell(va)} <-> {cell(vb)} at step {k}")
+                    errors.append(f"agents {a} and {b}: swap {name(va)} <-> {name(vb)} at step {k}")
+                if near is not None and vb in near[va]:
+                    errors.append(f"agents {a} and {b}: on conflicting {va} and {vb} at step {k}")
+                ma, mb = (va, _at(pa, k + 1)), (vb, _at(pb, k + 1))
+                if sweeps is not None and mb in sweeps.get(ma, ()):
+                    errors.append(f"agents {a} and {b}: conflicting moves {ma}, {mb} at step {k}")
     return errors
 
 
@@ -186,21 +205,7 @@ def validate_on(env: Environment, paths: Sequence[Sequence[int]]) -> list[str]:
                 errors.append(f"agent {a}: on moving obstacle at {v} at step {k}")
             if be and (v, w) in _held(be, k):
                 errors.append(f"agent {a}: {v} -> {w} along a blocked edge at step {k}")
-    for a in range(len(paths)):
-        for b in range(a + 1, len(paths)):
-            pa, pb = paths[a], paths[b]
-            for k in range(horizon):
-                va, vb = _at(pa, k), _at(pb, k)
-                if va == vb:
-                    errors.append(f"agents {a} and {b}: both on {va} at step {k}")
-                elif _at(pa, k + 1) == vb and _at(pb, k + 1) == va:
-                    errors.append(f"agents {a} and {b}: swap {va} <-> {vb} at step {k}")
-                if near is not None and vb in near[va]:
-                    errors.append(f"agents {a} and {b}: on conflicting {va} and {vb} at step {k}")
-                ma, mb = (va, _at(pa, k + 1)), (vb, _at(pb, k + 1))
-                if sweeps is not None and mb in sweeps.get(ma, ()):
-                    errors.append(f"agents {a} and {b}: conflicting moves {ma}, {mb} at step {k}")
-    return errors
+    return errors + _pair_errors(paths, horizon, str, near, sweeps)
 
 
 def join_times(goals: Sequence[Sequence[int]], paths: Sequence[Sequence[int]]) -> list[int | None]:
