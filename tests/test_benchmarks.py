@@ -114,24 +114,14 @@ def test_trajectory_compare_on_one_small_config():
 
 
 def test_contact_escapes_finds_the_way_out_at_the_full_bounds_only_when_there_is_one():
+    from test_smooth_stage import run_at_scene
+
     from filmplan.scene import parse_scene
 
     ce = _load("contact_escapes")
 
     def run_at(max_accel):
-        # At rest 2 m ahead of an actor running at it at 3.7 m/s, in the open.
-        return parse_scene(
-            {
-                "format": "filmplan.scene/1",
-                "name": "run-at",
-                "seed": 0,
-                "map": {"cell_size": 1.0, "rows": ["............"] * 7},
-                "drones": {"starts": [[5.5, 3.5]], "max_speed": 2.6, "max_accel": max_accel},
-                "actors": [{"id": "a1", "waypoints": [[0, 7.5, 3.5], [7.0 / 3.7, 0.5, 3.5]]}],
-                "time": {"duration": 4.0},
-            },
-            source="run-at",
-        )
+        return parse_scene(run_at_scene(max_accel), source="run-at")
 
     # At 3 m/s^2 the drone is at most 0.375 m away when the actor is on its start.
     for max_accel, clear in ((5.7, True), (3.0, False)):

@@ -637,7 +637,7 @@ def test_a_drone_an_actor_is_about_to_reach_is_planned_first_or_gets_away(monkey
     assert m["collisions"] == 0 and m["trajectory_sources"]["dash"] >= 1
 
 
-def _run_at_scene(max_accel: float) -> dict:
+def run_at_scene(max_accel: float) -> dict:
     """A drone at rest 2 m ahead of an actor running at it along -x at 3.7 m/s (faster
     than the drone's 2.6 m/s), in the open."""
     return {
@@ -657,7 +657,7 @@ def test_a_drone_an_actor_runs_at_dashes_out_of_its_way(monkeypatch):
     from filmplan.pipeline import plan
     from filmplan.planfile import plan_to_dict
 
-    scene = parse_scene(_run_at_scene(5.7), source="run-at")
+    scene = parse_scene(run_at_scene(5.7), source="run-at")
     doc = plan_to_dict(plan(scene))
     m = doc["metrics"]
     # Its route's dodge is not flyable from rest and holding it is unsafe: it dashes.
@@ -681,7 +681,7 @@ def test_a_drone_no_flight_can_save_is_run_over_and_told_so():
     from filmplan.planfile import plan_to_dict
 
     # At 3 m/s^2 it is at most 0.375 m away when the actor is on its start (0.5 s).
-    doc = plan_to_dict(plan(parse_scene(_run_at_scene(3.0), source="run-at")))
+    doc = plan_to_dict(plan(parse_scene(run_at_scene(3.0), source="run-at")))
     assert not doc["metrics"]["certificate"]["ok"]
     assert doc["metrics"]["trajectory_sources"]["uncertified"] == 1
     (contact,) = plancheck.actor_contacts(doc)

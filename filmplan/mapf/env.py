@@ -743,19 +743,7 @@ class GraphEnvironment:
     ) -> None:
         n = len(neighbours)
         self._n = n
-        nbrs = [
-            tuple(self._vertex_index(w, f"neighbours[{v}]") for w in ws)
-            for v, ws in enumerate(neighbours)
-        ]
-        for v, ws in enumerate(nbrs):
-            for w in ws:
-                if w == v or v not in nbrs[w]:
-                    rule = (
-                        "a vertex is not its own neighbour (waits are implied)"
-                        if w == v
-                        else f"{w} lists no {v}: the graph must be undirected"
-                    )
-                    raise SceneError(f"neighbours[{v}]: {rule}")
+        nbrs = self._graph(neighbours)
         if usable is None:
             mask = np.ones(n, dtype=bool)
         else:
@@ -881,6 +869,25 @@ class GraphEnvironment:
             tuple(frozenset(x) for x in near) if any(near) else None,
             {e: frozenset(f) for e, f in sweeps.items()} if sweeps else None,
         )
+
+    # ------------------------------------------------------------------ input checks
+    def _graph(self, neighbours: Sequence[Sequence[int]]) -> Sequence[tuple[int, ...]]:
+        """``neighbours`` checked: integer vertices of the graph, none its own neighbour,
+        the lists symmetric (undirected)."""
+        nbrs = [
+            tuple(self._vertex_index(w, f"neighbours[{v}]") for w in ws)
+            for v, ws in enumerate(neighbours)
+        ]
+        for v, ws in enumerate(nbrs):
+            for w in ws:
+                if w == v or v not in nbrs[w]:
+                    rule = (
+                        "a vertex is not its own neighbour (waits are implied)"
+                        if w == v
+                        else f"{w} lists no {v}: the graph must be undirected"
+                    )
+                    raise SceneError(f"neighbours[{v}]: {rule}")
+        return nbrs
 
     # ------------------------------------------------------------------ input checks
     def _where(self, v: int) -> str:
@@ -1484,6 +1491,11 @@ class GridEnvironment(GraphEnvironment):
             blocked_edges=blocked_edges,
             first_moves=first_moves,
         )
+
+    def _graph(self, neighbours: Sequence[Sequence[int]]) -> Sequence[tuple[int, ...]]:
+        # The grid's own 4-neighbour lists: in range and symmetric by construction, so
+        # the general check (three times the environment's build time) is skipped.
+        return [tuple(ws) for ws in neighbours]
 
     def _where(self, v: int) -> str:
         return f" (cell {self._grid.cell(v)})"
