@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
+from mapf_oracles import claim_draw
 from mapf_oracles import joint_feasible as oracle_feasible
 from test_mapf_properties import KNOWN, brute_force_soc
 from test_mapf_properties import random_instance as moving_instance
@@ -24,7 +25,8 @@ from test_mapf_properties import random_instance as moving_instance
 from filmplan.grid import Grid
 from filmplan.mapf.cbs import solve_cbs
 from filmplan.mapf.env import GridEnvironment
-from filmplan.mapf.lacam import solve_lacam
+from filmplan.mapf.fallback import solve_with_fallback
+from filmplan.mapf.lacam import _luby, solve_lacam
 from filmplan.mapf.movingai import BENCHMARK_DIR, read_scenario
 from filmplan.mapf.pibt import PIBTStepper, distance_tables, solve_pibt
 from filmplan.mapf.validate import join_times, validate_paths
@@ -540,6 +542,74 @@ def test_lacam_is_complete_in_time_on_tiny_moving_worlds(seed):
     else:
         check_moving_solved(grid, env, r, bv, be)
         assert r.soc >= brute
+
+
+# ---------------------------------------------------------------- restarts
+def claims_env(seed: int, moving: bool) -> tuple[object, GridEnvironment]:
+    d = claim_draw(seed, moving)
+    assert d is not None
+    env = GridEnvironment(
+        d.grid,
+        d.starts,
+        d.goals,
+        blocked_vertices=d.blocked_vertices,
+        blocked_edges=d.blocked_edges,
+    )
+    return d, env
+
+
+def test_luby_sequence():
+    assert [_luby(i) for i in range(1, 16)] == [1, 1, 2, 1, 1, 2, 4, 1, 1, 2, 1, 1, 2, 4, 8]
+
+
+#: Draws of the long claims run (``claim_draw(seed, moving)``) on which LaCAM without
+#: restarts found nothing in 500,000 expansions. 7075: static, 5 agents on a 4 x 6 map
+#: that is nearly a tree; seeds 2 and 5 solve it in 31 and 19 expansions, six others
+#: need over 100,000 (heavy tails). 5665: 6 agents on 4 x 4, an actor walking through;
+#: the configurations reached as it leaves are sealed off from the goals until a
+#: restart goes back before it left (75,175 expansions with restarts).
+@pytest.mark.parametrize(
+    ("seed", "moving", "budget"), [(7075, False, 2_000), (5665, True, 100_000)]
+)
+def test_restarts_rescue_a_search_that_took_a_wrong_turn_early(seed, moving, budget):
+    d, env = claims_env(seed, moving)
+    r = solve_lacam(env, time_limit=None, node_limit=budget)
+    check_moving_solved(d.grid, env, r, d.blocked_vertices, d.blocked_edges)
+    cbs = solve_cbs(env, node_limit=200, time_limit=None)
+    assert cbs.status != "optimal" or r.soc >= cbs.soc
+    # The restarts are what solved it.
+    plain = solve_lacam(env, time_limit=None, node_limit=budget, restarts=False)
+    assert plain.status == "node_limit"
+
+
+def test_restarts_keep_lacam_star_optimal():
+    d, env = claims_env(5665, True)
+    star = solve_lacam(env, anytime=True, time_limit=None, node_limit=400_000)
+    cbs = solve_cbs(env, time_limit=None, node_limit=1_000)
+    assert star.status == cbs.status == "optimal" and star.soc == cbs.soc == 26
+
+
+def test_an_actor_sealing_agents_in_the_wrong_order_is_left_to_cbs():
+    # The claims run's draw 4473: an actor walks down a dead-end corridor and shuts the
+    # cycle behind it. LaCAM (see the module's notes) does not find the rare ordering
+    # that still reaches the goals; it must never call the draw infeasible, and the
+    # fallback chain, CBS first, solves it optimally.
+    d, env = claims_env(4473, True)
+    r = solve_lacam(env, time_limit=None, node_limit=LACAM_BUDGET)
+    assert r.status == "node_limit"
+    chain = solve_with_fallback(env, node_limit=200, time_limit=None)
+    assert chain.status == "optimal" and chain.solver == "cbs" and chain.soc == 29
+    assert (
+        validate_paths(
+            d.grid,
+            d.starts,
+            d.goals,
+            chain.paths,
+            blocked_vertices=d.blocked_vertices,
+            blocked_edges=d.blocked_edges,
+        )
+        == []
+    )
 
 
 # ---------------------------------------------------------------- LaCAM* (anytime)

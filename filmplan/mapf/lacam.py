@@ -39,12 +39,28 @@ vertex of its track at a step ``>= K``. Before ``K`` moves are not reversible, s
 configurations are linked one way only (both ways from ``K`` on, between nodes with the
 same done set).
 
+A depth-first search that takes a wrong turn early exhausts everything below it
+first, and how many expansions that costs is heavy-tailed over seeds (on a 4 x 6 map
+that is nearly a tree, 5 agents: 19 or 31 expansions for some seeds, over 100,000 for
+the others). So the search *restarts* on Luby's schedule when it stops finding new
+configurations: it goes on from a random node before the horizon (a choice no later
+move can undo), or from the roots in a static world, keeping everything explored.
+What restarts cannot fix: an actor that, before the horizon, walks down a dead-end
+corridor and closes a cycle behind it seals the agents in the corridor in the order
+they are in, and only a rare ordering (4 in 3,000 random joint walks on the claims
+run's draw 4473) can still reach the goals; PIBT's greedy steps never find it, and
+the search must exhaust each sealed ordering's configurations. CBS, which plans every
+agent in space-time, solves that draw at once; the fallback chain
+(:func:`filmplan.mapf.fallback.solve_with_fallback`) runs CBS first.
+
 References
 ----------
 Okumura, "LaCAM: Search-based algorithm for quick multi-agent pathfinding",
 AAAI 2023.
 Okumura, "Improving LaCAM for scalable eventually optimal multi-agent pathfinding",
 IJCAI 2023 (LaCAM*, and the swap operation of PIBT).
+Luby, Sinclair, Zuckerman, "Optimal speedup of Las Vegas algorithms", Information
+Processing Letters 47 (1993) 173-180 (the restart schedule).
 Okumura, Machida, Défago, Tamura, "Priority inheritance with backtracking for
 iterative multi-agent path finding", Artificial Intelligence 310 (2022) 103752.
 """
@@ -80,6 +96,19 @@ _CLOCK_EVERY = 64
 #: Most agents that may start on their goal track in LaCAM* (each may be declared done
 #: at the start or not: one root per subset).
 MAX_DONE_AT_START = 12
+
+
+#: Expansions between restarts, times the terms of Luby's sequence (see _Search.run).
+RESTART_UNIT = 64
+
+
+def _luby(i: int) -> int:
+    """The ``i``-th term (from 1) of Luby's sequence 1, 1, 2, 1, 1, 2, 4, 1, 1, 2, ..."""
+    while True:
+        k = i.bit_length()
+        if i == (1 << k) - 1:
+            return 1 << (k - 1)
+        i -= (1 << (k - 1)) - 1
 
 
 class _Low:
@@ -197,9 +226,11 @@ class _Search:
         stepper: PIBTStepper,
         anytime: bool,
         reinsert: bool = True,
+        restarts: bool = True,
     ):
         self.env, self.world, self.stepper, self.anytime = env, world, stepper, anytime
         self.reinsert = reinsert
+        self.restart_unit = RESTART_UNIT if restarts else 0
         self.n = len(world.starts)
         self.horizon = world.horizon
         #: Per agent, the vertex it must be on at step 1 (or None): kept at step 0.
@@ -217,6 +248,8 @@ class _Search:
         self.explored: dict[object, _High] = {}
         self.stack: list[_High] = []
         self.best: _High | None = None
+        #: Nodes before the horizon, in the order generated (restart targets).
+        self.before: list[_High] = []
 
     def follow_from(self, agent: int) -> int:
         cands = self.stepper.candidates
@@ -248,6 +281,8 @@ class _Search:
         new = _High(config, k, done, parent, prio, order, g, self.h(config, k, done))
         self.explored[self.key(config, k, done)] = new
         self.counts.generated += 1
+        if k < self.horizon:
+            self.before.append(new)
         return new
 
     def moves(self, agent: int, v: int, k: int) -> tuple[int, ...]:
@@ -423,11 +458,38 @@ class _Search:
                         self.stack.append(w)
 
     # ---------------------------------------------------------------- the loop
+    def restart(self, roots: list[_High]) -> None:
+        """Push a node to search from next: one drawn at random among those before the
+        horizon with constraints left (choices no later move can undo), else the
+        roots. Nothing explored is forgotten: only the order of the search changes."""
+        before = self.before
+        while before:
+            i = int(self.stepper.random() * len(before))
+            node = before[i]
+            if node.tree or node.later:
+                self.stack.append(node)
+                return
+            before[i] = before[-1]
+            before.pop()
+        self.stack.extend(roots)
+
     def run(self, roots: list[_High], node_limit: int | None, deadline: float | None) -> Status:
-        """Search until done or a limit; the status word."""
+        """Search until done or a limit; the status word.
+
+        When the expansions that reached no new configuration since the last restart
+        reach ``restart_unit`` times the next term of Luby's sequence, the search
+        restarts (:meth:`restart`); a search that keeps finding new configurations
+        never does. Luby's schedule is within a logarithmic factor of the best fixed
+        restart interval for any distribution of the expansions a search needs (see
+        the module's notes on why that distribution is heavy-tailed)."""
         self.stack.extend(roots)
         c = self.counts
+        term, wasted = 1, 0
         while self.stack:
+            if self.restart_unit and wasted >= self.restart_unit * _luby(term):
+                term += 1
+                wasted = 0
+                self.restart(roots)
             node = self.stack[-1]
             if self.best is not None and (not self.anytime or node.f >= self.best.g):
                 if not self.anytime:
@@ -445,7 +507,9 @@ class _Search:
                 and time.perf_counter() > deadline
             ):
                 return Status.TIME_LIMIT
+            expanded, generated = c.expanded, c.generated
             self.expand(node)
+            wasted += c.expanded > expanded and c.generated == generated
         if self.best is None:
             return Status.INFEASIBLE
         return Status.OPTIMAL if self.anytime else Status.SOLVED
@@ -507,6 +571,7 @@ def solve_lacam(
     refine: bool = True,
     swap: bool = True,
     reinsert: bool = True,
+    restarts: bool = True,
 ) -> MAPFResult:
     """Collision-free paths by LaCAM (or LaCAM*) with PIBT as configuration generator.
 
@@ -537,6 +602,11 @@ def solve_lacam(
     reinsert : bool
         Push a configuration reached again back on top of the stack (LaCAM*'s
         re-insertion); False is the original LaCAM, kept for measurements.
+    restarts : bool
+        Restart the depth-first search on Luby's schedule when it stops finding new
+        configurations (the explored table is kept, so completeness and the cost of
+        proving infeasibility are unchanged); False never does, kept for
+        measurements.
 
     Returns
     -------
@@ -645,7 +715,7 @@ def solve_lacam(
         return finish(
             Status.INFEASIBLE, None, f"agent {doomed[0]} cannot reach its goal even alone"
         )
-    search = _Search(env, world, stepper, anytime, reinsert)
+    search = _Search(env, world, stepper, anytime, reinsert, restarts)
     # Steer by the stepper's distances (they see obstacles that stay for good).
     priorities = initial_priorities(starts, stepper.dist, env.n_vertices)
     if search.is_goal(tuple(starts), 0):
