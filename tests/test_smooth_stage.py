@@ -323,11 +323,11 @@ def test_held_drones_are_fixed_first(monkeypatch):
     planned = []
     original = FlightStage._plan_one
 
-    def plan_one(self, d, *rest, **kw):
-        planned.append(d)
-        if d == 1:
-            return None, 0, []  # drone 1 cannot get a new flight: it holds its hover
-        return original(self, d, *rest, **kw)
+    def plan_one(self, h, drone, *rest, **kw):
+        planned.append(drone.index)
+        if drone.index == 1:
+            return None, []  # drone 1 cannot get a new flight: it holds its hover
+        return original(self, h, drone, *rest, **kw)
 
     monkeypatch.setattr(FlightStage, "_plan_one", plan_one)
     args = _field_args()
@@ -586,7 +586,7 @@ def test_a_drone_trapped_by_an_actor_is_rerouted_instead_of_run_over(monkeypatch
     assert "rerouted" not in m["trajectory_sources"]
     assert m["trajectory_sources"]["dash"] >= 1
     assert m["collisions"] == 0 and m["certificate"]["ok"]
-    monkeypatch.setattr(FlightStage, "_dash", lambda self, *a: (None, 0, []))
+    monkeypatch.setattr(FlightStage, "_dash", lambda self, *a: (None, []))
     m = plan(scene).metrics
     assert m["collisions"] > 0 and not m["certificate"]["ok"]
 
@@ -622,13 +622,13 @@ def test_a_drone_an_actor_is_about_to_reach_is_planned_first_or_gets_away(monkey
     assert m["trajectory_sources"]["dash"] >= 1
     # Without the dash it flies its clearest failed attempt instead.
     dash = FlightStage._dash
-    monkeypatch.setattr(FlightStage, "_dash", lambda self, *a: (None, 0, []))
+    monkeypatch.setattr(FlightStage, "_dash", lambda self, *a: (None, []))
     m = plan(scene).metrics
     assert m["collisions"] == 0 and m["certificate"]["ok"]
     assert m["trajectory_sources"]["escape"] >= 1
     # Without either, it is held at its start and run over.
     original = FlightStage._plan_one
-    monkeypatch.setattr(FlightStage, "_plan_one", lambda *a, **kw: original(*a, **kw)[:2] + ([],))
+    monkeypatch.setattr(FlightStage, "_plan_one", lambda *a, **kw: (original(*a, **kw)[0], []))
     m = plan(scene).metrics
     assert m["collisions"] > 0 and not m["certificate"]["ok"]
     # The dash alone gets it out.
@@ -668,7 +668,7 @@ def test_a_drone_an_actor_runs_at_dashes_out_of_its_way(monkeypatch):
     assert (fd["speed_violations"], fd["accel_violations"]) == (0, 0)
     # Without the dash it flies the safest failed attempt and is run over, though a
     # flight within its bounds could have got clear (plancheck: not unavoidable).
-    monkeypatch.setattr(FlightStage, "_dash", lambda self, *a: (None, 0, []))
+    monkeypatch.setattr(FlightStage, "_dash", lambda self, *a: (None, []))
     doc = plan_to_dict(plan(scene))
     contacts = plancheck.actor_contacts(doc)
     assert contacts and not any(c["unavoidable"] for c in contacts)
@@ -694,9 +694,9 @@ def test_an_urgent_drone_asks_for_the_evasive_route_first(monkeypatch):
     asked = []
     original = FlightStage._plan_one
 
-    def plan_one(self, d, t0, steps, ts, route, *rest, **kw):
-        asked.append((d, "evasive" if list(route) == evasive else "route"))
-        return original(self, d, t0, steps, ts, route, *rest, **kw)
+    def plan_one(self, h, drone, route, *rest, **kw):
+        asked.append((drone.index, "evasive" if list(route) == evasive else "route"))
+        return original(self, h, drone, route, *rest, **kw)
 
     monkeypatch.setattr(FlightStage, "_plan_one", plan_one)
     args = _field_args()

@@ -320,6 +320,77 @@ def dynamics_ok(
     )
 
 
+@dataclass(frozen=True, slots=True)
+class _Horizon:
+    """One window: its times and what the actors do in it."""
+
+    t0: float
+    t1: float
+    steps: int
+    #: ``(P, S)`` the QP's sample times [s].
+    ts: np.ndarray
+    #: ``(T,)`` the certification times [s].
+    tc: np.ndarray
+    actors_at: Callable[[np.ndarray], np.ndarray]
+    #: ``(n, P, S, 2)`` and ``(n, T, 2)`` actor positions at ``ts`` and ``tc`` [m].
+    actors_s: np.ndarray
+    actors_c: np.ndarray
+    #: ``(n, T, 3)`` time and position, what the certifier takes.
+    actors_cert: np.ndarray
+    actor_radii: np.ndarray
+
+    def cert_samples(self, spline: PiecewisePolynomial) -> np.ndarray:
+        """``(T, 4)`` time and position of ``spline`` at the certification times."""
+        return np.column_stack([self.tc, spline(self.tc)[:, :3]])
+
+    def xy(self, spline: PiecewisePolynomial) -> np.ndarray:
+        """``(P, S, 2)`` positions of ``spline`` at the QP's samples."""
+        return spline(self.ts.ravel())[:, :2].reshape(self.ts.shape + (2,))
+
+
+@dataclass(frozen=True, slots=True)
+class _Drone:
+    """What one drone starts from and films in a window."""
+
+    index: int
+    #: ``(3, 4)`` position, velocity and acceleration at the window's start.
+    state: np.ndarray
+    z_target: float
+    #: The actor it films (-1: the nearest), and from how far [m].
+    look_at: int
+    film_distance: float
+
+
+@dataclass(slots=True)
+class _Tally:
+    """What one window's solves cost: seconds per solver, QP statuses, QP solves."""
+
+    timing: dict[str, float] = field(default_factory=lambda: {"qp": 0.0, "refine": 0.0, "fcl": 0.0})
+    status: dict[str, int] = field(default_factory=dict)
+    solves: int = 0
+
+    def qp(self, res_status: str, seconds: float) -> None:
+        self.timing["qp"] += seconds
+        self.status[res_status] = self.status.get(res_status, 0) + 1
+        self.solves += 1
+
+
+#: An accepted flight with its certification samples and its QP-sample positions.
+_Accepted = tuple["Flight", np.ndarray, np.ndarray]
+
+
+def _accept(h: _Horizon, flight: Flight) -> _Accepted:
+    """``flight`` with what the drones after it are checked against and keep clear of."""
+    return flight, h.cert_samples(flight.spline), h.xy(flight.spline)
+
+
+def _stacked_xy(accepted: dict[int, _Accepted], ts: np.ndarray) -> np.ndarray:
+    """``(k, P, S, 2)``: the accepted drones' positions at the QP's samples."""
+    if not accepted:
+        return np.zeros((0,) + ts.shape + (2,))
+    return np.stack([accepted[j][2] for j in sorted(accepted)])
+
+
 @dataclass(slots=True)
 class FlightStage:
     """The continuous stage for one shot: its world, bounds and per-drone QP workspaces.
@@ -535,85 +606,49 @@ class FlightStage:
         m, dt = len(routes), self.dt
         t1 = t0 + steps * dt
         ts = t0 + dt * (np.arange(steps)[:, None] + sample_points(SAMPLES)[None, :])
-        actors_s = np.asarray(actors_at(ts))  # (n, P, S, 2)
         n_c = int(round((t1 - t0) / CERT_DT))
         tc = t0 + (t1 - t0) * np.arange(n_c + 1) / n_c
         actors_c = np.asarray(actors_at(tc))  # (n, T, 2)
-        actors_cert = np.concatenate(
-            [np.broadcast_to(tc[None, :, None], actors_c.shape[:2] + (1,)), actors_c], axis=2
+        h = _Horizon(
+            t0=t0,
+            t1=t1,
+            steps=steps,
+            ts=ts,
+            tc=tc,
+            actors_at=actors_at,
+            actors_s=np.asarray(actors_at(ts)),
+            actors_c=actors_c,
+            actors_cert=np.concatenate(
+                [np.broadcast_to(tc[None, :, None], actors_c.shape[:2] + (1,)), actors_c],
+                axis=2,
+            ),
+            actor_radii=actor_radii,
         )
-        margin = self.max_accel * CERT_DT**2 / 4.0
-        timing = {"qp": 0.0, "refine": 0.0, "fcl": 0.0}
-        status: dict[str, int] = {}
-        solves = 0
-
-        def cert_samples(spline: PiecewisePolynomial) -> np.ndarray:
-            return np.column_stack([tc, spline(tc)[:, :3]])
-
-        def accept(flight: Flight) -> tuple[Flight, np.ndarray, np.ndarray]:
-            """An accepted flight with its certification samples and its ``(P, S, 2)``
-            positions at the QP's samples (what the drones after it keep clear of)."""
-            xy = flight.spline(ts.ravel())[:, :2].reshape(ts.shape + (2,))
-            return flight, cert_samples(flight.spline), xy
-
-        def check(d: int, spline: PiecewisePolynomial, accepted: dict) -> Certificate:
-            """Whether (and by how much) drone ``d`` flying ``spline`` clears the world,
-            the actors and the accepted drones."""
-            c0 = time.perf_counter()
-            others = [accepted[j][1] for j in sorted(accepted) if j != d]
-            stack = np.stack([cert_samples(spline)] + others)
-            cert = certify(
-                self.world,
-                stack,
-                self.radius,
-                actors_cert,
-                actor_radii,
-                margin=margin,
-                focus=0,
-                planar=True,
-            )
-            timing["fcl"] += time.perf_counter() - c0
-            return cert
-
-        accepted: dict[int, tuple[Flight, np.ndarray, np.ndarray]] = {}
-
-        def others_xy() -> np.ndarray:
-            """``(k, P, S, 2)``: the accepted drones' positions at the QP's samples."""
-            if not accepted:
-                return np.zeros((0,) + ts.shape + (2,))
-            return np.stack([accepted[j][2] for j in sorted(accepted)])
-
+        tally = _Tally()
+        accepted: dict[int, _Accepted] = {}
         holds: set[int] = set()
         step_t = t0 + dt * np.arange(steps + 1)
         used_routes = [tuple(int(v) for v in r) for r in routes]
         queue = self._by_threat(states, tc, actors_c, actor_radii)
         while queue:
             d = queue.pop(0)
+            drone = _Drone(
+                d, states[d], float(z_target[d]), int(look_at[d]), float(film_distance[d])
+            )
             flight, route = None, routes[d]
             flyable: list[PiecewisePolynomial] = []
             if d not in holds:
-                rest = (
-                    states[d],
-                    float(z_target[d]),
-                    int(look_at[d]),
-                    float(film_distance[d]),
-                    actors_s,
-                    actor_radii,
-                    others_xy(),
-                    partial(check, d, accepted=accepted),
-                    timing,
-                    status,
-                )
+                others_xy = _stacked_xy(accepted, ts)
+                check = partial(self._check, h, d, among=accepted, tally=tally)
                 # A drone whose route an actor faster than it runs over right behind it
                 # tries the evasive route first: it leaves sooner.
                 fast = urgent is not None and bool(urgent[d])
                 order = ["evasive", "route"] if fast else ["route", "evasive"]
                 for way in order:
                     if way == "route":
-                        flight, used, more = self._plan_one(
-                            d, t0, steps, ts, routes[d], *rest, fast=fast
+                        flight, more = self._plan_one(
+                            h, drone, routes[d], others_xy, check, tally, fast=fast
                         )
-                        solves += used
                         flyable += more
                     elif reroute is not None:
                         occupied = self._occupied(
@@ -621,10 +656,9 @@ class FlightStage:
                         )
                         alt = reroute(d, occupied)
                         if alt is not None and tuple(alt) != tuple(routes[d]):
-                            flight, used, more = self._plan_one(
-                                d, t0, steps, ts, alt, *rest, fast=fast
+                            flight, more = self._plan_one(
+                                h, drone, alt, others_xy, check, tally, fast=fast
                             )
-                            solves += used
                             flyable += more
                             if flight is not None:
                                 flight, route = replace(flight, source="rerouted"), alt
@@ -636,7 +670,7 @@ class FlightStage:
                 spline = _tail(previous[d].spline, t0, t1)
                 ok = dynamics_ok(spline, self.max_speed, self.max_accel, self.altitude)
                 holds_only = {j: v for j, v in accepted.items() if j in holds}
-                cert = check(d, spline, holds_only) if ok else None
+                cert = self._check(h, d, spline, among=holds_only, tally=tally) if ok else None
                 flight = Flight(
                     spline=spline, source="held", certified=cert is not None and cert.ok
                 )
@@ -645,50 +679,73 @@ class FlightStage:
                     # else fly the safest flyable attempt, when it is safer than holding.
                     # Like the held flight they are checked against the held drones; the
                     # accepted ones are re-planned below.
-                    dash, used, more = self._dash(
-                        d,
-                        t0,
-                        steps,
-                        tc,
-                        states[d],
-                        int(look_at[d]),
-                        actors_at,
-                        actors_c,
-                        actor_radii,
+                    dash, more = self._dash(
+                        h,
+                        drone,
                         [accepted[j][0].spline for j in sorted(accepted)],
-                        partial(check, d, accepted=holds_only),
-                        timing,
-                        status,
+                        partial(self._check, h, d, among=holds_only, tally=tally),
+                        tally,
                     )
-                    solves += used
                     flyable += more
                     if dash is not None:
                         flight = dash
                         used_routes[d] = tuple(self._cells(dash.spline(step_t)[:, :2]))
                 if not flight.certified and flyable:
-                    runs = [(check(d, f, holds_only), f) for f in flyable]
+                    runs = [
+                        (self._check(h, d, f, among=holds_only, tally=tally), f) for f in flyable
+                    ]
                     run, best = max(runs, key=lambda cf: _safety(cf[0], self.radius))
                     if cert is None or _safety(run, self.radius) > _safety(cert, self.radius):
                         flight = Flight(spline=best, source="escape", certified=run.ok)
                 # Accepted drones that conflict with the held one are planned again.
-                accepted[d] = accept(flight)
+                accepted[d] = _accept(h, flight)
                 for j in sorted(accepted):
                     if j in holds:
                         continue
-                    if not check(j, accepted[j][0].spline, {d: accepted[d]}).ok:
+                    cert = self._check(
+                        h, j, accepted[j][0].spline, among={d: accepted[d]}, tally=tally
+                    )
+                    if not cert.ok:
                         del accepted[j]
                         queue.append(j)
             else:
-                accepted[d] = accept(flight)
+                accepted[d] = _accept(h, flight)
         flights = tuple(accepted[d][0] for d in range(m))
-        timing["total"] = time.perf_counter() - clock
+        tally.timing["total"] = time.perf_counter() - clock
         return Window(
             flights=flights,
-            timing=timing,
-            qp_solves=solves,
-            qp_status=status,
+            timing=tally.timing,
+            qp_solves=tally.solves,
+            qp_status=tally.status,
             routes=tuple(used_routes),
         )
+
+    def _check(
+        self,
+        h: _Horizon,
+        d: int,
+        spline: PiecewisePolynomial,
+        *,
+        among: dict[int, _Accepted],
+        tally: _Tally,
+    ) -> Certificate:
+        """Whether (and by how much) drone ``d`` flying ``spline`` clears the world,
+        the actors and the drones ``among`` (``d`` itself aside)."""
+        c0 = time.perf_counter()
+        others = [among[j][1] for j in sorted(among) if j != d]
+        stack = np.stack([h.cert_samples(spline)] + others)
+        cert = certify(
+            self.world,
+            stack,
+            self.radius,
+            h.actors_cert,
+            h.actor_radii,
+            margin=self.max_accel * CERT_DT**2 / 4.0,
+            focus=0,
+            planar=True,
+        )
+        tally.timing["fcl"] += time.perf_counter() - c0
+        return cert
 
     def _by_threat(
         self, states: np.ndarray, tc: np.ndarray, actors_c: np.ndarray, actor_radii: np.ndarray
@@ -722,31 +779,25 @@ class FlightStage:
 
     def _plan_one(
         self,
-        d: int,
-        t0: float,
-        steps: int,
-        ts: np.ndarray,
+        h: _Horizon,
+        drone: _Drone,
         route: Sequence[int],
-        state: np.ndarray,
-        z_target: float,
-        look_at: int,
-        film_distance: float,
-        actors_s: np.ndarray,
-        actor_radii: np.ndarray,
         others_xy: np.ndarray,
         check: Callable[[PiecewisePolynomial], Certificate],
-        timing: dict,
-        status: dict,
+        tally: _Tally,
         *,
         fast: bool = False,
-    ) -> tuple[Flight | None, int, list[PiecewisePolynomial]]:
+    ) -> tuple[Flight | None, list[PiecewisePolynomial]]:
         """The first of the attempts (module notes) that passes both checks, or None;
-        the QP solves made; and the attempts that passed the dynamics check but not the
-        certificate (with the flight that ignores the other drones), for an escape.
-        With ``fast`` (an urgent drone) ``qp`` and ``qp_scp`` are tried once more, before
-        the slower references, with the reference and its boxes at ``FAST`` shares of
-        the bounds."""
+        and the attempts that passed the dynamics check but not the certificate (with
+        the flight that ignores the other drones ``others_xy``), for an escape. With
+        ``fast`` (an urgent drone) ``qp`` and ``qp_scp`` are tried once more, before the
+        slower references, with the reference and its boxes at ``FAST`` shares of the
+        bounds."""
         grid, dt = self.grid, self.dt
+        t0, steps, ts, state = h.t0, h.steps, h.ts, drone.state
+        actors_s, actor_radii = h.actors_s, h.actor_radii
+        look_at, timing = drone.look_at, tally.timing
         step_t = t0 + dt * np.arange(steps + 1)
         pts = np.array([grid.center(int(v)) for v in route], dtype=float)
         if grid.vertex(*grid.cell_of(float(state[0, 0]), float(state[0, 1]))) == route[0]:
@@ -757,8 +808,7 @@ class FlightStage:
             # takes to fly there, and makes it up at the route's waits.
             pts = np.concatenate([state[None, 0, :2], pts])
             step_t = late_schedule(pts, t0, dt, grid.cell_size)
-        ws = self.workspaces.setdefault(d, TrackingWorkspace())
-        solves = 0
+        ws = self.workspaces.setdefault(drone.index, TrackingWorkspace())
         # (source, (speed share, accel share) of the reference); the usual one is
         # tracked with the route's schedule (LEAD), the others as they are.
         usual = (REF_SPEED, REF_ACCEL)
@@ -779,7 +829,7 @@ class FlightStage:
                 ref = np.concatenate(
                     [
                         track_xy,
-                        np.full(ts.shape + (1,), z_target),
+                        np.full(ts.shape + (1,), drone.z_target),
                         self._yaw(track_xy, state, look_at, actors_s)[..., None],
                     ],
                     axis=-1,
@@ -808,7 +858,7 @@ class FlightStage:
                     max_speed=self.max_speed * 0.99,
                     max_accel=self.max_accel * 0.99,
                     max_yaw_rate=self.max_yaw_rate,
-                    film=(look_at, film_distance) if look_at >= 0 else None,
+                    film=(look_at, drone.film_distance) if look_at >= 0 else None,
                     guess=last,
                     sep_margin=SEP_MARGIN,
                     near=NEAR,
@@ -821,8 +871,7 @@ class FlightStage:
                 if source == "qp_scp":
                     if last is None:
                         # Linearise at the flight that ignores the others instead.
-                        free = self._solve(t0, ref, lo, hi, state, None, ws, timing, status)
-                        solves += 1
+                        free = self._solve(t0, ref, lo, hi, state, None, ws, tally)
                         if free is None:
                             continue
                         last = free
@@ -832,8 +881,7 @@ class FlightStage:
                 hp = self._halfplanes(base, others_xy, actors_s, actor_radii)
                 if hp is None and source == "qp_scp":
                     continue  # the same problem as "qp"
-                spline = self._solve(t0, ref, lo, hi, state, hp, ws, timing, status)
-                solves += 1
+                spline = self._solve(t0, ref, lo, hi, state, hp, ws, tally)
                 if spline is not None:
                     last = spline
             if spline is None:
@@ -843,27 +891,19 @@ class FlightStage:
             if not check(spline).ok:
                 flyable.append(spline)
                 continue
-            return Flight(spline=spline, source=source), solves, []
-        return None, solves, flyable
+            return Flight(spline=spline, source=source), []
+        return None, flyable
 
     def _dash(
         self,
-        d: int,
-        t0: float,
-        steps: int,
-        tc: np.ndarray,
-        state: np.ndarray,
-        look_at: int,
-        actors_at: Callable[[np.ndarray], np.ndarray],
-        actors_c: np.ndarray,
-        actor_radii: np.ndarray,
+        h: _Horizon,
+        drone: _Drone,
         others: list[PiecewisePolynomial],
         check: Callable[[PiecewisePolynomial], Certificate],
-        timing: dict,
-        status: dict,
-    ) -> tuple[Flight | None, int, list[PiecewisePolynomial]]:
-        """A straight flight out of the actors' way (``dash``), or None; the QP solves
-        made; and the dashes that were flyable but failed their certificate.
+        tally: _Tally,
+    ) -> tuple[Flight | None, list[PiecewisePolynomial]]:
+        """A straight flight out of the actors' way (``dash``), or None; and the dashes
+        that were flyable but failed their certificate.
 
         In each of ``DASH_DIRECTIONS`` directions the reference runs from the drone's
         position to the border of a free box, or half-way: of the boxes grown (by up
@@ -883,6 +923,8 @@ class FlightStage:
         only then cleared the actor.
         """
         grid, split = self.grid, DASH_SPLIT
+        t0, steps, tc, state = h.t0, h.steps, h.tc, drone.state
+        actors_c, actor_radii = h.actors_c, h.actor_radii
         p0 = state[0, :2]
         own = grid.vertex(*grid.cell_of(float(p0[0]), float(p0[1])))
         i0, j0 = grid.cell(own)
@@ -925,7 +967,7 @@ class FlightStage:
                     best = (room(e, b), b)
             lanes.append(best)
         if all(lane is None for lane in lanes):
-            return None, 0, []  # the drone's centre is in a blocked cell: nothing to fly
+            return None, []  # the drone's centre is in a blocked cell: nothing to fly
         speed = DASH_SHARE * QP_SPEED * self.max_speed
         accel = DASH_SHARE * QP_ACCEL * self.max_accel
         need = np.asarray(actor_radii, dtype=float)[:, None] + self.radius + DASH_SLACK
@@ -957,14 +999,13 @@ class FlightStage:
                 picked.append((n, length))
         fine = self.dt / split
         ts = t0 + fine * (np.arange(steps * split)[:, None] + sample_points(SAMPLES)[None, :])
-        actors_s = np.asarray(actors_at(ts))
+        actors_s = np.asarray(h.actors_at(ts))
         others_xy = (
             np.stack([sp(ts.ravel())[:, :2].reshape(ts.shape + (2,)) for sp in others])
             if others
             else np.zeros((0,) + ts.shape + (2,))
         )
-        ws = self.dash_workspaces.setdefault(d, TrackingWorkspace())
-        solves = 0
+        ws = self.dash_workspaces.setdefault(drone.index, TrackingWorkspace())
         flyable: list[PiecewisePolynomial] = []
         for n, length in picked:
             lane = lanes[n]
@@ -976,39 +1017,31 @@ class FlightStage:
                 [
                     xy,
                     np.full(ts.shape + (1,), state[0, 2]),
-                    self._yaw(xy, state, look_at, actors_s)[..., None],
+                    self._yaw(xy, state, drone.look_at, actors_s)[..., None],
                 ],
                 axis=-1,
             )
             hp = self._halfplanes(xy, others_xy, actors_s[:0], actor_radii[:0])
-            c0 = time.perf_counter()
-            res = track_reference(
+            spline = self._solve(
                 t0,
-                fine,
                 ref,
                 box_lo,
                 box_hi,
                 state,
-                altitude=self.altitude,
-                max_speed=self.max_speed * QP_SPEED,
-                max_accel=self.max_accel * QP_ACCEL,
-                max_yaw_rate=self.max_yaw_rate,
-                halfplanes=hp,
+                hp,
+                ws,
+                tally,
+                dt=fine,
                 track_weight=DASH_TRACK_WEIGHT,
-                workspace=ws,
             )
-            timing["qp"] += time.perf_counter() - c0
-            status[res.status] = status.get(res.status, 0) + 1
-            solves += 1
-            spline = res.spline
             if spline is None:
                 continue
             if not dynamics_ok(spline, self.max_speed, self.max_accel, self.altitude):
                 continue
             if check(spline).ok:
-                return Flight(spline=spline, source="dash"), solves, flyable
+                return Flight(spline=spline, source="dash"), flyable
             flyable.append(spline)
-        return None, solves, flyable
+        return None, flyable
 
     def _solve(
         self,
@@ -1019,13 +1052,17 @@ class FlightStage:
         state: np.ndarray,
         hp: np.ndarray | None,
         ws: TrackingWorkspace,
-        timing: dict,
-        status: dict,
+        tally: _Tally,
+        *,
+        dt: float | None = None,
+        track_weight: float = TRACK_WEIGHT,
     ) -> PiecewisePolynomial | None:
+        """The QP's flight tracking ``ref`` on pieces ``dt`` long (the stage's step by
+        default) within the boxes ``lo``, ``hi`` and half-planes ``hp``, or None."""
         c0 = time.perf_counter()
         res = track_reference(
             t0,
-            self.dt,
+            self.dt if dt is None else dt,
             ref,
             lo,
             hi,
@@ -1035,11 +1072,10 @@ class FlightStage:
             max_accel=self.max_accel * QP_ACCEL,
             max_yaw_rate=self.max_yaw_rate,
             halfplanes=hp,
-            track_weight=TRACK_WEIGHT,
+            track_weight=track_weight,
             workspace=ws,
         )
-        timing["qp"] += time.perf_counter() - c0
-        status[res.status] = status.get(res.status, 0) + 1
+        tally.qp(res.status, time.perf_counter() - c0)
         return res.spline
 
     @staticmethod
