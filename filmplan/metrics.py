@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 from filmplan.grid import Grid, wrap_angle
-from filmplan.scene import Camera
+from filmplan.scene import FOV_TOLERANCE, Camera
 
 __all__ = ["coverage_mask", "path_length", "min_separation", "collision_times", "percentiles"]
 
@@ -47,7 +47,7 @@ def coverage_mask(grid: Grid, camera: Camera, drones: np.ndarray, actors: np.nda
             (~covered)
             & (dist >= camera.min_range)
             & (dist <= camera.max_range)
-            & (off <= half + 1e-9)
+            & (off <= half + FOV_TOLERANCE)
         )
         for a, k in zip(*np.nonzero(cand), strict=True):
             if grid.line_of_sight((d[k, 1], d[k, 2]), (actors[a, k, 1], actors[a, k, 2])):

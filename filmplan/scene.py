@@ -73,6 +73,11 @@ def _frozen(a: Any, dtype: Any = float) -> np.ndarray:
     return arr
 
 
+#: Rounding [rad] of the bearings allowed at the edge of a camera's field of view (the one
+#: tolerance of the coverage rule, for the metrics and the planner alike).
+FOV_TOLERANCE = 1e-9
+
+
 @dataclass(frozen=True, slots=True, kw_only=True)
 class Camera:
     """Camera model: horizontal field of view and horizontal range.

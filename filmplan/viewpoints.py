@@ -27,7 +27,7 @@ import numpy as np
 
 from filmplan.errors import SceneError
 from filmplan.grid import Grid, wrap_angle
-from filmplan.scene import Camera, Lattice, Scene
+from filmplan.scene import FOV_TOLERANCE, Camera, Lattice, Scene
 
 __all__ = [
     "ACTOR_MARGIN",
@@ -55,9 +55,6 @@ ACTOR_MARGIN = 0.1
 #: a few centimetres off the cell centre, as every dynamically feasible flight does.
 SIGHT_MARGIN = 0.2
 REJECT_REASONS = ("outside", "blocked", "altitude", "range", "actor", "occluded", "duplicate")
-# An actor exactly on the edge of the field of view counts as filmed; the tolerance [rad]
-# absorbs the rounding of atan2 so that edge is decided as in ``metrics``.
-_FOV_TOL = 1e-12
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -517,7 +514,7 @@ def _covers(
             continue
         if (
             b != own
-            and abs(wrap_angle(math.atan2(by - cy, bx - cx) - yaw)) > cam.half_fov + _FOV_TOL
+            and abs(wrap_angle(math.atan2(by - cy, bx - cx) - yaw)) > cam.half_fov + FOV_TOLERANCE
         ):
             continue
         if sight(v, b):
