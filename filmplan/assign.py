@@ -246,6 +246,71 @@ def _result(
 
 
 # --------------------------------------------------------------------------- ILP
+def _packing_rows(
+    vps: ViewpointSet, pairs: list[tuple[int, int]], settings: PlannerSettings
+) -> tuple[list[list[int]], int]:
+    """The ``<= 1`` rows of :func:`assign_ilp` over the pair variables: one viewpoint a
+    drone, one drone a cell, and the yaw-diversity cliques; and how many cliques."""
+    vp_list = vps.viewpoints
+    rows: list[list[int]] = []
+    by_drone: dict[int, list[int]] = {}
+    by_vertex: dict[int, list[int]] = {}
+    by_vp: dict[int, list[int]] = {}
+    for p, (d, i) in enumerate(pairs):
+        by_drone.setdefault(d, []).append(p)
+        by_vertex.setdefault(vp_list[i].vertex, []).append(p)
+        by_vp.setdefault(i, []).append(p)
+    rows.extend(ps for ps in by_drone.values() if len(ps) >= 2)
+
+    def several_drones(ps: list[int]) -> bool:
+        return len({pairs[p][0] for p in ps}) >= 2
+
+    rows.extend(ps for ps in by_vertex.values() if several_drones(ps))
+    sep = math.radians(settings.min_yaw_separation_deg)
+    n_cliques = 0
+    for a in range(vps.n_actors):
+        idx = [i for i, v in enumerate(vp_list) if v.actor == a and i in by_vp]
+        for clique in yaw_cliques([vp_list[i].bearing for i in idx], sep):
+            ps = [p for k in sorted(clique) for p in by_vp[idx[k]]]
+            if several_drones(ps):  # one drone alone: implied by its own row
+                rows.append(ps)
+                n_cliques += 1
+    return rows, n_cliques
+
+
+def _cover_matrix(
+    vps: ViewpointSet, pairs: list[tuple[int, int]], m: int
+) -> tuple[list[int], sp.csr_matrix, Callable[[Viewpoint], tuple[int, ...]]]:
+    """The actors :func:`assign_ilp` can cover, the ``(actors, pairs)`` 0/1 matrix of
+    which pair films which, and the rule: the actors a viewpoint counts as filming.
+
+    With a drone for every actor that can be filmed, each actor gets a camera of its own
+    (the paper's coverage(X) = n): framing a neighbour by chance does not count, since
+    it does not last as the actors part. With fewer drones, every actor inside a
+    viewpoint's field of view counts, so one drone may film several."""
+    vp_list = vps.viewpoints
+    targetable = {vp_list[i].actor for _, i in pairs}
+    own_only = m >= len(targetable)
+
+    def filmed(v: Viewpoint) -> tuple[int, ...]:
+        if not own_only:
+            return v.covers
+        # An actor no drone can take as its own target still counts when framed.
+        return tuple(a for a in v.covers if a == v.actor or a not in targetable)
+
+    cover_actors = sorted({a for _, i in pairs for a in filmed(vp_list[i])})
+    cover_row = {a: r for r, a in enumerate(cover_actors)}
+    b_rows, b_cols = [], []
+    for p, (_, i) in enumerate(pairs):
+        for a in filmed(vp_list[i]):
+            b_rows.append(cover_row[a])
+            b_cols.append(p)
+    b = sp.csr_matrix(
+        (np.ones(len(b_rows)), (b_rows, b_cols)), shape=(len(cover_actors), len(pairs))
+    )
+    return cover_actors, b, filmed
+
+
 def assign_ilp(
     vps: ViewpointSet,
     drone_dist: np.ndarray,
@@ -336,50 +401,8 @@ def assign_ilp(
 
     n_pairs = len(pairs)
     c = np.array(costs)
-    rows: list[list[int]] = []
-    by_drone: dict[int, list[int]] = {}
-    by_vertex: dict[int, list[int]] = {}
-    by_vp: dict[int, list[int]] = {}
-    for p, (d, i) in enumerate(pairs):
-        by_drone.setdefault(d, []).append(p)
-        by_vertex.setdefault(vp_list[i].vertex, []).append(p)
-        by_vp.setdefault(i, []).append(p)
-    rows.extend(ps for ps in by_drone.values() if len(ps) >= 2)
-
-    def several_drones(ps: list[int]) -> bool:
-        return len({pairs[p][0] for p in ps}) >= 2
-
-    rows.extend(ps for ps in by_vertex.values() if several_drones(ps))
-    sep = math.radians(settings.min_yaw_separation_deg)
-    n_cliques = 0
-    for a in range(vps.n_actors):
-        idx = [i for i, v in enumerate(vp_list) if v.actor == a and i in by_vp]
-        for clique in yaw_cliques([vp_list[i].bearing for i in idx], sep):
-            ps = [p for k in sorted(clique) for p in by_vp[idx[k]]]
-            if several_drones(ps):  # one drone alone: implied by its own row
-                rows.append(ps)
-                n_cliques += 1
-    # With a drone for every actor that can be filmed, each actor gets a camera of its own
-    # (the paper's coverage(X) = n): framing a neighbour by chance does not count, since
-    # it does not last as the actors part. With fewer drones, every actor inside a
-    # viewpoint's field of view counts, so one drone may film several.
-    targetable = {vp_list[i].actor for _, i in pairs}
-    own_only = m >= len(targetable)
-
-    def filmed(v: Viewpoint) -> tuple[int, ...]:
-        if not own_only:
-            return v.covers
-        # An actor no drone can take as its own target still counts when framed.
-        return tuple(a for a in v.covers if a == v.actor or a not in targetable)
-
-    cover_actors = sorted({a for _, i in pairs for a in filmed(vp_list[i])})
-    cover_row = {a: r for r, a in enumerate(cover_actors)}
-    b_rows, b_cols = [], []
-    for p, (_, i) in enumerate(pairs):
-        for a in filmed(vp_list[i]):
-            b_rows.append(cover_row[a])
-            b_cols.append(p)
-    b = sp.csr_matrix((np.ones(len(b_rows)), (b_rows, b_cols)), shape=(len(cover_actors), n_pairs))
+    rows, n_cliques = _packing_rows(vps, pairs, settings)
+    cover_actors, b, filmed = _cover_matrix(vps, pairs, m)
 
     max_cost = np.zeros(m)
     np.maximum.at(max_cost, [d for d, _ in pairs], c)
@@ -439,6 +462,7 @@ def assign_ilp(
         return float(w1 * len(covered) + sum(w2 - float(c[p]) for p in ps))
 
     if status == "user_limit":
+        sep = math.radians(settings.min_yaw_separation_deg)
         fallback = _greedy_pairs(pairs, c, vp_list, sep, filmed)
         if not has_solution or weighted(fallback) > weighted(picked):
             logger.warning(

@@ -894,38 +894,12 @@ class FlightStage:
             return Flight(spline=spline, source=source), []
         return None, flyable
 
-    def _dash(
-        self,
-        h: _Horizon,
-        drone: _Drone,
-        others: list[PiecewisePolynomial],
-        check: Callable[[PiecewisePolynomial], Certificate],
-        tally: _Tally,
-    ) -> tuple[Flight | None, list[PiecewisePolynomial]]:
-        """A straight flight out of the actors' way (``dash``), or None; and the dashes
-        that were flyable but failed their certificate.
-
-        In each of ``DASH_DIRECTIONS`` directions the reference runs from the drone's
-        position to the border of a free box, or half-way: of the boxes grown (by up
-        to ``DASH_GROW`` cells a side) from the drone's cell and a cell 1 to
-        ``DASH_GROW`` cells ahead, the one reaching furthest that way; one box for all
-        samples, so every chord stays in free space. It goes as fast as the QP's
-        bounds let a point go from rest to rest (``DASH_SHARE`` of them), level, then
-        holds still. A point flying it is scored by how long it stays ``DASH_SLACK``
-        clear of the actors' discs (the next re-plan can move it again), then by its
-        smallest clearance until then; the ranking, not half-planes, keeps a dash off
-        the actors (with this tracking weight, half-planes to an actor that close made
-        OSQP stall). The QP tracks the best reference of each of the ``DASH_TRIES``
-        best directions, with half-planes to the other drones, on pieces
-        ``DASH_SPLIT`` to a step and with ``DASH_TRACK_WEIGHT``: a drone at rest 2 m
-        ahead of an actor walking at it at 3.7 m/s fell 0.31 m behind its dash with
-        the stage's usual weight, 0.14 m with one piece a step, 0.03 m with both, and
-        only then cleared the actor.
-        """
-        grid, split = self.grid, DASH_SPLIT
-        t0, steps, tc, state = h.t0, h.steps, h.tc, drone.state
-        actors_c, actor_radii = h.actors_c, h.actor_radii
-        p0 = state[0, :2]
+    def _dash_lanes(
+        self, p0: np.ndarray
+    ) -> tuple[np.ndarray, list[tuple[float, tuple[np.ndarray, np.ndarray]] | None]]:
+        """The ``DASH_DIRECTIONS`` unit directions and, per direction, how far [m] and
+        in which free box a drone at ``p0`` can dash along it (None: no box)."""
+        grid = self.grid
         own = grid.vertex(*grid.cell_of(float(p0[0]), float(p0[1])))
         i0, j0 = grid.cell(own)
         angles = 2.0 * np.pi * np.arange(DASH_DIRECTIONS) / DASH_DIRECTIONS
@@ -966,6 +940,41 @@ class FlightStage:
                 if b is not None and (best is None or room(e, b) > best[0]):
                     best = (room(e, b), b)
             lanes.append(best)
+        return dirs, lanes
+
+    def _dash(
+        self,
+        h: _Horizon,
+        drone: _Drone,
+        others: list[PiecewisePolynomial],
+        check: Callable[[PiecewisePolynomial], Certificate],
+        tally: _Tally,
+    ) -> tuple[Flight | None, list[PiecewisePolynomial]]:
+        """A straight flight out of the actors' way (``dash``), or None; and the dashes
+        that were flyable but failed their certificate.
+
+        In each of ``DASH_DIRECTIONS`` directions the reference runs from the drone's
+        position to the border of a free box, or half-way: of the boxes grown (by up
+        to ``DASH_GROW`` cells a side) from the drone's cell and a cell 1 to
+        ``DASH_GROW`` cells ahead, the one reaching furthest that way; one box for all
+        samples, so every chord stays in free space. It goes as fast as the QP's
+        bounds let a point go from rest to rest (``DASH_SHARE`` of them), level, then
+        holds still. A point flying it is scored by how long it stays ``DASH_SLACK``
+        clear of the actors' discs (the next re-plan can move it again), then by its
+        smallest clearance until then; the ranking, not half-planes, keeps a dash off
+        the actors (with this tracking weight, half-planes to an actor that close made
+        OSQP stall). The QP tracks the best reference of each of the ``DASH_TRIES``
+        best directions, with half-planes to the other drones, on pieces
+        ``DASH_SPLIT`` to a step and with ``DASH_TRACK_WEIGHT``: a drone at rest 2 m
+        ahead of an actor walking at it at 3.7 m/s fell 0.31 m behind its dash with
+        the stage's usual weight, 0.14 m with one piece a step, 0.03 m with both, and
+        only then cleared the actor.
+        """
+        split = DASH_SPLIT
+        t0, steps, tc, state = h.t0, h.steps, h.tc, drone.state
+        actors_c, actor_radii = h.actors_c, h.actor_radii
+        p0 = state[0, :2]
+        dirs, lanes = self._dash_lanes(p0)
         if all(lane is None for lane in lanes):
             return None, []  # the drone's centre is in a blocked cell: nothing to fly
         speed = DASH_SHARE * QP_SPEED * self.max_speed
