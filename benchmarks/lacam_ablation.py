@@ -1,4 +1,4 @@
-"""LaCAM's two remedies switched off one at a time: PIBT's swap and LaCAM*'s re-insertion.
+"""LaCAM's remedies switched off one at a time: PIBT's swap, re-insertion, restarts.
 
 On the corridor instance of ``tests/test_mapf_lacam.py`` (``CORRIDOR_TOP``: an agent
 resting on its goal at the top of a one-cell corridor must make way) and on random
@@ -30,13 +30,14 @@ from test_mapf_lacam import CORRIDOR_TOP, CORRIDOR_TOP_AGENTS  # noqa: E402
 
 from filmplan.mapf.cbs import solve_cbs  # noqa: E402
 from filmplan.mapf.env import GridEnvironment  # noqa: E402
-from filmplan.mapf.lacam import solve_lacam  # noqa: E402
+from filmplan.mapf.lacam import LaCAMOptions, solve_lacam  # noqa: E402
 
 VARIANTS = {
-    "swap + re-insertion (default)": {"swap": True, "reinsert": True},
-    "no swap": {"swap": False, "reinsert": True},
-    "no re-insertion": {"swap": True, "reinsert": False},
-    "neither (original LaCAM)": {"swap": False, "reinsert": False},
+    "swap + re-insertion + restarts (default)": {},
+    "no restarts": {"restarts": False},
+    "no swap": {"swap": False},
+    "no re-insertion": {"reinsert": False},
+    "none (original LaCAM)": {"swap": False, "reinsert": False, "restarts": False},
 }
 
 
@@ -62,7 +63,13 @@ def main(argv: list[str] | None = None) -> int:
         runs = []
         for seed in range(5):
             t0 = time.perf_counter()
-            r = solve_lacam(corridor, seed=seed, node_limit=args.node_limit, time_limit=None, **kw)
+            r = solve_lacam(
+                corridor,
+                seed=seed,
+                node_limit=args.node_limit,
+                time_limit=None,
+                options=LaCAMOptions(**kw),
+            )
             runs.append((r, 1000 * (time.perf_counter() - t0)))
         ok = [r for r, _ in runs if r.status == "solved"]
         soc = f"{np.median([r.soc for r in ok]):.0f}" if ok else "-"
@@ -98,7 +105,10 @@ def main(argv: list[str] | None = None) -> int:
     ]
     for name, kw in VARIANTS.items():
         t0 = time.perf_counter()
-        results = [solve_lacam(e, node_limit=args.node_limit, time_limit=None, **kw) for e in envs]
+        results = [
+            solve_lacam(e, node_limit=args.node_limit, time_limit=None, options=LaCAMOptions(**kw))
+            for e in envs
+        ]
         seconds = time.perf_counter() - t0
         status = [r.status for r in results]
         missed = sum(

@@ -26,7 +26,7 @@ from filmplan.grid import Grid
 from filmplan.mapf.cbs import solve_cbs
 from filmplan.mapf.env import GridEnvironment
 from filmplan.mapf.fallback import solve_with_fallback
-from filmplan.mapf.lacam import _luby, solve_lacam
+from filmplan.mapf.lacam import LaCAMOptions, _luby, solve_lacam
 from filmplan.mapf.movingai import BENCHMARK_DIR, read_scenario
 from filmplan.mapf.pibt import PIBTStepper, distance_tables, solve_pibt
 from filmplan.mapf.validate import join_times, validate_paths
@@ -82,7 +82,7 @@ def test_tunnel_is_solved_and_valid():
 
 def test_tunnel_without_refinement_is_valid_too():
     grid, env = movingai_env("tunnel.map", "tunnel.scen", 4)
-    plain = solve_lacam(env, time_limit=None, refine=False)
+    plain = solve_lacam(env, time_limit=None, options=LaCAMOptions(refine=False))
     check_solved(grid, env, plain)
     assert plain.soc >= solve_lacam(env, time_limit=None).soc
 
@@ -122,7 +122,7 @@ def test_an_agent_resting_on_its_goal_makes_way_through_a_corridor():
         r = solve_lacam(env, time_limit=None, seed=seed)
         check_solved(CORRIDOR_TOP, env, r)
         assert r.soc >= 26 and r.stats.nodes_expanded < 300
-    plain = solve_lacam(env, time_limit=None, node_limit=20_000, swap=False)
+    plain = solve_lacam(env, time_limit=None, node_limit=20_000, options=LaCAMOptions(swap=False))
     assert plain.status == "node_limit"  # the defect, measured: the swap is what fixes it
 
 
@@ -578,7 +578,9 @@ def test_restarts_rescue_a_search_that_took_a_wrong_turn_early(seed, moving, bud
     cbs = solve_cbs(env, node_limit=200, time_limit=None)
     assert cbs.status != "optimal" or r.soc >= cbs.soc
     # The restarts are what solved it.
-    plain = solve_lacam(env, time_limit=None, node_limit=budget, restarts=False)
+    plain = solve_lacam(
+        env, time_limit=None, node_limit=budget, options=LaCAMOptions(restarts=False)
+    )
     assert plain.status == "node_limit"
 
 
@@ -639,7 +641,7 @@ def test_lacam_star_charges_an_agent_that_leaves_its_goal_for_the_whole_time():
 
 def test_lacam_star_stopped_by_its_budget_keeps_its_best_solution():
     env = GridEnvironment(CORRIDOR_TOP, *CORRIDOR_TOP_AGENTS)
-    first = solve_lacam(env, time_limit=None, refine=False)
+    first = solve_lacam(env, time_limit=None, options=LaCAMOptions(refine=False))
     r = solve_lacam(env, anytime=True, time_limit=None, node_limit=3_000)
     assert r.status == "solved" and 26 <= r.soc and r.lower_bound <= 26
     check_solved(CORRIDOR_TOP, env, r)

@@ -44,7 +44,7 @@ from filmplan.mapf.env import (
     path_conflicts,
 )
 from filmplan.mapf.fallback import solve_with_fallback
-from filmplan.mapf.lacam import solve_lacam
+from filmplan.mapf.lacam import LaCAMOptions, solve_lacam
 from filmplan.mapf.movingai import add_mapf_arguments, mapf_command, read_scenario, run_mapf
 from filmplan.mapf.pibt import solve_pibt
 from filmplan.mapf.prioritized import solve_prioritized
@@ -53,6 +53,7 @@ from filmplan.mapf.validate import join_times, validate_on, validate_paths
 __all__ = [
     "AgentPlan",
     "CBSOptions",
+    "LaCAMOptions",
     "Capability",
     "Conflict",
     "Constraint",

@@ -87,7 +87,7 @@ from filmplan.mapf.pibt import (
     update_priorities,
 )
 
-__all__ = ["solve_lacam"]
+__all__ = ["LaCAMOptions", "solve_lacam"]
 
 logger = logging.getLogger(__name__)
 
@@ -206,6 +206,35 @@ class _High:
         if self._at is None:
             self._at = {v: a for a, v in enumerate(self.config)}
         return self._at
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class LaCAMOptions:
+    """The parts of :func:`solve_lacam` that can be switched off, for measurements.
+
+    Attributes
+    ----------
+    refine : bool
+        LaCAM only: once the goal is reached, also take the cheapest path, by LaCAM*'s
+        edge cost (agents not resting on their goal track), through every
+        configuration step the search has seen, when its sum of join times is
+        smaller than the depth-first path's. The search itself is unchanged.
+    swap : bool
+        Let PIBT swap two agents in a corridor (LaCAM2's swap operation); False is
+        plain PIBT.
+    reinsert : bool
+        Push a configuration reached again back on top of the stack (LaCAM*'s
+        re-insertion); False is the original LaCAM.
+    restarts : bool
+        Restart the depth-first search on Luby's schedule when it stops finding new
+        configurations (the explored table is kept, so completeness and the cost of
+        proving infeasibility are unchanged); False never does.
+    """
+
+    refine: bool = True
+    swap: bool = True
+    reinsert: bool = True
+    restarts: bool = True
 
 
 @dataclass(slots=True)
@@ -568,10 +597,7 @@ def solve_lacam(
     node_limit: int | None = None,
     seed: int = 0,
     anytime: bool = False,
-    refine: bool = True,
-    swap: bool = True,
-    reinsert: bool = True,
-    restarts: bool = True,
+    options: LaCAMOptions = LaCAMOptions(),
 ) -> MAPFResult:
     """Collision-free paths by LaCAM (or LaCAM*) with PIBT as configuration generator.
 
@@ -591,22 +617,8 @@ def solve_lacam(
         False (LaCAM): stop at the first solution. True (LaCAM*): search on for
         cheaper ones until the search space (pruned by cost) is exhausted, then the
         answer is optimal in the sum of costs; a limit returns the best one found.
-    refine : bool
-        LaCAM only: once the goal is reached, also take the cheapest path, by LaCAM*'s
-        edge cost (agents not resting on their goal track), through every
-        configuration step the search has seen, when its sum of join times is
-        smaller than the depth-first path's. The search itself is unchanged.
-    swap : bool
-        Let PIBT swap two agents in a corridor (LaCAM2's swap operation); False is
-        plain PIBT, kept for measurements.
-    reinsert : bool
-        Push a configuration reached again back on top of the stack (LaCAM*'s
-        re-insertion); False is the original LaCAM, kept for measurements.
-    restarts : bool
-        Restart the depth-first search on Luby's schedule when it stops finding new
-        configurations (the explored table is kept, so completeness and the cost of
-        proving infeasibility are unchanged); False never does, kept for
-        measurements.
+    options : LaCAMOptions
+        What to switch off, for measurements (everything on by default).
 
     Returns
     -------
@@ -680,7 +692,7 @@ def solve_lacam(
             )
         assert search is not None
         paths, costs = paths_from_configs(_backtrack(best, None), world.tracks)
-        if refine and not anytime and best.parent is not None:
+        if options.refine and not anytime and best.parent is not None:
             root = _backtrack_root(best)
             parents = _shortest_tree(root, best, search.on_track)
             if parents is not None:
@@ -709,13 +721,13 @@ def solve_lacam(
     trapped = world.trapped()
     if trapped:
         return finish(Status.INFEASIBLE, None, trapped)
-    stepper = PIBTStepper(env, goals, dist, seed=seed, swap=swap)
+    stepper = PIBTStepper(env, goals, dist, seed=seed, swap=options.swap)
     doomed = [a for a in range(n) if starts[a] in stepper.dead(a, 0)]
     if doomed:
         return finish(
             Status.INFEASIBLE, None, f"agent {doomed[0]} cannot reach its goal even alone"
         )
-    search = _Search(env, world, stepper, anytime, reinsert, restarts)
+    search = _Search(env, world, stepper, anytime, options.reinsert, options.restarts)
     # Steer by the stepper's distances (they see obstacles that stay for good).
     priorities = initial_priorities(starts, stepper.dist, env.n_vertices)
     if search.is_goal(tuple(starts), 0):
