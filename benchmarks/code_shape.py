@@ -14,9 +14,9 @@ import ast
 from pathlib import Path
 
 
-def functions(root: Path) -> list[tuple[int, int, str]]:
-    """``(lines without the docstring, parameters without self/cls, where)`` of every
-    function under ``root``."""
+def functions(root: Path) -> list[tuple[int, int, str, int]]:
+    """``(lines without the docstring, parameters without self/cls, where, required
+    parameters: those without a default)`` of every function under ``root``."""
     rows = []
     for path in sorted(root.rglob("*.py")):
         tree = ast.parse(path.read_text())
@@ -32,9 +32,17 @@ def functions(root: Path) -> list[tuple[int, int, str]]:
             assert node.end_lineno is not None
             args = node.args
             names = [a.arg for a in (*args.posonlyargs, *args.args, *args.kwonlyargs)]
-            params = len(names) - (1 if names and names[0] in ("self", "cls") else 0)
+            bound = 1 if names and names[0] in ("self", "cls") else 0
+            params = len(names) - bound
+            positional = len(args.posonlyargs) + len(args.args)
+            required = (
+                positional
+                - len(args.defaults)
+                + sum(d is None for d in args.kw_defaults)
+                - bound
+            )
             where = f"{path.relative_to(root.parent)}:{node.lineno} {node.name}"
-            rows.append((node.end_lineno - start + 1, params, where))
+            rows.append((node.end_lineno - start + 1, params, where, required))
     return rows
 
 
@@ -48,12 +56,17 @@ def main(argv: list[str] | None = None) -> int:
     root = Path(args.root)
     rows = functions(root)
     print(f"| longest functions in {root.name}/ | lines | parameters |\n|---|---|---|")
-    for lines, params, where in sorted(rows, reverse=True)[: args.top]:
+    for lines, params, where, _ in sorted(rows, reverse=True)[: args.top]:
         print(f"| `{where}` | {lines} | {params} |")
     wide = sorted((r for r in rows if r[1] > 8), key=lambda r: -r[1])
     print(
-        f"\n{len(wide)} functions take more than 8 parameters:",
-        ", ".join(f"`{w.split()[-1]}` {p}" for _, p, w in wide),
+        f"\n{len(wide)} functions take more than 8 parameters (required ones in brackets):",
+        ", ".join(f"`{w.split()[-1]}` {p} ({q})" for _, p, w, q in wide),
+    )
+    need = [r for r in rows if r[3] > 8]
+    print(
+        f"\n{len(need)} functions require more than 8 parameters (none with a default):",
+        ", ".join(f"`{w.split()[-1]}` {q}" for _, _, w, q in need) or "none",
     )
     return 0
 

@@ -213,7 +213,14 @@ def start_can_escape(
                 return True
     return any(
         _escape_clear(
-            path, times, actor_xy, grown, to_start[first], grown[first], i_in, max_speed, max_accel
+            path,
+            times,
+            actor_xy,
+            grown,
+            to_start[first],
+            grown[first],
+            i_in,
+            (max_speed, max_accel),
         )
         for path in _grid_escapes(grid, xy, drone_radius)
     )
@@ -263,14 +270,15 @@ def _escape_clear(
     to_start: np.ndarray,
     threat: float,
     i_in: int,
-    max_speed: float,
-    max_accel: float,
+    bounds: tuple[float, float],
 ) -> bool:
     """Whether flying the polyline ``corners`` (from the start) leg by leg, each from rest
-    to rest (:func:`rest_to_rest`), starting at 0 or as late as still ending by the
+    to rest (:func:`rest_to_rest`) within ``bounds`` (speed [m/s], acceleration
+    [m/s^2]), starting at 0 or as late as still ending by the
     threat's entry ``times[i_in]``, then holding still, keeps out of every actor's grown
     disc (radii ``grown``) until the threatening actor (grown radius ``threat``, its
     distances to the start ``to_start``) is out of reach of the held spot."""
+    max_speed, max_accel = bounds
     legs = np.diff(corners, axis=0)
     lengths = np.linalg.norm(legs, axis=1)
     took = np.array([_move_time(float(n), max_speed, max_accel) if n > 0 else 0.0 for n in lengths])

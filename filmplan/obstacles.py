@@ -24,7 +24,11 @@ import numpy as np
 from filmplan.grid import Grid
 from filmplan.scene import Actor
 
-__all__ = ["actor_blocks"]
+__all__ = ["Blocks", "actor_blocks"]
+
+#: Per step, the vertices and the moves the actors block (what
+#: :class:`~filmplan.mapf.GridEnvironment` takes as ``blocked_vertices``, ``blocked_edges``).
+Blocks = tuple[tuple[frozenset[int], ...], tuple[frozenset[tuple[int, int]], ...]]
 
 
 def actor_blocks(
@@ -36,7 +40,7 @@ def actor_blocks(
     drone_radius: float,
     passable: np.ndarray,
     substeps: int = 16,
-) -> tuple[tuple[frozenset[int], ...], tuple[frozenset[tuple[int, int]], ...]]:
+) -> Blocks:
     """Space-time blocks caused by actors over ``steps`` steps from ``t0``.
 
     Parameters

@@ -37,9 +37,9 @@ from filmplan.mapf import (
     solve_prioritized,
     solve_with_fallback,
 )
-from filmplan.obstacles import actor_blocks
+from filmplan.obstacles import Blocks, actor_blocks
 from filmplan.scene import Actor, PlannerSettings, Scene
-from filmplan.smooth import Flight, FlightStage, hover
+from filmplan.smooth import Aims, Flight, FlightStage, hover
 from filmplan.smooth.stage import BOX_MARGIN, BRAKE, border_cells, stopping_point
 from filmplan.spline import PiecewisePolynomial
 from filmplan.viewpoints import ViewpointSet, make_viewpoints, ring_viewpoints, viewpoint_tracks
@@ -292,8 +292,7 @@ def evasive_route(
     passable: np.ndarray,
     starts: Sequence[int],
     goals: Sequence[Sequence[int]],
-    blocked_vertices: tuple[frozenset[int], ...],
-    blocked_edges: tuple[frozenset[tuple[int, int]], ...],
+    blocked: Blocks,
     steps: int,
     d: int,
     occupied: Sequence[frozenset[int]],
@@ -312,7 +311,9 @@ def evasive_route(
     accepted (``occupied[k]``, step ``k``) blocked too, and the drone's committed
     first move ``firsts[d]`` (see :func:`_start_cells`) kept.
 
-    ``starts``, ``goals``, ``passable`` and ``firsts`` must be the ones the re-plan's
+    ``blocked`` holds the actors' blocked vertices and moves per step, as the
+    environment takes them. ``starts``, ``goals``, ``passable`` and ``firsts`` must be
+    the ones the re-plan's
     :class:`~filmplan.mapf.GridEnvironment` was built from (so drone ``d``'s alone make
     a valid one); the widened blocks only forbid more cells. An invalid environment is
     then a defect, and its error is not caught.
@@ -323,6 +324,7 @@ def evasive_route(
         ``steps + 1`` vertices from ``start``; None if the search cannot keep the drone
         safe (its start run over, or no way past the actors and the accepted drones).
     """
+    blocked_vertices, blocked_edges = blocked
     start, n = starts[d], len(blocked_vertices)
 
     def at(k: int) -> frozenset[int]:
@@ -464,7 +466,7 @@ class _Routes:
     cur: list[int]
     firsts: list[int | None] | None
     goals: list[tuple[int, ...]]
-    blocked: tuple[tuple[frozenset[int], ...], tuple[frozenset[tuple[int, int]], ...]]
+    blocked: Blocks
     demoted: int
 
 
@@ -601,7 +603,7 @@ class _Loop:
         firsts: list[int | None] | None,
         late: list[int],
         dist: np.ndarray,
-        blocked: tuple[tuple[frozenset[int], ...], tuple[frozenset[tuple[int, int]], ...]],
+        blocked: Blocks,
     ) -> _Routes:
         """Goal tracks from the assignment, then collision-free routes (committed first
         moves kept, else from the late starts)."""
@@ -693,9 +695,7 @@ class _Loop:
             paths,
             states,
             self.flights,
-            z_target,
-            look,
-            film,
+            Aims(z_target, look, film),
             actors_at,
             np.array([a.radius for a in actors]),
             reroute=partial(
@@ -704,8 +704,7 @@ class _Loop:
                 self.passable,
                 routed.cur,
                 routed.goals,
-                routed.blocked[0],
-                routed.blocked[1],
+                routed.blocked,
                 H,
                 firsts=routed.firsts,
             ),

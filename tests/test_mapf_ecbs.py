@@ -8,6 +8,7 @@ from hypothesis import strategies as st
 from test_mapf_properties import KNOWN, brute_force_soc, random_instance
 
 from filmplan.grid import Grid
+from filmplan.mapf.astar import SearchInputs
 from filmplan.mapf.cbs import solve_cbs
 from filmplan.mapf.ecbs import solve_ecbs, solve_eecbs
 from filmplan.mapf.env import Conflict, GridEnvironment
@@ -86,10 +87,9 @@ def test_focal_search_bounds_its_cost():
             n_vertices=1,
             moves=[(0,)],
             heuristic=[[0]],
-            track=[0],
-            horizon=1,
-            vertex_forbidden=set(),
-            edge_forbidden=set(),
+            inputs=SearchInputs(
+                track=(0,), horizon=1, vertex_forbidden=set(), edge_forbidden=set(), min_join=0
+            ),
             w=0.5,
         )
 

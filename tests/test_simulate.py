@@ -78,7 +78,7 @@ def test_evasive_route_keeps_dodge_steps_away_from_the_actors_and_the_accepted()
     blocked = tuple(frozenset({actor[k]}) if k in actor else frozenset() for k in range(9))
     edges = tuple(frozenset() for _ in range(9))
     occupied = [frozenset({6}) for _ in range(9)]  # an accepted drone parked on 6
-    route = evasive_route(g, passable, [3], [[3] * 9], blocked, edges, 8, 0, occupied)
+    route = evasive_route(g, passable, [3], [[3] * 9], (blocked, edges), 8, 0, occupied)
     assert route is not None and route[0] == 3 and len(route) == 9
     for k in range(1, 9):
         near = {actor[j] for j in range(k - DODGE_STEPS, k + DODGE_STEPS + 1) if j in actor}
@@ -88,11 +88,11 @@ def test_evasive_route_keeps_dodge_steps_away_from_the_actors_and_the_accepted()
     assert 10 in route and route[-1] == 3
     # Nowhere to go (pocket blocked too, actor everywhere): no evasive route.
     passable[10] = False
-    assert evasive_route(g, passable, [3], [[3] * 9], blocked, edges, 8, 0, occupied) is None
+    assert evasive_route(g, passable, [3], [[3] * 9], (blocked, edges), 8, 0, occupied) is None
     # Inputs the re-plan's own search could not have been built from are a defect, not
     # "no route": the environment's error surfaces.
     with pytest.raises(SceneError, match="blocked or not passable"):
-        evasive_route(g, passable, [10], [[3] * 9], blocked, edges, 8, 0, occupied)
+        evasive_route(g, passable, [10], [[3] * 9], (blocked, edges), 8, 0, occupied)
 
 
 def test_start_cells_commit_a_drone_that_cannot_stop_to_the_cell_it_flies_into():

@@ -11,7 +11,7 @@ import pytest
 from filmplan.collision import ObstacleWorld
 from filmplan.errors import FilmplanError, SceneError
 from filmplan.grid import Grid
-from filmplan.smooth import Flight, FlightStage, hover, safe_boxes, smooth_route
+from filmplan.smooth import Aims, Flight, FlightStage, hover, safe_boxes, smooth_route
 from filmplan.smooth.corridors import NoFreeBox, free_box
 from filmplan.smooth.stage import SAMPLES
 from filmplan.smooth.track import sample_points
@@ -188,9 +188,7 @@ def test_offline_smoothing_is_the_loops_first_attempt():
         [route],
         state,
         [Flight(spline=hover(0.0, float(steps), state[0, 0]), source="start")],
-        np.array([3.0]),
-        np.array([-1]),
-        np.array([math.nan]),
+        Aims(np.array([3.0]), np.array([-1]), np.array([math.nan])),
         lambda times: np.zeros((0,) + np.shape(times) + (2,)),
         np.zeros(0),
     )

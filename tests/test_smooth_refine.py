@@ -12,19 +12,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from filmplan.smooth.refine import refine
-from filmplan.smooth.track import sample_points, track_reference
+from filmplan.smooth.refine import Clearance, refine
+from filmplan.smooth.track import FlightBounds, sample_points, track_reference
 
 P, S, DT, T0 = 8, 3, 0.5, 0.0
 RADIUS, MARGIN = 0.25, 0.05
 NEED = 2 * RADIUS + MARGIN  # centre distance the separation asks for [m]
 OTHER = np.array([3.0, 1.55])
+BOUNDS = FlightBounds(altitude=(2.0, 6.0), max_speed=2.0, max_accel=3.0, max_yaw_rate=3.0)
 KW = dict(
-    radius=RADIUS,
-    altitude=(2.0, 6.0),
-    max_speed=2.0,
-    max_accel=3.0,
-    max_yaw_rate=3.0,
+    bounds=BOUNDS,
     sep_margin=MARGIN,
     near=1.0,
     track_weight=2000.0,
@@ -49,10 +46,13 @@ def _case():
 
 def _others():
     return dict(
-        others_xy=np.broadcast_to(OTHER, (1, P, S, 2)).copy(),
-        other_radii=np.array([RADIUS]),
-        actors_xy=np.zeros((0, P, S, 2)),
-        actor_radii=np.zeros(0),
+        clear=Clearance(
+            others_xy=np.broadcast_to(OTHER, (1, P, S, 2)).copy(),
+            other_radii=np.array([RADIUS]),
+            actors_xy=np.zeros((0, P, S, 2)),
+            actor_radii=np.zeros(0),
+            radius=RADIUS,
+        )
     )
 
 
@@ -72,7 +72,7 @@ def test_linearised_half_planes_are_conservative_here():
     hp[..., 0, 0] = np.where(near, n[..., 0], 0.0)
     hp[..., 0, 1] = np.where(near, n[..., 1], 0.0)
     hp[..., 0, 2] = np.where(near, np.einsum("psc,c->ps", n, OTHER) + NEED, 0.0)
-    kw = {k: KW[k] for k in ("altitude", "max_speed", "max_accel", "max_yaw_rate", "track_weight")}
+    kw = {k: KW[k] for k in ("bounds", "track_weight")}
     res = track_reference(T0, DT, ref, lo, hi, start, halfplanes=hp, **kw)
     assert res.spline is None and "infeasible" in res.status
 
@@ -99,9 +99,9 @@ def test_refinement_constraints_hold_at_the_samples(refined):
     ts = _times().ravel()
     p, v, a = (sp.derivative(m)(ts) for m in range(3))
     tol = 1e-6
-    assert np.linalg.norm(v[:, :3], axis=1).max() <= KW["max_speed"] + tol
-    assert np.linalg.norm(a[:, :3], axis=1).max() <= KW["max_accel"] + tol
-    assert np.abs(v[:, 3]).max() <= KW["max_yaw_rate"] + tol
+    assert np.linalg.norm(v[:, :3], axis=1).max() <= BOUNDS.max_speed + tol
+    assert np.linalg.norm(a[:, :3], axis=1).max() <= BOUNDS.max_accel + tol
+    assert np.abs(v[:, 3]).max() <= BOUNDS.max_yaw_rate + tol
     assert np.all((p[:, 2] >= 2.0 - tol) & (p[:, 2] <= 6.0 + tol))
     flat_lo, flat_hi = lo.reshape(-1, 2), hi.reshape(-1, 2)
     assert np.all((p[:, :2] >= flat_lo - tol) & (p[:, :2] <= flat_hi + tol))
@@ -115,10 +115,13 @@ def test_refinement_ends_at_rest(refined):
 def test_refinement_without_others_tracks_the_reference():
     ref, lo, hi, start = _case()
     none = dict(
-        others_xy=np.zeros((0, P, S, 2)),
-        other_radii=np.zeros(0),
-        actors_xy=np.zeros((0, P, S, 2)),
-        actor_radii=np.zeros(0),
+        clear=Clearance(
+            others_xy=np.zeros((0, P, S, 2)),
+            other_radii=np.zeros(0),
+            actors_xy=np.zeros((0, P, S, 2)),
+            actor_radii=np.zeros(0),
+            radius=RADIUS,
+        )
     )
     sp = refine(T0, DT, ref, lo, hi, start, **none, **KW)
     assert sp is not None

@@ -22,7 +22,7 @@ from filmplan.collision import ObstacleWorld, certify
 from filmplan.grid import Grid
 from filmplan.scene import load_scene, parse_scene
 from filmplan.simulate import run_online
-from filmplan.smooth import CERT_DT, Flight, FlightStage, dynamics_ok, hover
+from filmplan.smooth import CERT_DT, Aims, Flight, FlightStage, dynamics_ok, hover
 from filmplan.smooth.corridors import NoFreeBox
 from filmplan.smooth.retime import retime
 from filmplan.smooth.stage import CORNER_DEVIATION, REF_ACCEL, REF_SPEED, SAMPLES
@@ -304,17 +304,15 @@ def _field_args(steps: int = 8):
     def actors_at(t):
         return np.broadcast_to(far[:, None], (1,) + np.shape(t) + (2,)).copy()
 
-    return (
-        0.0,
-        steps,
-        routes,
-        states,
-        previous,
-        np.array([3.0, 3.0]),
-        np.array([-1, -1]),
-        np.array([math.nan, math.nan]),
-        actors_at,
-        np.array([0.3]),
+    return dict(
+        t0=0.0,
+        steps=steps,
+        routes=routes,
+        states=states,
+        previous=previous,
+        aims=Aims(np.array([3.0, 3.0]), np.array([-1, -1]), np.array([math.nan, math.nan])),
+        actors_at=actors_at,
+        actor_radii=np.array([0.3]),
     )
 
 
@@ -331,7 +329,7 @@ def test_held_drones_are_fixed_first(monkeypatch):
 
     monkeypatch.setattr(FlightStage, "_plan_one", plan_one)
     args = _field_args()
-    win = stage.window(*args)
+    win = stage.window(**args)
     f0, f1 = win.flights
     assert f1.source == "held" and f1.certified
     # Drone 0 was planned first (ignoring drone 1, so through its cell), then again
@@ -347,12 +345,12 @@ def test_without_the_hold_drone_zero_flies_through(monkeypatch):
     # The control case: planned alone, drone 0's flight does pass drone 1's cell, so the
     # test above does exercise the re-plan.
     stage = _field_stage()
-    args = list(_field_args())
-    args[2] = args[2][:1]
-    args[3] = args[3][:1]
-    args[4] = args[4][:1]
-    args[5:8] = [a[:1] for a in args[5:8]]
-    win = stage.window(*args)
+    args = _field_args()
+    for key in ("routes", "states", "previous"):
+        args[key] = args[key][:1]
+    aims = args["aims"]
+    args["aims"] = Aims(aims.z_target[:1], aims.look_at[:1], aims.film_distance[:1])
+    win = stage.window(**args)
     (f0,) = win.flights
     assert f0.source != "held"
     t = np.linspace(0.0, 4.0, 401)
@@ -704,12 +702,12 @@ def test_an_urgent_drone_asks_for_the_evasive_route_first(monkeypatch):
     def reroute(d, occupied):
         return evasive if d == 0 else None
 
-    win = _field_stage().window(*args, reroute=reroute, urgent=[True, False])
+    win = _field_stage().window(**args, reroute=reroute, urgent=[True, False])
     # Drone 0 flies its evasive route, found first; drone 1 its CBS route, as always.
     assert asked == [(0, "evasive"), (1, "route")]
     assert win.flights[0].source == "rerouted" and tuple(win.routes[0]) == tuple(evasive)
     asked.clear()
-    win = _field_stage().window(*args, reroute=reroute)
+    win = _field_stage().window(**args, reroute=reroute)
     # Not urgent: its CBS route first, and as it passes, never the evasive one.
     assert asked[:2] == [(0, "route"), (1, "route")] and (0, "evasive") not in asked
     assert win.flights[0].source != "rerouted"
@@ -726,7 +724,7 @@ def test_an_urgent_drone_tries_a_reference_at_the_full_bounds_before_slower_ones
     monkeypatch.setattr(stage_mod, "retime", retime)
     # No QP solves: every attempt of both drones is made, and both are held.
     monkeypatch.setattr(FlightStage, "_solve", lambda self, *a: None)
-    win = _field_stage().window(*_field_args(), urgent=[True, False])
+    win = _field_stage().window(**_field_args(), urgent=[True, False])
     assert [f.source for f in win.flights] == ["held", "held"]
     usual = (stage_mod.REF_SPEED, stage_mod.REF_ACCEL)
     slower = [(round(f * stage_mod.REF_SPEED, 6), stage_mod.REF_ACCEL) for f in stage_mod.STRETCH]

@@ -18,6 +18,7 @@ from scipy.interpolate import BSpline
 
 from filmplan.smooth.track import (
     VERTICAL,
+    FlightBounds,
     TrackingWorkspace,
     bspline_matrix,
     control_to_spline,
@@ -53,8 +54,10 @@ def _at_rest(x, y, z, yaw=0.0) -> np.ndarray:
 
 
 def _solve(ref, lo, hi, start, **kw):
-    args = {**BOUNDS, **kw}
-    return track_reference(T0, DT, ref, lo, hi, start, **args)
+    """``track_reference`` with ``BOUNDS``, any of whose fields ``kw`` may replace."""
+    fields = {k: kw.pop(k) for k in list(kw) if k in BOUNDS}
+    bounds = FlightBounds(**{**BOUNDS, **fields})
+    return track_reference(T0, DT, ref, lo, hi, start, bounds=bounds, **kw)
 
 
 def _dense(spline, n: int = 1201) -> np.ndarray:

@@ -43,7 +43,15 @@ from enum import StrEnum
 
 from filmplan.grid import UNREACHABLE
 
-__all__ = ["AgentPlan", "PlanStatus", "space_time_astar", "track_goals", "vertex_key", "edge_key"]
+__all__ = [
+    "AgentPlan",
+    "PlanStatus",
+    "SearchInputs",
+    "space_time_astar",
+    "track_goals",
+    "vertex_key",
+    "edge_key",
+]
 
 #: Multiplier that orders the pair (time, conflicts) of a state as one int.
 _CONFLICT_SPAN = 1 << 24
@@ -153,6 +161,30 @@ def _latest_busy(vertex_forbidden: AbstractSet[int], n: int) -> dict[int, int]:
         if busy.get(v, -1) < k:
             busy[v] = k
     return busy
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class SearchInputs:
+    """What one single-agent search may do
+    (:meth:`~filmplan.mapf.env.GraphEnvironment.search_inputs`).
+
+    Attributes
+    ----------
+    track : tuple of int or None
+        The goal track searched for (None: any vertex the agent can keep forever).
+    horizon : int
+        The static horizon ``S`` [steps]: layer ``S`` stands for every later step.
+    vertex_forbidden, edge_forbidden : set of int
+        Encoded forbidden vertices ``k * n + v`` and moves ``(k * n + u) * n + v``.
+    min_join : int
+        Earliest step the search may join its track at [steps].
+    """
+
+    track: tuple[int, ...] | None
+    horizon: int
+    vertex_forbidden: AbstractSet[int]
+    edge_forbidden: AbstractSet[int]
+    min_join: int
 
 
 def space_time_astar(

@@ -58,7 +58,7 @@ from filmplan.mapf.env import (
     conflict_order,
     require,
 )
-from filmplan.mapf.heuristics import HEURISTICS, INFEASIBLE, min_vertex_cover, pair_delta
+from filmplan.mapf.heuristics import HEURISTICS, INFEASIBLE, PairSide, min_vertex_cover, pair_delta
 from filmplan.mapf.mdd import MDD, mdds_dependent
 from filmplan.mapf.reasoning import target_split
 
@@ -476,14 +476,8 @@ class _CBS:
         if w and self.opts.heuristic == "wdg":
             delta, calls, low = pair_delta(
                 self.env,
-                a,
-                b,
-                node.constraints_of(a),
-                node.constraints_of(b),
-                node.paths[a],
-                node.paths[b],
-                node.costs[a],
-                node.costs[b],
+                PairSide(a, node.constraints_of(a), node.paths[a], node.costs[a]),
+                PairSide(b, node.constraints_of(b), node.paths[b], node.costs[b]),
                 node_budget=self.opts.wdg_node_budget,
                 deadline=self.deadline,
             )

@@ -28,7 +28,7 @@ import numpy as np
 
 from filmplan.errors import SceneError
 from filmplan.grid import UNREACHABLE, Grid, bfs
-from filmplan.mapf.astar import AgentPlan, space_time_astar
+from filmplan.mapf.astar import AgentPlan, SearchInputs, space_time_astar
 from filmplan.mapf.mdd import MDD, build_mdd
 
 __all__ = [
@@ -222,29 +222,6 @@ class SearchStats:
             low_level_expansions=sum(r.low_level_expansions for r in rows),
             runtime_s=sum(r.runtime_s for r in rows),
         )
-
-
-@dataclass(frozen=True, slots=True, kw_only=True)
-class SearchInputs:
-    """What one single-agent search may do (:meth:`GraphEnvironment.search_inputs`).
-
-    Attributes
-    ----------
-    track : tuple of int or None
-        The goal track searched for (None: any vertex the agent can keep forever).
-    horizon : int
-        The static horizon ``S`` [steps]: layer ``S`` stands for every later step.
-    vertex_forbidden, edge_forbidden : set of int
-        Encoded forbidden vertices ``k * n + v`` and moves ``(k * n + u) * n + v``.
-    min_join : int
-        Earliest step the search may join its track at [steps].
-    """
-
-    track: tuple[int, ...] | None
-    horizon: int
-    vertex_forbidden: AbstractSet[int]
-    edge_forbidden: AbstractSet[int]
-    min_join: int
 
 
 class Status(StrEnum):
@@ -1090,18 +1067,12 @@ class GraphEnvironment:
         every CBS node); see :mod:`filmplan.mapf.mdd`. Respects moving obstacles and
         the goal track.
         """
-        inputs = self.search_inputs(agent, constraints)
-        if inputs.track is None:  # pragma: no cover - mode "goal" always has a track
-            raise ValueError("no goal track")
         return build_mdd(
             start=self._starts[agent],
             n_vertices=self._n,
             moves=self._moves,
             heuristic=self.heuristic_rows(agent, "goal"),
-            track=inputs.track,
-            horizon=inputs.horizon,
-            vertex_forbidden=inputs.vertex_forbidden,
-            edge_forbidden=inputs.edge_forbidden,
+            inputs=self.search_inputs(agent, constraints),
             cost=cost,
         )
 

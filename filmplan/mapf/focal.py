@@ -35,7 +35,7 @@ from collections.abc import Set as AbstractSet
 from dataclasses import dataclass
 
 from filmplan.grid import UNREACHABLE
-from filmplan.mapf.astar import PlanStatus, track_goals
+from filmplan.mapf.astar import PlanStatus, SearchInputs, track_goals
 from filmplan.mapf.env import Conflict, Constraint, Environment, track_join_time
 
 __all__ = ["FocalPlan", "Occupancy", "focal_plan", "focal_search"]
@@ -258,10 +258,7 @@ def focal_plan(
         n_vertices=env.n_vertices,
         moves=env.moves,
         heuristic=env.heuristic_rows(agent),
-        track=inputs.track,
-        horizon=inputs.horizon,
-        vertex_forbidden=inputs.vertex_forbidden,
-        edge_forbidden=inputs.edge_forbidden,
+        inputs=inputs,
         w=w,
         occupancy=occupancy,
         agent=agent,
@@ -275,10 +272,7 @@ def focal_search(
     n_vertices: int,
     moves: Sequence[Sequence[int]],
     heuristic: Sequence[Sequence[int]],
-    track: Sequence[int],
-    horizon: int,
-    vertex_forbidden: AbstractSet[int],
-    edge_forbidden: AbstractSet[int],
+    inputs: SearchInputs,
     w: float,
     occupancy: Occupancy | None = None,
     agent: int = 0,
@@ -293,13 +287,16 @@ def focal_search(
 
     Parameters
     ----------
-    start, n_vertices, moves, heuristic, track, horizon, vertex_forbidden, edge_forbidden
-        As for :func:`~filmplan.mapf.astar.space_time_astar` (``track`` required).
+    start, n_vertices, moves, heuristic
+        As for :func:`~filmplan.mapf.astar.space_time_astar`.
+    inputs : SearchInputs
+        The goal track (required), horizon and forbidden vertices and moves
+        (``min_join`` is not used).
     w : float
         Suboptimality factor, ``>= 1``.
     occupancy : Occupancy, optional
         The other agents' paths (``agent``'s own bit is ignored). Its horizon must be
-        below ``horizon``.
+        below ``inputs.horizon``.
     agent : int
         The agent searched for, to skip its own entries in ``occupancy``.
     deadline : float, optional
@@ -313,18 +310,22 @@ def focal_search(
     --------
     >>> moves = [(0, 1), (1, 0, 2), (2, 1)]
     >>> p = focal_search(start=0, n_vertices=3, moves=moves, heuristic=[[2, 1, 0]],
-    ...     track=[2], horizon=2, vertex_forbidden={1 * 3 + 1}, edge_forbidden=set(), w=1.0)
+    ...     inputs=SearchInputs(track=(2,), horizon=2, vertex_forbidden={1 * 3 + 1},
+    ...                         edge_forbidden=set(), min_join=0), w=1.0)
     >>> p.path, p.cost, p.lower_bound
     ((0, 0, 1, 2), 3, 3)
     """
+    track = inputs.track
+    if track is None:
+        raise ValueError("focal search needs a goal track")
     n = n_vertices
-    S = horizon
+    S = inputs.horizon
     if S <= len(track) - 1:
         raise ValueError(f"horizon {S} must exceed the goal track end {len(track) - 1}")
     if not w >= 1.0:
         raise ValueError(f"w must be >= 1, got {w}")
-    vforb = vertex_forbidden
-    eforb = edge_forbidden
+    vforb = inputs.vertex_forbidden
+    eforb = inputs.edge_forbidden
     use_eforb = bool(eforb)
     rows = list(heuristic[: S + 1])
     rows.extend([heuristic[-1]] * (S + 1 - len(rows)))

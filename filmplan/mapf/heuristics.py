@@ -28,11 +28,12 @@ from __future__ import annotations
 import heapq
 import time
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 
 from filmplan.mapf.astar import PlanStatus
 from filmplan.mapf.env import Constraint, Environment
 
-__all__ = ["HEURISTICS", "min_vertex_cover", "pair_delta"]
+__all__ = ["HEURISTICS", "PairSide", "min_vertex_cover", "pair_delta"]
 
 #: Names accepted by ``CBSOptions(heuristic=...)``.
 HEURISTICS = ("none", "cg", "dg", "wdg")
@@ -131,21 +132,26 @@ def _matching_upper(comp: list[int], adj: dict[int, dict[int, int]]) -> int:
     return sum(max(adj[v].values()) for v in comp) + 1
 
 
+@dataclass(frozen=True, slots=True)
+class PairSide:
+    """One agent of a pair: its constraints, and its optimal path and cost under them."""
+
+    agent: int
+    constraints: Sequence[Constraint]
+    path: tuple[int, ...]
+    cost: int
+
+
 def pair_delta(
     env: Environment,
-    a: int,
-    b: int,
-    cons_a: Sequence[Constraint],
-    cons_b: Sequence[Constraint],
-    path_a: tuple[int, ...],
-    path_b: tuple[int, ...],
-    cost_a: int,
-    cost_b: int,
+    first: PairSide,
+    second: PairSide,
     *,
     node_budget: int,
     deadline: float | None,
 ) -> tuple[int, int, int]:
-    """How much the pair ``a, b`` must rise over ``cost_a + cost_b`` to stop conflicting.
+    """How much the pair ``first, second`` must rise over their costs' sum to stop
+    conflicting.
 
     A two-agent CBS (earliest conflict first) from the given optimal single-agent paths,
     with at most ``node_budget`` expansions; other agents are ignored, so the answer is
@@ -158,6 +164,8 @@ def pair_delta(
         (lowest open cost minus ``cost_a + cost_b``); :data:`INFEASIBLE` when the pair
         has no joint solution under these constraints at all.
     """
+    a, cons_a, path_a, cost_a = first.agent, first.constraints, first.path, first.cost
+    b, cons_b, path_b, cost_b = second.agent, second.constraints, second.path, second.cost
     base = cost_a + cost_b
     n = env.n_agents
     calls = low = 0

@@ -29,11 +29,10 @@ conflicts from MDDs, CBSH2-RTC).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from collections.abc import Set as AbstractSet
 from dataclasses import dataclass
 
 from filmplan.grid import UNREACHABLE
-from filmplan.mapf.astar import track_goals
+from filmplan.mapf.astar import SearchInputs, track_goals
 
 __all__ = ["MDD", "build_mdd", "mdds_dependent"]
 
@@ -75,10 +74,7 @@ def build_mdd(
     n_vertices: int,
     moves: Sequence[Sequence[int]],
     heuristic: Sequence[Sequence[int]],
-    track: Sequence[int],
-    horizon: int,
-    vertex_forbidden: AbstractSet[int],
-    edge_forbidden: AbstractSet[int],
+    inputs: SearchInputs,
     cost: int,
 ) -> MDD:
     """The MDD of join time ``cost`` (inputs encoded as for
@@ -90,10 +86,15 @@ def build_mdd(
 
     >>> moves = [(0, 1, 2), (1, 0, 3), (2, 0, 3), (3, 1, 2)]
     >>> m = build_mdd(start=0, n_vertices=4, moves=moves, heuristic=[[2, 1, 1, 0]],
-    ...     track=[3], horizon=1, vertex_forbidden=set(), edge_forbidden=set(), cost=2)
+    ...     inputs=SearchInputs(track=(3,), horizon=1, vertex_forbidden=set(),
+    ...                         edge_forbidden=set(), min_join=0), cost=2)
     >>> [sorted(level) for level in m.levels]
     [[0], [1, 2], [3]]
     """
+    track, horizon = inputs.track, inputs.horizon
+    vertex_forbidden, edge_forbidden = inputs.vertex_forbidden, inputs.edge_forbidden
+    if track is None:
+        raise ValueError("an MDD needs a goal track")
     n = n_vertices
     S = horizon
     tr = tuple(track)

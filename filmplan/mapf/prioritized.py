@@ -152,12 +152,9 @@ def solve_prioritized(
                         {},
                         status,
                         lower_bound,
-                        (a,),
-                        (),
-                        calls,
-                        low,
-                        t0,
+                        _stats(calls, low, t0),
                         f"agent {a}: {why} after the agents before it",
+                        failed=(a,),
                     )
                 newly_failed.append(a)
                 continue
@@ -192,12 +189,10 @@ def solve_prioritized(
         costs,
         status,
         lower_bound,
-        tuple(sorted(demoted)),
-        tuple(sorted(unsafe)),
-        calls,
-        low,
-        t0,
+        _stats(calls, low, t0),
         message,
+        failed=tuple(sorted(demoted)),
+        unsafe=tuple(sorted(unsafe)),
     )
 
 
@@ -216,27 +211,30 @@ def _hold(
     return None, calls, expanded
 
 
-def _result(
-    env: Environment,
-    paths: dict[int, tuple[int, ...]],
-    costs: dict[int, int | None],
-    status: Status,
-    lower_bound: int | None,
-    failed: tuple[int, ...],
-    unsafe: tuple[int, ...],
-    calls: int,
-    low: int,
-    t0: float,
-    message: str,
-) -> MAPFResult:
-    n = env.n_agents
-    stats = SearchStats(
+def _stats(calls: int, low: int, t0: float) -> SearchStats:
+    """Prioritized planning's counts: every single-agent search is a node."""
+    return SearchStats(
         nodes_expanded=calls,
         nodes_generated=calls,
         low_level_calls=calls,
         low_level_expansions=low,
         runtime_s=time.perf_counter() - t0,
     )
+
+
+def _result(
+    env: Environment,
+    paths: dict[int, tuple[int, ...]],
+    costs: dict[int, int | None],
+    status: Status,
+    lower_bound: int | None,
+    stats: SearchStats,
+    message: str,
+    *,
+    failed: tuple[int, ...] = (),
+    unsafe: tuple[int, ...] = (),
+) -> MAPFResult:
+    n = env.n_agents
     if not paths:
         return MAPFResult.without_paths(
             status=status,

@@ -30,7 +30,7 @@ from filmplan.smooth.stage import (
     FlightStage,
     dynamics_ok,
 )
-from filmplan.smooth.track import TrackingWorkspace, sample_points, track_reference
+from filmplan.smooth.track import FlightBounds, TrackingWorkspace, sample_points, track_reference
 from filmplan.spline import PiecewisePolynomial
 
 __all__ = ["SmoothResult", "smooth_route"]
@@ -235,10 +235,9 @@ def smooth_route(
         lo,
         hi,
         state,
-        altitude=(lo_z, hi_z),
-        max_speed=max_speed * QP_SPEED,
-        max_accel=max_accel * QP_ACCEL,
-        max_yaw_rate=stage.max_yaw_rate,
+        bounds=FlightBounds((lo_z, hi_z), max_speed, max_accel, stage.max_yaw_rate).scaled(
+            QP_SPEED, QP_ACCEL
+        ),
         track_weight=float(track_weight),
         workspace=ws,
     )

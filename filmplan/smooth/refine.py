@@ -26,12 +26,14 @@ optimal control", Math. Programming Computation 11, 2019.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from filmplan.errors import BackendError
 from filmplan.smooth.track import (
+    FlightBounds,
     control_to_spline,
     end_basis,
     jerk_matrix,
@@ -40,7 +42,7 @@ from filmplan.smooth.track import (
 )
 from filmplan.spline import PiecewisePolynomial
 
-__all__ = ["refine"]
+__all__ = ["Clearance", "refine"]
 
 #: Weights of the filming costs [1/(m^2 s)] relative to the tracking term.
 DISTANCE_WEIGHT, AXIS_WEIGHT = 50.0, 50.0
@@ -52,6 +54,31 @@ MAX_ITER = 200
 _SOLVERS: dict[tuple, tuple[Any, int]] = {}
 
 
+@dataclass(frozen=True, slots=True)
+class Clearance:
+    """What a refined flight keeps clear of: the other drones' and the actors' discs.
+
+    Attributes
+    ----------
+    others_xy : numpy.ndarray
+        ``(k, P, S, 2)`` positions of the drones to keep clear of [m].
+    other_radii : numpy.ndarray
+        ``(k,)`` their radii [m].
+    actors_xy : numpy.ndarray
+        ``(n, P, S, 2)`` actor positions [m].
+    actor_radii : numpy.ndarray
+        ``(n,)`` [m].
+    radius : float
+        This drone's radius [m].
+    """
+
+    others_xy: np.ndarray
+    other_radii: np.ndarray
+    actors_xy: np.ndarray
+    actor_radii: np.ndarray
+    radius: float
+
+
 def refine(
     t0: float,
     dt: float,
@@ -60,15 +87,8 @@ def refine(
     box_hi: np.ndarray,
     start: np.ndarray,
     *,
-    others_xy: np.ndarray,
-    other_radii: np.ndarray,
-    actors_xy: np.ndarray,
-    actor_radii: np.ndarray,
-    radius: float,
-    altitude: tuple[float, float],
-    max_speed: float,
-    max_accel: float,
-    max_yaw_rate: float,
+    clear: Clearance,
+    bounds: FlightBounds,
     film: tuple[int, float] | None = None,
     guess: PiecewisePolynomial | None = None,
     sep_margin: float = 0.05,
@@ -88,20 +108,10 @@ def refine(
         ``(P, S, 2)`` corridor bounds per sample [m].
     start : numpy.ndarray
         ``(3, 4)`` position, velocity and acceleration at ``t0``.
-    others_xy : numpy.ndarray
-        ``(k, P, S, 2)`` positions of the drones to keep clear of [m].
-    other_radii : numpy.ndarray
-        ``(k,)`` their radii [m].
-    actors_xy : numpy.ndarray
-        ``(n, P, S, 2)`` actor positions [m].
-    actor_radii : numpy.ndarray
-        ``(n,)`` [m].
-    radius : float
-        This drone's radius [m].
-    altitude : (float, float)
-        Altitude band [m].
-    max_speed, max_accel, max_yaw_rate : float
-        Bounds [m/s], [m/s^2], [rad/s].
+    clear : Clearance
+        The other drones' and the actors' discs, and this drone's radius.
+    bounds : FlightBounds
+        Altitude band and the bounds on speed, acceleration and yaw rate.
     film : (int, float), optional
         Index of the filmed actor and the viewpoint's horizontal distance [m].
     guess : PiecewisePolynomial, optional
@@ -119,6 +129,8 @@ def refine(
     -------
     PiecewisePolynomial or None
     """
+    actors_xy, radius = clear.actors_xy, clear.radius
+    altitude, max_yaw_rate = bounds.altitude, bounds.max_yaw_rate
     pieces, samples = reference.shape[:2]
     n_ctrl = pieces + degree
     slots = SLOTS
@@ -132,7 +144,7 @@ def refine(
     # Separation: per sample the `slots` nearest others (drones, actors) whose surface
     # comes within `near` of the reference; unused slots get an always-true bound.
     xy, need = [], []
-    for group, radii in ((others_xy, other_radii), (actors_xy, actor_radii)):
+    for group, radii in ((clear.others_xy, clear.other_radii), (actors_xy, clear.actor_radii)):
         for j in range(len(group)):
             xy.append(group[j].reshape(-1, 2))
             need.append(np.full(PS, radius + float(radii[j]) + sep_margin))
@@ -176,8 +188,8 @@ def refine(
             box_hi[..., 0].ravel(),
             box_hi[..., 1].ravel(),
             np.full(PS, altitude[1]),
-            np.full(PS, max_speed**2),
-            np.full(PS, max_accel**2),
+            np.full(PS, bounds.max_speed**2),
+            np.full(PS, bounds.max_accel**2),
             np.full(PS, max_yaw_rate),
             np.full(slots * PS, np.inf),
         ]

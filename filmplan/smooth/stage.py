@@ -83,12 +83,19 @@ from filmplan.collision import Certificate, ObstacleWorld, certify
 from filmplan.grid import Grid
 from filmplan.smooth.corridors import NoFreeBox, free_box
 from filmplan.smooth.retime import retime
-from filmplan.smooth.track import VERTICAL, TrackingWorkspace, sample_points, track_reference
+from filmplan.smooth.track import (
+    VERTICAL,
+    FlightBounds,
+    TrackingWorkspace,
+    sample_points,
+    track_reference,
+)
 from filmplan.spline import PiecewisePolynomial
 
 __all__ = [
     "CERT_DT",
     "FAST",
+    "Aims",
     "Flight",
     "FlightStage",
     "Window",
@@ -321,6 +328,26 @@ def dynamics_ok(
 
 
 @dataclass(frozen=True, slots=True)
+class Aims:
+    """What each drone flies at and films in a window (``(m,)`` arrays).
+
+    Attributes
+    ----------
+    z_target : numpy.ndarray
+        Altitude to fly at [m].
+    look_at : numpy.ndarray
+        The actor each drone films (-1: the nearest).
+    film_distance : numpy.ndarray
+        Horizontal distance of the drone's viewpoint from its actor [m] (the
+        refinement's filming objective; unused without an actor).
+    """
+
+    z_target: np.ndarray
+    look_at: np.ndarray
+    film_distance: np.ndarray
+
+
+@dataclass(frozen=True, slots=True)
 class _Horizon:
     """One window: its times and what the actors do in it."""
 
@@ -428,6 +455,11 @@ class FlightStage:
     _boxes: dict[frozenset[int], tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
 
     # ----------------------------------------------------------------- geometry
+    @property
+    def bounds(self) -> FlightBounds:
+        """The drones' altitude band and dynamic bounds."""
+        return FlightBounds(self.altitude, self.max_speed, self.max_accel, self.max_yaw_rate)
+
     def _box(self, cells: frozenset[int]) -> tuple[np.ndarray, np.ndarray]:
         """The corridor box of ``cells`` (cached); raises :class:`NoFreeBox` when their
         bounding box is not free."""
@@ -555,9 +587,7 @@ class FlightStage:
         routes: Sequence[Sequence[int]],
         states: np.ndarray,
         previous: Sequence[Flight],
-        z_target: np.ndarray,
-        look_at: np.ndarray,
-        film_distance: np.ndarray,
+        aims: Aims,
         actors_at: Callable[[np.ndarray], np.ndarray],
         actor_radii: np.ndarray,
         reroute: Callable[[int, list[frozenset[int]]], Sequence[int] | None] | None = None,
@@ -577,13 +607,8 @@ class FlightStage:
             ``(m, 3, 4)`` position, velocity and acceleration (x, y, z, yaw) at ``t0``.
         previous : sequence of Flight
             The flights being flown (the fallback).
-        z_target : numpy.ndarray
-            ``(m,)`` altitude to fly at [m].
-        look_at : numpy.ndarray
-            ``(m,)`` the actor each drone films (-1: the nearest).
-        film_distance : numpy.ndarray
-            ``(m,)`` horizontal distance of the drone's viewpoint from its actor [m]
-            (the refinement's filming objective; unused without an actor).
+        aims : Aims
+            Each drone's altitude and the actor it films, from how far.
         actors_at : callable
             ``times -> (n, ..., 2)`` actor positions [m].
         actor_radii : numpy.ndarray
@@ -633,7 +658,11 @@ class FlightStage:
         while queue:
             d = queue.pop(0)
             drone = _Drone(
-                d, states[d], float(z_target[d]), int(look_at[d]), float(film_distance[d])
+                d,
+                states[d],
+                float(aims.z_target[d]),
+                int(aims.look_at[d]),
+                float(aims.film_distance[d]),
             )
             flight, route = None, routes[d]
             flyable: list[PiecewisePolynomial] = []
@@ -839,7 +868,7 @@ class FlightStage:
             if source == "qp":
                 last = None  # qp_scp linearises at the flight of its own reference
             if source == "refined":
-                from filmplan.smooth.refine import refine
+                from filmplan.smooth.refine import Clearance, refine
 
                 c0 = time.perf_counter()
                 spline = refine(
@@ -849,15 +878,14 @@ class FlightStage:
                     lo,
                     hi,
                     state,
-                    others_xy=others_xy,
-                    other_radii=np.full(len(others_xy), self.radius),
-                    actors_xy=actors_s,
-                    actor_radii=actor_radii,
-                    radius=self.radius,
-                    altitude=self.altitude,
-                    max_speed=self.max_speed * 0.99,
-                    max_accel=self.max_accel * 0.99,
-                    max_yaw_rate=self.max_yaw_rate,
+                    clear=Clearance(
+                        others_xy,
+                        np.full(len(others_xy), self.radius),
+                        actors_s,
+                        actor_radii,
+                        self.radius,
+                    ),
+                    bounds=self.bounds.scaled(0.99, 0.99),
                     film=(look_at, drone.film_distance) if look_at >= 0 else None,
                     guess=last,
                     sep_margin=SEP_MARGIN,
@@ -1076,10 +1104,7 @@ class FlightStage:
             lo,
             hi,
             state,
-            altitude=self.altitude,
-            max_speed=self.max_speed * QP_SPEED,
-            max_accel=self.max_accel * QP_ACCEL,
-            max_yaw_rate=self.max_yaw_rate,
+            bounds=self.bounds.scaled(QP_SPEED, QP_ACCEL),
             halfplanes=hp,
             track_weight=track_weight,
             workspace=ws,

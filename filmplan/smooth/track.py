@@ -48,6 +48,7 @@ from filmplan.spline import PiecewisePolynomial
 
 __all__ = [
     "VERTICAL",
+    "FlightBounds",
     "TrackingResult",
     "TrackingWorkspace",
     "control_to_spline",
@@ -167,6 +168,23 @@ def jerk_matrix(pieces: int, degree: int, dt: float) -> np.ndarray:
     for p in range(pieces):
         J[p : p + degree + 1, p : p + degree + 1] += per_piece
     return J
+
+
+@dataclass(frozen=True, slots=True)
+class FlightBounds:
+    """What a flight keeps to: the altitude band [m] and the bounds on speed [m/s],
+    acceleration [m/s^2] (norms, see the module notes) and yaw rate [rad/s]."""
+
+    altitude: tuple[float, float]
+    max_speed: float
+    max_accel: float
+    max_yaw_rate: float
+
+    def scaled(self, speed: float, accel: float) -> FlightBounds:
+        """The same with the speed and acceleration bounds times ``speed``, ``accel``."""
+        return FlightBounds(
+            self.altitude, self.max_speed * speed, self.max_accel * accel, self.max_yaw_rate
+        )
 
 
 @dataclass(slots=True)
@@ -342,10 +360,7 @@ def track_reference(
     box_hi: np.ndarray,
     start: np.ndarray,
     *,
-    altitude: tuple[float, float],
-    max_speed: float,
-    max_accel: float,
-    max_yaw_rate: float,
+    bounds: FlightBounds,
     halfplanes: np.ndarray | None = None,
     track_weight: float = 400.0,
     yaw_weight: float = 1.0,
@@ -366,10 +381,8 @@ def track_reference(
         ``(P, S, 2)`` horizontal bounds of each sample [m].
     start : numpy.ndarray
         ``(3, 4)``: position, velocity and acceleration (x, y, z, yaw) at ``t0``.
-    altitude : (float, float)
-        Altitude band [m].
-    max_speed, max_accel, max_yaw_rate : float
-        Bounds (norms for speed and acceleration, see the module notes).
+    bounds : FlightBounds
+        Altitude band and the bounds on speed, acceleration and yaw rate.
     halfplanes : numpy.ndarray, optional
         ``(P, S, slots, 3)`` rows ``(n_x, n_y, b)`` meaning ``n . p_xy >= b``; a row of
         zeros is unused.
@@ -424,12 +437,12 @@ def track_reference(
     put("end2", 0.0, 0.0)
     put("pos0", box_lo[..., 0].ravel(), box_hi[..., 0].ravel())
     put("pos1", box_lo[..., 1].ravel(), box_hi[..., 1].ravel())
-    put("pos2", altitude[0], altitude[1])
+    put("pos2", bounds.altitude[0], bounds.altitude[1])
     horizontal = math.sqrt(1.0 - VERTICAL**2) * math.cos(math.pi / (2 * _FACES))
-    for name, bound in (("vel", max_speed), ("acc", max_accel)):
+    for name, bound in (("vel", bounds.max_speed), ("acc", bounds.max_accel)):
         put(f"{name}_xy", -horizontal * bound, horizontal * bound)
         put(f"{name}_z", -VERTICAL * bound, VERTICAL * bound)
-    put("yaw_rate", -max_yaw_rate, max_yaw_rate)
+    put("yaw_rate", -bounds.max_yaw_rate, bounds.max_yaw_rate)
 
     sep_vals = np.zeros((slots, pieces * samples, 2 * n1))
     if halfplanes is not None:
