@@ -34,8 +34,8 @@ from pathlib import Path
 from typing import Any
 
 from filmplan import __version__
+from filmplan.atomic import write_text_atomic
 from filmplan.errors import BackendError, FilmplanError, SceneError
-from filmplan.planfile import write_text_atomic
 from filmplan.scene import (
     Checker,
     PlannerSettings,

@@ -16,6 +16,7 @@ from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from filmplan.atomic import write_text_atomic
 from filmplan.errors import FilmplanError, SceneError
 
 if TYPE_CHECKING:
@@ -186,7 +187,7 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     if args.out == "-":
         sys.stdout.write(text)
     else:
-        Path(args.out).write_text(text)
+        write_text_atomic(text, args.out)
         print(f"wrote {args.out}")
     return 0
 

@@ -14,13 +14,12 @@ ICRA 2017.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from filmplan.atomic import write_text_atomic
 from filmplan.errors import SceneError
 from filmplan.spline import PiecewisePolynomial
 
@@ -87,20 +86,7 @@ def crazyswarm_csv(spline: PiecewisePolynomial, path: str | Path) -> Path:
         lines.append(",".join(format(float(v) + 0.0, ".17g") for v in values))
     text = "\n".join(lines) + "\n"
 
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.fchmod(fd, 0o666 & ~umask)  # mkstemp makes 0600; a trajectory is for others
-        with os.fdopen(fd, "w", newline="\n") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return write_text_atomic(text, path)
 
 
 def read_crazyswarm_csv(path: str | Path) -> PiecewisePolynomial:

@@ -11,11 +11,10 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
+from filmplan.atomic import write_text_atomic
 from filmplan.pipeline import DIGITS, Plan
 
 __all__ = [
@@ -131,25 +130,6 @@ def plan_to_dict(p: Plan) -> dict:
         "metrics": p.metrics,
     }
     return _clean(doc)
-
-
-def write_text_atomic(text: str, path: str | Path) -> Path:
-    """Write ``text`` to ``path`` via a temporary file and a rename: a reader never sees
-    half a file, and a crash leaves the old one (or none)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.fchmod(fd, 0o666 & ~umask)  # mkstemp makes 0600; results are for others to read
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
 
 
 def write_json_atomic(doc: dict, path: str | Path) -> Path:

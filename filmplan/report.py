@@ -31,13 +31,13 @@ from typing import Any
 import numpy as np
 
 from filmplan import __version__
+from filmplan.atomic import write_text_atomic
 from filmplan.batch import (
     SCENARIO_KEYS,
     BatchConfig,
     read_rows,
 )
 from filmplan.errors import FilmplanError
-from filmplan.planfile import write_text_atomic
 from filmplan.scene import PlannerSettings, TimeSettings
 
 __all__ = [

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from filmplan.atomic import write_text_atomic
 from filmplan.errors import FilmplanError, SceneError
 from filmplan.grid import Grid
 from filmplan.mapf.cbs import CBSOptions, solve_cbs
@@ -309,7 +310,7 @@ def run_mapf(
     if solved and paths_out is not None:
         doc = paths_document(map_path, grid, env, result)
         try:
-            Path(paths_out).write_text(json.dumps(doc) + "\n")
+            write_text_atomic(json.dumps(doc) + "\n", paths_out)
         except OSError as exc:
             raise SceneError(f"{paths_out}: cannot write paths file ({exc.strerror})") from None
     logger.info("mapf %s k=%d: %s", solver, k, result.message)
