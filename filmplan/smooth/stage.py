@@ -387,6 +387,13 @@ class _Drone:
     look_at: int
     film_distance: float
 
+    @classmethod
+    def of(cls, d: int, state: np.ndarray, aims: Aims) -> _Drone:
+        """Drone ``d`` starting from ``state`` with its entries of ``aims``."""
+        return cls(
+            d, state, float(aims.z_target[d]), int(aims.look_at[d]), float(aims.film_distance[d])
+        )
+
 
 @dataclass(slots=True)
 class _Tally:
@@ -657,13 +664,7 @@ class FlightStage:
         queue = self._by_threat(states, tc, actors_c, actor_radii)
         while queue:
             d = queue.pop(0)
-            drone = _Drone(
-                d,
-                states[d],
-                float(aims.z_target[d]),
-                int(aims.look_at[d]),
-                float(aims.film_distance[d]),
-            )
+            drone = _Drone.of(d, states[d], aims)
             flight, route = None, routes[d]
             flyable: list[PiecewisePolynomial] = []
             if d not in holds:
