@@ -76,6 +76,18 @@ class FocalPlan:
     expanded: int
     status: str
 
+    @classmethod
+    def none(cls, lower_bound: int, expanded: int, status: str) -> FocalPlan:
+        """The answer without a path."""
+        return cls(
+            path=(),
+            cost=None,
+            lower_bound=lower_bound,
+            conflicts=0,
+            expanded=expanded,
+            status=status,
+        )
+
 
 class Occupancy:
     """Which agents are on each vertex key and traverse each move key.
@@ -334,9 +346,7 @@ def focal_search(
 
     h0 = rows[0][start]
     if start in vforb or not moves[start] or h0 >= UNREACHABLE or final_from >= UNREACHABLE:
-        return FocalPlan(
-            path=(), cost=None, lower_bound=0, conflicts=0, expanded=0, status=PlanStatus.NO_PATH
-        )
+        return FocalPlan.none(0, 0, PlanStatus.NO_PATH)
 
     if occupancy is not None and (occupancy.vertex or occupancy.swap):
         occ_v: dict[int, int] = occupancy.vertex
@@ -394,14 +404,7 @@ def focal_search(
         expanded += 1
         if deadline is not None and expanded % _CLOCK_EVERY == 0:
             if time.perf_counter() > deadline:
-                return FocalPlan(
-                    path=(),
-                    cost=None,
-                    lower_bound=fmin,
-                    conflicts=0,
-                    expanded=expanded,
-                    status=PlanStatus.TIME_LIMIT,
-                )
+                return FocalPlan.none(fmin, expanded, PlanStatus.TIME_LIMIT)
         k1 = k + 1
         ck = k if k < S else S
         ck1 = k1 if k1 < S else S
@@ -453,14 +456,7 @@ def focal_search(
             else:
                 push(aside, (nf, -k1, x, nc))
     if goal_key < 0:
-        return FocalPlan(
-            path=(),
-            cost=None,
-            lower_bound=fmin,
-            conflicts=0,
-            expanded=expanded,
-            status=PlanStatus.NO_PATH,
-        )
+        return FocalPlan.none(fmin, expanded, PlanStatus.NO_PATH)
     rev = []
     key = goal_key
     while key >= 0:
