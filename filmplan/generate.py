@@ -111,11 +111,9 @@ def _clear_run(
     """How far [m] (up to ``far``) a disc of ``radius`` [m] can move from ``xy`` along the
     unit ``direction`` with the square around it touching only free cells of the map
     (the square: a disc near a cell's corner counts as touching it)."""
-    s = grid.cell_size
     steps = np.append(np.arange(0.0, far, _PATH_STEP), far)
     pts = xy[None] + steps[:, None] * direction[None]
-    lo = np.floor((pts - radius) / s).astype(int)
-    hi = np.floor((pts + radius) / s).astype(int)
+    lo, hi = grid.cells_of(pts - radius), grid.cells_of(pts + radius)
     ok = (lo[:, 0] >= 0) & (lo[:, 1] >= 0) & (hi[:, 0] < grid.width) & (hi[:, 1] < grid.height)
     for n in np.flatnonzero(ok):
         ok[n] = not grid.blocked[lo[n, 1] : hi[n, 1] + 1, lo[n, 0] : hi[n, 0] + 1].any()

@@ -300,6 +300,11 @@ class Grid:
         """The cell containing world point ``(x, y)`` [m] (may lie outside the map)."""
         return math.floor(x / self.cell_size), math.floor(y / self.cell_size)
 
+    def cells_of(self, points: np.ndarray) -> np.ndarray:
+        """The cells ``(i, j)`` containing the world points ``(..., 2)`` [m] (integer
+        array of the same shape; cells may lie outside the map)."""
+        return np.floor(np.asarray(points) / self.cell_size).astype(int)
+
     def vertex_of(self, x: float, y: float) -> int | None:
         """Vertex containing ``(x, y)`` [m], or None outside the map."""
         i, j = self.cell_of(x, y)

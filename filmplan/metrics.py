@@ -90,8 +90,9 @@ def collision_times(
             if hit[k]:
                 continue
             x, y = xy[k]
-            for i in range(math.floor((x - r) / s), math.floor((x + r) / s) + 1):
-                for j in range(math.floor((y - r) / s), math.floor((y + r) / s) + 1):
+            (i0, j0), (i1, j1) = grid.cell_of(x - r, y - r), grid.cell_of(x + r, y + r)
+            for i in range(i0, i1 + 1):
+                for j in range(j0, j1 + 1):
                     if grid.in_bounds(i, j) and not grid.blocked[j, i]:
                         continue
                     dx = max(i * s - x, 0.0, x - (i + 1) * s)
