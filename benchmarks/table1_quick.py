@@ -105,7 +105,7 @@ def main() -> None:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         cmd = "python benchmarks/table1_quick.py " + " ".join(sys.argv[1:])
         Path(args.out).write_text(
-            f"# Table 1 configurations (issue 2)\n\nMade by `{cmd}`.\n\n{text}"
+            f"# Table 1 configurations\n\nMade by `{cmd}`.\n\n{text}"
         )
 
 

@@ -424,9 +424,7 @@ def assign_ilp(
     n_constraints = len(rows) + len(cover_actors)
     try:
         with _quiet_solver():
-            # HiGHS' presolve took 3.7 of the 4.5 s of a 50-drone solve (45,325 binaries),
-            # whose root LP is already integral; without it the same optimum takes 1.1 s
-            # (10 drones: 0.16 -> 0.05 s).
+            # No presolve: the root LP is already integral, and presolving cost 4x the solve.
             problem.solve(
                 solver=cp.HIGHS,
                 verbose=False,

@@ -167,12 +167,8 @@ def smooth_route(
 
     Notes
     -----
-    Until the one-QP change this was a second formulation (Bernstein pieces through the
-    cell centres). Its ``degree``, ``objective``, ``waypoint_tol``, ``yaw_tol``,
-    ``end_velocity``, ``end_accel``, ``speed_polygon``, ``max_grow``, ``yaw_weight``,
-    ``warm`` and ``osqp_settings`` are gone: the loop's QP is a degree-5 minimum-jerk
-    B-spline that tracks (does not interpolate) the centres, ends at rest, bounds
-    speed by an octagon and uses the loop's settings; ``workspace`` replaces ``warm``.
+    The loop's QP: a degree-5 minimum-jerk B-spline that tracks (does not interpolate)
+    the centres, ends at rest, bounds speed by an octagon, with the loop's settings.
 
     Examples
     --------

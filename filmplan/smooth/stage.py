@@ -134,9 +134,6 @@ NEAR = 1.0
 THREAT, THREAT_TIME = 0.5, 2.0
 #: Slower references tried when the QP's flights fail (time stretch), as speed shares.
 STRETCH = (0.6, 0.3)
-#: Share of the route's own schedule in what the QP tracks (the rest: the retimed
-#: reference, which also gives the corridor boxes).
-LEAD = 1.0
 #: Tracking weight of the QP [1/s^6].
 TRACK_WEIGHT = 2000.0
 #: Straight flights out of an actor's way (``dash``): directions tried, cells the free
@@ -542,7 +539,7 @@ class FlightStage:
         move (``state``: ``(3, 4)`` position, velocity, acceleration at ``step_t[0]``);
         its per-sample corridor boxes (:meth:`sample_boxes`). At the usual pace
         (``REF_SPEED``, ``REF_ACCEL``) the QP tracks the route's own schedule ``step_t``
-        (``LEAD``) instead, inside the retimed reference's boxes.
+        instead, inside the retimed reference's boxes.
 
         Returns
         -------
@@ -565,11 +562,9 @@ class FlightStage:
             shortcut=self._shortcut(self._cells(pts)),
         )  # (P, S, 2)
         lo, hi = self.sample_boxes(pts, move, state[0, :2], state[1, :2])
-        track_xy = ref_xy
-        if LEAD > 0.0 and pace == (REF_SPEED, REF_ACCEL):
-            sched = np.stack([np.interp(ts, step_t, pts[:, c]) for c in (0, 1)], axis=-1)
-            track_xy = (1.0 - LEAD) * ref_xy + LEAD * sched
-        return track_xy, lo, hi
+        if pace == (REF_SPEED, REF_ACCEL):
+            ref_xy = np.stack([np.interp(ts, step_t, pts[:, c]) for c in (0, 1)], axis=-1)
+        return ref_xy, lo, hi
 
     def _cells(self, pts: np.ndarray) -> list[int]:
         return [self.grid.vertex(*self.grid.cell_of(float(x), float(y))) for x, y in pts]
@@ -840,7 +835,7 @@ class FlightStage:
             step_t = late_schedule(pts, t0, dt, grid.cell_size)
         ws = self.workspaces.setdefault(drone.index, TrackingWorkspace())
         # (source, (speed share, accel share) of the reference); the usual one is
-        # tracked with the route's schedule (LEAD), the others as they are.
+        # tracked with the route's schedule, the others as they are.
         usual = (REF_SPEED, REF_ACCEL)
         attempts = [("qp", usual), ("qp_scp", usual)]
         if fast:
