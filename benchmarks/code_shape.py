@@ -36,10 +36,7 @@ def functions(root: Path) -> list[tuple[int, int, str, int]]:
             params = len(names) - bound
             positional = len(args.posonlyargs) + len(args.args)
             required = (
-                positional
-                - len(args.defaults)
-                + sum(d is None for d in args.kw_defaults)
-                - bound
+                positional - len(args.defaults) + sum(d is None for d in args.kw_defaults) - bound
             )
             where = f"{path.relative_to(root.parent)}:{node.lineno} {node.name}"
             rows.append((node.end_lineno - start + 1, params, where, required))

@@ -104,9 +104,7 @@ def main() -> None:
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         cmd = "python benchmarks/table1_quick.py " + " ".join(sys.argv[1:])
-        Path(args.out).write_text(
-            f"# Table 1 configurations\n\nMade by `{cmd}`.\n\n{text}"
-        )
+        Path(args.out).write_text(f"# Table 1 configurations\n\nMade by `{cmd}`.\n\n{text}")
 
 
 if __name__ == "__main__":
