@@ -136,7 +136,14 @@ def refine(
     slots = SLOTS
     key = (pieces, samples, degree, float(dt), float(track_weight), slots)
     if key not in _SOLVERS:
-        _SOLVERS[key] = _build(*key)
+        _SOLVERS[key] = _build(
+            pieces=pieces,
+            samples=samples,
+            degree=degree,
+            dt=float(dt),
+            track_weight=float(track_weight),
+            slots=slots,
+        )
     solver, n_g = _SOLVERS[key]
     ref = reference.reshape(-1, 4)
     PS = pieces * samples
