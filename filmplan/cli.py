@@ -170,6 +170,10 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _cmd_generate(args: argparse.Namespace) -> int:
+    if args.map_family is not None:
+        return _generate_map(args)
+    if args.drones is None or args.actors is None:
+        raise SceneError("generate: --drones and --actors are required (or --map-family)")
     import yaml
 
     from filmplan.generate import random_scene
@@ -189,6 +193,24 @@ def _cmd_generate(args: argparse.Namespace) -> int:
     else:
         write_text_atomic(text, args.out)
         print(f"wrote {args.out}")
+    return 0
+
+
+def _generate_map(args: argparse.Namespace) -> int:
+    """``filmplan generate --map-family``: a MovingAI map (and scenario) file."""
+    from filmplan.mapf.maps import FAMILIES, movingai_map, random_scenario
+
+    if args.out == "-":
+        raise SceneError("generate --map-family: --out must name the .map file to write")
+    benchmark, make = FAMILIES[args.map_family]
+    grid = make() if args.map_family == "warehouse" else make(seed=args.seed)
+    if args.scenario is not None:
+        scen = random_scenario(grid, args.agents, Path(args.out).name, seed=args.seed)
+    write_text_atomic(movingai_map(grid), args.out)
+    print(f"wrote {args.out} ({benchmark} family, {grid.width} x {grid.height})")
+    if args.scenario is not None:
+        write_text_atomic(scen, args.scenario)
+        print(f"wrote {args.scenario} ({args.agents} agents)")
     return 0
 
 
@@ -297,14 +319,24 @@ def _parser() -> argparse.ArgumentParser:
     pd.add_argument("--out", default="results/demo", help="output folder (default results/demo)")
     pd.set_defaults(func=_cmd_demo)
 
-    pg = _subcommand(sub, "generate", "write a random scene file")
-    pg.add_argument("--drones", type=int, required=True)
-    pg.add_argument("--actors", type=int, required=True)
+    pg = _subcommand(
+        sub, "generate", "write a random scene file, or a MovingAI map of a benchmark family"
+    )
+    pg.add_argument("--drones", type=int, help="drones of the scene (required for a scene)")
+    pg.add_argument("--actors", type=int, help="actors of the scene (required for a scene)")
     pg.add_argument("--density", type=float, default=0.1, help="obstacle density in [0, 1)")
     pg.add_argument("--size", type=int, default=20, help="map width and height [cells]")
     pg.add_argument("--actor-speed", type=float, default=1.0, help="[m/s]")
     pg.add_argument("--seed", type=int, default=0)
     pg.add_argument("--out", default="-", help="scene file to write (default: standard output)")
+    pg.add_argument(
+        "--map-family",
+        choices=("room", "maze", "warehouse"),
+        help="write a MovingAI map of this family to --out instead (room-32-32-4, "
+        "maze-32-32-2, warehouse-10-20-10-2-1; --seed draws it)",
+    )
+    pg.add_argument("--scenario", help="with --map-family: also write a .scen file here")
+    pg.add_argument("--agents", type=int, default=100, help="agents of --scenario (default 100)")
     pg.set_defaults(func=_cmd_generate)
 
     pb = _subcommand(

@@ -374,7 +374,8 @@ def random_scene(
     name : str, optional
         Scene name (default derived from the parameters).
     max_tries : int
-        Attempts at drawing separated actor routes before giving up.
+        Attempts at drawing each actor's route (far enough apart ends, separated from
+        the actors placed before it) before giving up.
     safe_starts : bool
         Keep only drone starts with a way out of the actors' path (see above).
 
@@ -413,7 +414,8 @@ def random_scene(
         tries += 1
         if tries > max_tries:
             raise InfeasibleError(
-                f"could not draw {actors} separated actor routes in {max_tries} tries"
+                f"could not draw a route for actor {len(placed) + 1} of {actors} separated "
+                f"from the others in {max_tries} tries"
             )
         start, goal = (int(v) for v in rng.choice(comp, size=2, replace=False))
         dist = grid.distance_map(goal)
@@ -423,6 +425,7 @@ def random_scene(
         actor = Actor(id=f"a{len(placed) + 1}", radius=radius, waypoints=wps)
         if _min_actor_distance(placed, actor, times) >= 2 * radius + cell_size:
             placed.append(actor)
+            tries = 0
     fleet = Drones(
         ids=tuple(f"d{n + 1}" for n in range(drones)), radius=drone_radius, max_speed=max_speed
     )

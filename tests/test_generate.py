@@ -45,6 +45,19 @@ def test_shortest_route():
         shortest_route(walled, 0, 2)
 
 
+def test_the_route_budget_is_per_actor_so_large_casts_can_be_drawn():
+    # 40 actors on 64 x 64: the 200 tries were once a budget for the whole cast, spent
+    # mostly on ends too close together, and this scene could not be set up.
+    s = random_scene(50, 40, 0.15, size=64, seed=0)
+    assert s.drones.count == 50 and len(s.actors) == 40
+    # The budget per actor changes no scene the old budget could draw (same draws).
+    assert scene_to_dict(random_scene(10, 10, 0.15, size=24, seed=5)) == scene_to_dict(
+        random_scene(10, 10, 0.15, size=24, seed=5, max_tries=10**6)
+    )
+    with pytest.raises(InfeasibleError, match="could not draw a route for actor 1 of 1"):
+        random_scene(1, 1, 0.0, size=4, seed=0, max_tries=0)
+
+
 def test_too_crowded_raises():
     with pytest.raises(InfeasibleError, match="too few"):
         random_scene(30, 10, 0.1, size=6, seed=0)
