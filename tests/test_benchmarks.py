@@ -128,3 +128,15 @@ def test_contact_escapes_finds_the_way_out_at_the_full_bounds_only_when_there_is
         best = ce.best_escapes(run_at(max_accel), 0, 0, 0.4, 0.7)
         assert (best["straight"][0] > 0) is clear
         assert (best["grid"][0] > 0) is clear
+
+
+def test_replan_latency_times_every_stage_and_marks_what_a_tree_cannot_plan():
+    rl = _load("replan_latency")
+    shot = rl.measure_one((2, 2, 12), 0, 4.0)
+    assert {"viewpoints", "assignment", "obstacles", "routes", "total"} <= set(shot)
+    assert len({len(v) for v in shot.values()}) == 1  # one entry per re-plan and stage
+    this = {rl._key(2, 2, 12): shot, rl._key(9, 9, 3): {"error": "InfeasibleError: too few"}}
+    ref = {rl._key(2, 2, 12): {k: [2 * x for x in v] for k, v in shot.items()}}
+    text = rl.table(this, ref, "REF")
+    assert "| 2 x 2 on 12 x 12 | total |" in text and "| 0.50 |" in text
+    assert "not planned: InfeasibleError" in text
