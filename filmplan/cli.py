@@ -203,7 +203,7 @@ def _generate_map(args: argparse.Namespace) -> int:
     if args.out == "-":
         raise SceneError("generate --map-family: --out must name the .map file to write")
     benchmark, make = FAMILIES[args.map_family]
-    grid = make() if args.map_family == "warehouse" else make(seed=args.seed)
+    grid = make(args.seed)
     if args.scenario is not None:
         scen = random_scenario(grid, args.agents, Path(args.out).name, seed=args.seed)
     write_text_atomic(movingai_map(grid), args.out)

@@ -25,6 +25,8 @@ that :meth:`filmplan.grid.Grid.from_movingai` and
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from filmplan.errors import SceneError
@@ -203,11 +205,12 @@ def warehouse_map(
     return Grid(blocked=blocked)
 
 
-#: The families by name, with their benchmark name and generator.
-FAMILIES = {
-    "room": ("room-32-32-4", room_map),
-    "maze": ("maze-32-32-2", maze_map),
-    "warehouse": ("warehouse-10-20-10-2-1", warehouse_map),
+#: The families by name: their benchmark name and ``seed -> map`` with the benchmark's
+#: parameters (the warehouse's layout is regular: its seed is unused).
+FAMILIES: dict[str, tuple[str, Callable[[int], Grid]]] = {
+    "room": ("room-32-32-4", lambda seed: room_map(seed=seed)),
+    "maze": ("maze-32-32-2", lambda seed: maze_map(seed=seed)),
+    "warehouse": ("warehouse-10-20-10-2-1", lambda seed: warehouse_map()),
 }
 
 
