@@ -98,7 +98,8 @@ _CLOCK_EVERY = 64
 MAX_DONE_AT_START = 12
 
 
-#: Expansions between restarts, times the terms of Luby's sequence (see _Search.run).
+#: Expansions that find no new configuration between restarts, times the terms of
+#: Luby's sequence (see _Search.run).
 RESTART_UNIT = 64
 
 
