@@ -83,16 +83,7 @@ def main(argv: list[str] | None = None) -> int:
         for s in range(args.draws)
         if (d := claim_draw(s, moving)) is not None
     ]
-    envs = [
-        GridEnvironment(
-            d.grid,
-            d.starts,
-            d.goals,
-            blocked_vertices=d.blocked_vertices,
-            blocked_edges=d.blocked_edges,
-        )
-        for d in draws
-    ]
+    envs = [d.environment() for d in draws]
     optima = [solve_cbs(e, node_limit=2_000, time_limit=None) for e in envs]
     lines += [
         "",

@@ -21,20 +21,16 @@ import time
 
 from pyinstrument import Profiler
 
-from filmplan.grid import Grid
 from filmplan.mapf.ecbs import solve_eecbs
 from filmplan.mapf.env import GridEnvironment
 from filmplan.mapf.lacam import solve_lacam
-from filmplan.mapf.movingai import benchmark_file, read_scenario
+from filmplan.mapf.movingai import benchmark_file, scenario_environment
 
 MAP, SCEN = "random-32-32-10.map", "random-32-32-10-random-1.scen"
 
 
 def _environment(k: int) -> GridEnvironment:
-    grid = Grid.from_movingai(benchmark_file(MAP))
-    agents = read_scenario(benchmark_file(SCEN), k)
-    starts = [grid.vertex(*a.start) for a in agents]
-    return GridEnvironment(grid, starts, [[grid.vertex(*a.goal)] for a in agents])
+    return scenario_environment(benchmark_file(MAP), benchmark_file(SCEN), k)
 
 
 def _inside(frame, name: str) -> float:

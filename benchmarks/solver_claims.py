@@ -62,7 +62,6 @@ from mapf_oracles import (  # noqa: E402
 
 from filmplan.mapf.cbs import solve_cbs  # noqa: E402
 from filmplan.mapf.ecbs import solve_ecbs, solve_eecbs  # noqa: E402
-from filmplan.mapf.env import GridEnvironment  # noqa: E402
 from filmplan.mapf.lacam import solve_lacam  # noqa: E402
 from filmplan.mapf.pibt import solve_pibt  # noqa: E402
 from filmplan.mapf.prioritized import solve_prioritized  # noqa: E402
@@ -119,13 +118,7 @@ def check_draw(seed: int, moving: bool, brute_agents: int) -> dict | None:
     d = claim_draw(seed, moving)
     if d is None:
         return None
-    env = GridEnvironment(
-        d.grid,
-        d.starts,
-        d.goals,
-        blocked_vertices=d.blocked_vertices,
-        blocked_edges=d.blocked_edges,
-    )
+    env = d.environment()
     out: dict = {
         "seed": seed,
         "moving": moving,

@@ -208,6 +208,19 @@ class Draw:
     blocked_vertices: list[frozenset[int]]
     blocked_edges: list[frozenset[tuple[int, int]]]
 
+    def environment(self):
+        """The draw as the solvers' :class:`~filmplan.mapf.env.GridEnvironment` (the
+        oracles themselves read the draw's cells directly)."""
+        from filmplan.mapf.env import GridEnvironment
+
+        return GridEnvironment(
+            self.grid,
+            self.starts,
+            self.goals,
+            blocked_vertices=self.blocked_vertices,
+            blocked_edges=self.blocked_edges,
+        )
+
     @property
     def moving(self) -> bool:
         return bool(self.blocked_vertices or self.blocked_edges) or any(

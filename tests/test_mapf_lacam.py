@@ -27,7 +27,7 @@ from filmplan.mapf.cbs import solve_cbs
 from filmplan.mapf.env import GridEnvironment
 from filmplan.mapf.fallback import solve_with_fallback
 from filmplan.mapf.lacam import LaCAMOptions, _luby, solve_lacam
-from filmplan.mapf.movingai import BENCHMARK_DIR, read_scenario
+from filmplan.mapf.movingai import BENCHMARK_DIR, scenario_environment
 from filmplan.mapf.pibt import PIBTStepper, distance_tables, solve_pibt
 from filmplan.mapf.validate import join_times, validate_paths
 
@@ -41,11 +41,8 @@ LACAM_FEASIBLE_BUDGET = 500_000
 
 
 def movingai_env(map_name: str, scen_name: str, k: int) -> tuple[Grid, GridEnvironment]:
-    grid = Grid.from_movingai(DATA + map_name)
-    agents = read_scenario(DATA + scen_name, k)
-    starts = [grid.vertex(*a.start) for a in agents]
-    goals = [[grid.vertex(*a.goal)] for a in agents]
-    return grid, GridEnvironment(grid, starts, goals)
+    env = scenario_environment(DATA + map_name, DATA + scen_name, k)
+    return env.grid, env
 
 
 def check_solved(grid: Grid, env: GridEnvironment, r) -> None:
@@ -548,14 +545,7 @@ def test_lacam_is_complete_in_time_on_tiny_moving_worlds(seed):
 def claims_env(seed: int, moving: bool) -> tuple[object, GridEnvironment]:
     d = claim_draw(seed, moving)
     assert d is not None
-    env = GridEnvironment(
-        d.grid,
-        d.starts,
-        d.goals,
-        blocked_vertices=d.blocked_vertices,
-        blocked_edges=d.blocked_edges,
-    )
-    return d, env
+    return d, d.environment()
 
 
 def test_luby_sequence():

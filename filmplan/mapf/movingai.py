@@ -35,6 +35,7 @@ __all__ = [
     "ScenarioAgent",
     "read_scenario",
     "run_mapf",
+    "scenario_environment",
     "paths_document",
     "add_mapf_arguments",
     "mapf_command",
@@ -182,6 +183,25 @@ def _scenario_row(path: Path, n: int, line: str) -> ScenarioAgent:
     return ScenarioAgent(start=(sx, sy), goal=(gx, gy), optimal_length=length)
 
 
+def scenario_environment(map_path: str | Path, scen_path: str | Path, k: int) -> GridEnvironment:
+    """The first ``k`` agents of a scenario on its map, as a :class:`GridEnvironment`.
+
+    Raises
+    ------
+    SceneError
+        If a file is malformed (:meth:`Grid.from_movingai`, :func:`read_scenario`) or an
+        agent's start or goal is outside the map or blocked.
+
+    Examples
+    --------
+    >>> env = scenario_environment(benchmark_file("tunnel.map"), benchmark_file("tunnel.scen"), 4)
+    >>> env.n_agents
+    4
+    """
+    grid = Grid.from_movingai(map_path)
+    return _environment(grid, read_scenario(scen_path, k), Path(scen_path))
+
+
 def _environment(grid: Grid, agents: Sequence[ScenarioAgent], scen: Path) -> GridEnvironment:
     starts, goals = [], []
     for n, agent in enumerate(agents):
@@ -282,9 +302,8 @@ def run_mapf(
         raise SceneError(f"time limit must be positive [s], got {time_limit}")
     if node_limit is not None and node_limit < 0:
         raise SceneError(f"node limit must be >= 0, got {node_limit}")
-    grid = Grid.from_movingai(map_path)
-    agents = read_scenario(scen_path, k)
-    env = _environment(grid, agents, Path(scen_path))
+    env = scenario_environment(map_path, scen_path, k)
+    grid = env.grid
     options: dict[str, Any] = {
         **CBS_SWITCHES,
         **{n: d for n, (d, _) in CBS_CHOICES.items()},
