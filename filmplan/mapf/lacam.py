@@ -255,12 +255,11 @@ class _Search:
         world: World,
         stepper: PIBTStepper,
         anytime: bool,
-        reinsert: bool = True,
-        restarts: bool = True,
+        options: LaCAMOptions,
     ):
         self.env, self.world, self.stepper, self.anytime = env, world, stepper, anytime
-        self.reinsert = reinsert
-        self.restart_unit = RESTART_UNIT if restarts else 0
+        self.reinsert = options.reinsert
+        self.restart_unit = RESTART_UNIT if options.restarts else 0
         self.n = len(world.starts)
         self.horizon = world.horizon
         #: Per agent, the vertex it must be on at step 1 (or None): kept at step 0.
@@ -728,7 +727,7 @@ def solve_lacam(
         return finish(
             Status.INFEASIBLE, None, f"agent {doomed[0]} cannot reach its goal even alone"
         )
-    search = _Search(env, world, stepper, anytime, options.reinsert, options.restarts)
+    search = _Search(env, world, stepper, anytime, options)
     # Steer by the stepper's distances (they see obstacles that stay for good).
     priorities = initial_priorities(starts, stepper.dist, env.n_vertices)
     if search.is_goal(tuple(starts), 0):
