@@ -34,18 +34,25 @@ and world kind (reproduce it with ``claim_draw(seed, moving)``).
 Usage::
 
     python benchmarks/solver_claims.py --draws 100000 --workers 2 \\
-        --store claims.jsonl --out results/solver_claims/README.md
+        --ledger results/solver_claims/ledger.jsonl --out results/solver_claims/README.md
+
+The ledger holds one line per finished block of 500 seeds (the counts, the failures,
+the histogram of CBS nodes and of LaCAM's first cost against the optimum; no per-draw
+rows): it is committed, so the run resumes on any clone, and a block counts only if it
+was checked on the same code (``code_digest``).
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
+import inspect
 import json
 import multiprocessing as mp
 import shlex
 import sys
 import time
-from collections import Counter, deque
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -247,6 +254,7 @@ def check_draw(seed: int, moving: bool, brute_agents: int) -> dict | None:
             elif optimum > 0:
                 out["lacam_ratio"] = lacam.soc / optimum
                 out["lacam_excess"] = lacam.soc - optimum
+                out["lacam_soc"] = lacam.soc
     elif feasible is None:
         out["undecided"][claim] += 1
     else:
@@ -308,130 +316,200 @@ def _excused(error: str, r) -> bool:
     return bool(agents & set(r.unsafe_agents))
 
 
-def _work(args: tuple[list[int], bool, int]) -> list[dict]:
-    seeds, moving, brute_agents = args
-    rows = []
-    for seed in seeds:
+#: Seeds per block: the unit the ledger records (one line each).
+BLOCK = 500
+
+
+def code_digest() -> str:
+    """A digest of everything a draw's outcome depends on: the source of every filmplan
+    module the solvers load, the oracles, and this file's checks and budgets. Blocks
+    of another digest were checked on other code and are not merged."""
+    for moving in (False, True):  # loads whatever the solvers import lazily
+        check_draw(0, moving, 0)
+    h = hashlib.sha256()
+    mods = sorted(n for n in sys.modules if n.split(".")[0] in ("filmplan", "mapf_oracles"))
+    for name in mods:
+        path = getattr(sys.modules[name], "__file__", None)
+        if path:
+            h.update(name.encode() + Path(path).read_bytes())
+    for fn in (check_draw, _valid, _cost_errors, _excused):
+        h.update(inspect.getsource(fn).encode())
+    h.update(repr((sorted(BUDGETS.items()), W, BLOCK)).encode())
+    return h.hexdigest()[:16]
+
+
+def _summary() -> dict:
+    return {
+        "draws": 0,
+        "seconds": 0.0,
+        "checked": Counter(),
+        "undecided": Counter(),
+        "budget": Counter(),
+        "failures": [],
+        "cbs_nodes": Counter(),
+        "cbs_node_limit": 0,
+        "lacam_soc_opt": Counter(),
+        "lacam_second": 0,
+        "agents": Counter(),
+        "star_done": Counter(),
+    }
+
+
+def _add(s: dict, row: dict) -> None:
+    s["draws"] += 1
+    s["seconds"] += row["seconds"]
+    for key in ("checked", "undecided", "budget"):
+        s[key].update(row[key])
+    s["failures"] += [[row["seed"], c, why] for c, why in row["failures"]]
+    if row["cbs_nodes"] > 0:
+        s["cbs_nodes"][str(row["cbs_nodes"])] += 1
+    s["cbs_node_limit"] += row["cbs_status"] == "node_limit"
+    if "lacam_ratio" in row:
+        optimum = row["lacam_soc"] - row["lacam_excess"]
+        s["lacam_soc_opt"][f"{row['lacam_soc']}:{optimum}"] += 1
+    s["lacam_second"] += row.get("lacam_second", False)
+    s["agents"][str(row["agents"])] += 1
+    s["star_done"][str(row["agents"])] += row["star_done"]
+
+
+def _merge(into: dict, s: dict) -> None:
+    for key, value in s.items():
+        if isinstance(value, Counter):
+            into[key].update(value)
+        elif key in into and key not in ("kind", "first", "code"):
+            into[key] += value
+
+
+def check_block(moving: bool, first: int, brute_agents: int) -> dict:
+    """The summary of the draws of seeds ``first .. first + BLOCK - 1``: one ledger line."""
+    s = _summary()
+    for seed in range(first, first + BLOCK):
         t0 = time.perf_counter()
         row = check_draw(seed, moving, brute_agents)
         if row is not None:
             row["seconds"] = time.perf_counter() - t0
-            rows.append(row)
-    return rows
+            _add(s, row)
+    s["seconds"] = round(s["seconds"], 1)
+    return {"kind": "moving" if moving else "static", "first": first, **s}
 
 
-def _load(store: Path | None) -> list[dict]:
-    if store is None or not store.is_file():
-        return []
-    rows = []
-    for line in store.read_text().splitlines():
-        row = json.loads(line)
-        for key in ("checked", "undecided", "budget"):
-            row[key] = Counter(row[key])
-        row["failures"] = [tuple(f) for f in row["failures"]]
-        rows.append(row)
-    return rows
+def _work(args: tuple[bool, int, int]) -> dict:
+    return check_block(*args)
+
+
+def _load(ledger: Path | None, code: str) -> tuple[list[dict], int]:
+    """The ledger's blocks checked on ``code``, and how many lines were of other code."""
+    if ledger is None or not ledger.is_file():
+        return [], 0
+    blocks, other = [], 0
+    for line in ledger.read_text().splitlines():
+        block = json.loads(line)
+        if block.get("code") != code:
+            other += 1
+            continue
+        for key, value in block.items():
+            if isinstance(value, dict):
+                block[key] = Counter(value)
+        blocks.append(block)
+    return blocks, other
 
 
 def run(
-    draws: int, workers: int, brute_agents: int, first_seed: int, store: Path | None
-) -> list[dict]:
-    """Check draws from ``first_seed`` on until ``draws`` are done, half static and half
-    time-augmented, skipping those in ``store`` (each finished one is appended to it, so
-    an interrupted run resumes where it stopped); all rows. Blocks of seeds of the two
-    kinds alternate, so a run stopped early has both."""
-    rows = _load(store)
-    done = {(r["moving"], r["seed"]) for r in rows}
-    need = {
-        False: draws - draws // 2 - sum(not m for m, _ in done),
-        True: draws // 2 - sum(m for m, _ in done),
-    }
-    chunk = 100
+    draws: int, workers: int, brute_agents: int, ledger: Path | None, code: str
+) -> tuple[list[dict], int]:
+    """Check blocks of seeds until each world kind has ``draws // 2`` draws (half static,
+    half time-augmented, blocks of the two kinds alternating), skipping blocks the
+    ledger holds for this code; each finished block is appended to the ledger as it
+    comes, so a stopped run resumes where it stopped, on any machine with the file."""
+    blocks, other = _load(ledger, code)
+    done = {(b["kind"] == "moving", b["first"]) for b in blocks}
+    have = {m: sum(b["draws"] for b in blocks if (b["kind"] == "moving") == m) for m in (0, 1)}
     t0 = time.perf_counter()
-    out = store.open("a") if store is not None else None
 
-    def keep(part: list[dict]) -> None:
-        rows.extend(part)
-        for r in part:
-            need[r["moving"]] -= 1
-            if out is not None:
-                out.write(json.dumps(r) + "\n")
-        if out is not None:
-            out.flush()
-        print(f"  {len(rows)} draws done, {time.perf_counter() - t0:.0f} s", flush=True)
+    def keep(block: dict) -> None:
+        block["code"] = code
+        blocks.append(block)
+        if ledger is not None:
+            ledger.parent.mkdir(parents=True, exist_ok=True)
+            with ledger.open("a") as out:
+                out.write(json.dumps(block, sort_keys=True) + "\n")
+        total = sum(b["draws"] for b in blocks)
+        print(f"  {total} draws done, {time.perf_counter() - t0:.0f} s", flush=True)
 
     def jobs():
-        # Per kind the next seed to try; blocks no larger than what is still needed.
-        nxt = {False: first_seed, True: first_seed}
-        while max(need.values()) > 0:
+        # Blocks in seed order per kind; a kind stops once its share is scheduled
+        # (counting a block not yet checked as BLOCK draws, then topping up).
+        planned = dict(have)
+        first = 0
+        while min(planned.values()) < draws // 2:
             for moving in (False, True):
-                size = min(chunk, need[moving])
-                if size <= 0:
-                    continue
-                lo = nxt[moving]
-                nxt[moving] += size
-                seeds = [x for x in range(lo, lo + size) if (moving, x) not in done]
-                if seeds:
-                    yield seeds, moving, brute_agents
+                if planned[moving] < draws // 2 and (moving, first) not in done:
+                    planned[moving] += BLOCK
+                    yield moving, first, brute_agents
+            first += BLOCK
 
-    try:
-        if workers <= 1:
-            for job in jobs():
-                keep(_work(job))
-        else:
-            with mp.Pool(workers) as pool:
-                pending: deque = deque()
-                for job in jobs():
-                    pending.append(pool.apply_async(_work, (job,)))
-                    while len(pending) >= 2 * workers:
-                        keep(pending.popleft().get())
-                while pending:
-                    keep(pending.popleft().get())
-    finally:
-        if out is not None:
-            out.close()
-    return rows
+    if workers <= 1:
+        for job in jobs():
+            keep(_work(job))
+    else:
+        with mp.Pool(workers) as pool:
+            for block in pool.imap(_work, jobs()):
+                keep(block)
+    return blocks, other
 
 
-def report(rows: list[dict], command: str, workers: int) -> str:
-    seconds = sum(r["seconds"] for r in rows)
+def _total(blocks: list[dict], kind: str | None = None) -> dict:
+    s = _summary()
+    for b in blocks:
+        if kind is None or b["kind"] == kind:
+            _merge(s, b)
+    return s
+
+
+def report(blocks: list[dict], command: str, other: int) -> str:
+    s = _total(blocks)
+    code = blocks[0]["code"] if blocks else "-"
     lines = [
-        f"Made by `{command}` on the 2-core machine: {seconds / 3600:.1f} h of checking "
-        f"({seconds / max(len(rows), 1):.2f} s a draw) in {workers} processes.",
+        f"Made by `{command}` on the 2-core machine: {s['seconds'] / 3600:.1f} h of checking "
+        f"({s['seconds'] / max(s['draws'], 1):.2f} s a draw per process), in "
+        f"{len(blocks)} blocks of {BLOCK} seeds, code digest `{code}`"
+        f"{f' ({other} ledger blocks of other code not counted)' if other else ''}.",
         "",
     ]
-    for title, sel in (("static", False), ("time-augmented", True), ("all", None)):
-        part = [r for r in rows if sel is None or r["moving"] == sel]
-        lines += [f"## {title} worlds: {len(part)} draws", ""]
+    for title, kind in (("static", "static"), ("time-augmented", "moving"), ("all", None)):
+        part = _total(blocks, kind)
+        lines += [f"## {title} worlds: {part['draws']} draws", ""]
         lines += [
             "| claim | checked | failures | undecided (an oracle's budget) "
             "| infeasible, proof beyond the solver's budget |",
             "|---|---|---|---|---|",
         ]
         for claim in CLAIMS:
-            checked = sum(r["checked"][claim] for r in part)
-            failed = sum(1 for r in part for c, _ in r["failures"] if c == claim)
-            undecided = sum(r["undecided"][claim] for r in part)
-            budget = sum(r["budget"][claim] for r in part)
-            lines.append(f"| {claim} | {checked} | {failed} | {undecided} | {budget} |")
+            failed = sum(1 for _, c, _ in part["failures"] if c == claim)
+            lines.append(
+                f"| {claim} | {part['checked'][claim]} | {failed} "
+                f"| {part['undecided'][claim]} | {part['budget'][claim]} |"
+            )
         lines.append("")
     lines += ["## CBS high-level nodes expanded (draws CBS solved within its budget)", ""]
-    solved = [r["cbs_nodes"] for r in rows if r["cbs_nodes"] > 0]
+    nodes = Counter({int(k): v for k, v in s["cbs_nodes"].items()})
+    solved = sum(nodes.values())
     lines += ["| nodes | draws | share |", "|---|---|---|"]
     for lo, hi in SPLIT_BINS:
-        n = sum(lo <= x <= hi for x in solved)
+        n = sum(v for x, v in nodes.items() if lo <= x <= hi)
         label = f"{lo}" if lo == hi else (f"{lo}-{hi}" if hi < 10**9 else f">= {lo}")
-        lines.append(f"| {label} | {n} | {n / max(len(solved), 1):.1%} |")
-    split = sum(x > 1 for x in solved)
+        lines.append(f"| {label} | {n} | {n / max(solved, 1):.1%} |")
+    split = solved - nodes[1]
     lines += [
         "",
-        f"Draws that needed a CBS split: {split} of {len(rows)} ({split / max(len(rows), 1):.1%}); "
-        f"CBS stopped by its budget on {sum(r['cbs_status'] == 'node_limit' for r in rows)}.",
+        f"Draws that needed a CBS split: {split} of {s['draws']} "
+        f"({split / max(s['draws'], 1):.1%}); CBS stopped by its budget on {s['cbs_node_limit']}.",
         "",
     ]
-    ratios = np.array([r["lacam_ratio"] for r in rows if "lacam_ratio" in r])
-    excess = np.array([r["lacam_excess"] for r in rows if "lacam_excess" in r])
-    if ratios.size:
+    pairs = [(*map(int, k.split(":")), v) for k, v in s["lacam_soc_opt"].items()]
+    if pairs:
+        ratios = np.repeat([soc / opt for soc, opt, _ in pairs], [v for *_, v in pairs])
+        excess = np.repeat([soc - opt for soc, opt, _ in pairs], [v for *_, v in pairs])
         q = np.percentile(ratios, [50, 90, 99])
         lines += [
             "## LaCAM's first solution over the optimum",
@@ -442,25 +520,23 @@ def report(rows: list[dict], command: str, workers: int) -> str:
             f"| {ratios.max():.3f} | {excess.mean():.2f} |",
             "",
         ]
-    second = sum(r.get("lacam_second", False) for r in rows)
     lines += [
         f"LaCAM needed more than {BUDGETS['lacam']} expansions (then got "
-        f"{BUDGETS['lacam, feasible']}) on {second} feasible draws.",
+        f"{BUDGETS['lacam, feasible']}) on {s['lacam_second']} feasible draws.",
         "",
-    ]
-    by_agents = Counter(r["agents"] for r in rows)
-    done = Counter(r["agents"] for r in rows if r["star_done"])
-    lines += [
         "## LaCAM* run to completion within its budget, by agents",
         "",
         "| agents | draws | completed |",
         "|---|---|---|",
     ]
-    for m in sorted(by_agents):
-        lines.append(f"| {m} | {by_agents[m]} | {done[m]} ({done[m] / by_agents[m]:.0%}) |")
-    failures = [(r["seed"], r["moving"], c, why) for r in rows for c, why in r["failures"]]
+    for m in sorted(s["agents"], key=int):
+        n, done = s["agents"][m], s["star_done"][m]
+        lines.append(f"| {m} | {n} | {done} ({done / n:.0%}) |")
+    failures = sorted(
+        (seed, b["kind"] == "moving", c, why) for b in blocks for seed, c, why in b["failures"]
+    )
     lines += ["", f"## Failures: {len(failures)}", ""]
-    for seed, moving, claim, why in sorted(failures)[:200]:
+    for seed, moving, claim, why in failures[:200]:
         lines.append(f"- `claim_draw({seed}, moving={moving})`: {claim}: {why}")
     budgets = ", ".join(f"{k} {v}" for k, v in BUDGETS.items())
     lines += ["", f"Budgets (node or state counts, never a clock): {budgets}; w = {W}.", ""]
@@ -471,7 +547,6 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--draws", type=int, default=1000, help="draws (half static, half moving)")
     ap.add_argument("--workers", type=int, default=1)
-    ap.add_argument("--first-seed", type=int, default=0)
     ap.add_argument(
         "--brute-agents",
         type=int,
@@ -480,19 +555,22 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--out", type=Path)
     ap.add_argument(
-        "--store", type=Path, help="JSON lines of finished draws (appended; a rerun resumes)"
+        "--ledger",
+        type=Path,
+        help="one JSON line per finished block of seeds (appended; a rerun resumes)",
     )
     args = ap.parse_args(argv)
     command = "python benchmarks/solver_claims.py " + shlex.join(
         argv if argv is not None else sys.argv[1:]
     )
-    rows = run(args.draws, args.workers, args.brute_agents, args.first_seed, args.store)
-    text = f"# Solver claims on {len(rows)} random draws\n\n" + report(rows, command, args.workers)
+    blocks, other = run(args.draws, args.workers, args.brute_agents, args.ledger, code_digest())
+    draws = sum(b["draws"] for b in blocks)
+    text = f"# Solver claims on {draws} random draws\n\n" + report(blocks, command, other)
     print(text)
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(text)
-    return 1 if any(r["failures"] for r in rows) else 0
+    return 1 if any(b["failures"] for b in blocks) else 0
 
 
 if __name__ == "__main__":
