@@ -475,3 +475,57 @@ class Grid:
                 if not (0 <= i < width and 0 <= j < height) or blocked[j * width + i]:
                     return False
         return True
+
+    def lines_of_sight(self, p: np.ndarray, q: np.ndarray, margin: float = 0.0) -> np.ndarray:
+        """:meth:`line_of_sight` of many segments at once: ``p``, ``q`` are ``(B, 2)``
+        [m], the result ``(B,)`` bool, element by element what :meth:`line_of_sight`
+        returns (the same traversal with the same floating-point operations, on arrays).
+
+        Examples
+        --------
+        >>> g = Grid.from_rows(["...", ".@.", "..."])
+        >>> g.lines_of_sight([[0.5, 0.5], [0.5, 0.5]], [[2.5, 0.5], [2.5, 2.5]]).tolist()
+        [True, False]
+        """
+        p = np.asarray(p, dtype=float).reshape(-1, 2)
+        q = np.asarray(q, dtype=float).reshape(-1, 2)
+        if margin <= 0.0 or len(p) == 0:
+            return self._clear(p, q)
+        d = q - p
+        n = np.array([math.hypot(x, y) for x, y in d.tolist()])
+        moved = n > 0.0
+        n = np.where(moved, n, 1.0)
+        off = np.where(moved[:, None], np.column_stack([-d[:, 1] / n, d[:, 0] / n]) * margin, 0.0)
+        clear = self._clear(
+            np.concatenate([p, p + off, p - off]), np.concatenate([q, q + off, q - off])
+        )
+        return np.asarray(clear.reshape(3, len(p)).all(axis=0))
+
+    def _clear(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """Whether each segment ``p[b]``-``q[b]`` crosses no blocked cell and stays in
+        the map: :meth:`_walk` on arrays (the cut parameters of each row padded with
+        its end, which adds no cell)."""
+        s = self.cell_size
+        px, py = p[:, 0], p[:, 1]
+        dx, dy = q[:, 0] - px, q[:, 1] - py
+        cuts = [np.zeros((len(p), 1)), np.ones((len(p), 1))]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            for a, d in ((px, dx), (py, dy)):
+                lo, hi = np.minimum(a / s, (a + d) / s), np.maximum(a / s, (a + d) / s)
+                first = np.floor(lo) + 1.0
+                count = np.where(d != 0.0, np.maximum(np.ceil(hi) - first, 0.0), 0.0)
+                k = first[:, None] + np.arange(int(count.max(initial=0.0)))
+                t = (k * s - a[:, None]) / d[:, None]
+                cuts.append(np.where(np.arange(k.shape[1]) < count[:, None], t, 1.0))
+        ts = np.sort(np.concatenate(cuts, axis=1), axis=1)
+        tt = np.concatenate([ts, 0.5 * (ts[:, :-1] + ts[:, 1:])], axis=1)
+        cells = []
+        for a, d in ((px, dx), (py, dy)):
+            x = a[:, None] + tt * d[:, None]
+            r = np.round(x / s)
+            x = np.where((d != 0.0)[:, None] & (np.abs(x / s - r) < 1e-9), r * s, x)
+            cells.append(np.floor(x / s))
+        i, j = cells
+        inside = (i >= 0) & (i < self.width) & (j >= 0) & (j < self.height)
+        flat = np.where(inside, j * self.width + i, 0).astype(np.int64)
+        return np.asarray(np.all(inside & ~self.blocked.ravel()[flat], axis=1))

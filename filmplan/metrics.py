@@ -49,9 +49,8 @@ def coverage_mask(grid: Grid, camera: Camera, drones: np.ndarray, actors: np.nda
             & (dist <= camera.max_range)
             & (off <= half + FOV_TOLERANCE)
         )
-        for a, k in zip(*np.nonzero(cand), strict=True):
-            if grid.line_of_sight((d[k, 1], d[k, 2]), (actors[a, k, 1], actors[a, k, 2])):
-                covered[a, k] = True
+        a, k = np.nonzero(cand)
+        covered[a, k] = grid.lines_of_sight(d[k, 1:3], actors[a, k, 1:3])
     return covered
 
 

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,12 +48,12 @@ logger = logging.getLogger(__name__)
 #: Extra clearance [m] between a viewpoint cell's centre and an actor, on top of the
 #: actor's and the drone's radii: a camera is never placed on top of someone.
 ACTOR_MARGIN = 0.1
-#: Filter reasons, in the order the filters run; each rejected point counts once, under
-#: the first filter it fails.
 #: Sight lines are checked with this sideways margin [m] (see ``Grid.line_of_sight``): a
 #: viewpoint whose sight line only grazes an obstacle is lost as soon as the camera flies
 #: a few centimetres off the cell centre, as every dynamically feasible flight does.
 SIGHT_MARGIN = 0.2
+#: Filter reasons, in the order the filters run; each rejected point counts once, under
+#: the first filter it fails.
 REJECT_REASONS = ("outside", "blocked", "altitude", "range", "actor", "occluded", "duplicate")
 
 
@@ -407,82 +407,84 @@ def _select(
     alt_lo, alt_hi = scene.drones.altitude
     keep_out = np.array([a.radius for a in scene.actors]) + scene.drones.radius + ACTOR_MARGIN
     counts = dict.fromkeys(REJECT_REASONS, 0)
-    los: dict[tuple[int, int, float], bool] = {}  # (vertex, actor, margin) -> sight now
-    future_ok: dict[tuple[int, int], float] = {}  # (vertex, actor) -> fraction f
-
-    def sight(v: int, a: int, margin: float = SIGHT_MARGIN) -> bool:
-        key = (v, a, margin)
-        if key not in los:
-            los[key] = grid.line_of_sight(
-                grid.center(v), (float(xy[a, 0]), float(xy[a, 1])), margin
-            )
-        return los[key]
-
-    def exact_sight(v: int, a: int) -> bool:  # scene.md's rule, for what a camera films
-        return sight(v, a, 0.0)
-
-    viewpoints: list[Viewpoint] = []
-    per_actor: list[int] = []
+    s, width = grid.cell_size, grid.width
+    dz = coords[:, 5]
+    high_or_low = ~((alt_lo <= dz) & (dz <= alt_hi))
+    # Per actor, (quality, lattice index, vertex, cell centre) of each vertex's best point.
+    kept: list[list[tuple[float, int, int, float, float]]] = []
     for a in range(n):
         ax, ay = float(xy[a, 0]), float(xy[a, 1])
-        best: dict[int, tuple[float, int, Viewpoint]] = {}  # vertex -> (quality, k, vp)
-        survivors = 0
-        for k in range(k_pts):
-            yaw, tilt, dist, dx, dy, dz = (float(c) for c in coords[k])
-            v = grid.vertex_of(ax + dx, ay + dy)
-            if v is None:
-                counts["outside"] += 1
-                continue
-            if not ok[v]:
-                counts["blocked"] += 1
-                continue
-            if not (alt_lo <= dz <= alt_hi):
-                counts["altitude"] += 1
-                continue
-            cx, cy = grid.center(v)
-            h = math.hypot(cx - ax, cy - ay)
-            if not (cam.min_range <= h <= cam.max_range):
-                counts["range"] += 1
-                continue
-            if np.any(np.hypot(cx - xy[:, 0], cy - xy[:, 1]) < keep_out):
-                counts["actor"] += 1
-                continue
-            if not sight(v, a):
-                counts["occluded"] += 1
-                continue
-            survivors += 1
-            if (v, a) not in future_ok:
-                future_ok[(v, a)] = (
-                    1.0 if fut is None else _future_fraction(scene, ok, fut[a], cx - ax, cy - ay)
-                )
-            quality = future_ok[(v, a)] * shot_preference(tilt, h, scene)
-            if v in best and best[v][0] >= quality:
-                continue
-            best[v] = (
-                quality,
-                k,
+        # Filters 1-5 on every lattice point at once, with the arithmetic of
+        # Grid.vertex_of and Grid.center applied to one point at a time.
+        i, j = np.floor((ax + coords[:, 3]) / s), np.floor((ay + coords[:, 4]) / s)
+        inside = (i >= 0) & (i < width) & (j >= 0) & (j < grid.height)
+        v = np.where(inside, j * width + i, 0).astype(np.int64)
+        blocked = inside & ~ok[v]
+        high = inside & ~blocked & high_or_low
+        counts["outside"] += int(np.count_nonzero(~inside))
+        counts["blocked"] += int(np.count_nonzero(blocked))
+        counts["altitude"] += int(np.count_nonzero(high))
+        idx = np.flatnonzero(inside & ~blocked & ~high_or_low)
+        cx, cy = (i[idx] + 0.5) * s, (j[idx] + 0.5) * s
+        h = np.array(
+            [math.hypot(x - ax, y - ay) for x, y in zip(cx.tolist(), cy.tolist(), strict=True)]
+        )
+        fits = (cam.min_range <= h) & (h <= cam.max_range)
+        counts["range"] += int(np.count_nonzero(~fits))
+        idx, cx, cy, h = idx[fits], cx[fits], cy[fits], h[fits]
+        near = np.hypot(cx[:, None] - xy[None, :, 0], cy[:, None] - xy[None, :, 1]) < keep_out
+        far = ~near.any(axis=1)
+        counts["actor"] += int(np.count_nonzero(~far))
+        idx, cx, cy, h = idx[far], cx[far], cy[far], h[far]
+        # Filter 6: one sight line per vertex.
+        verts, first = np.unique(v[idx], return_index=True)
+        at = np.broadcast_to([ax, ay], (len(verts), 2))
+        seen = grid.lines_of_sight(np.column_stack([cx[first], cy[first]]), at, SIGHT_MARGIN)
+        clear = seen[np.searchsorted(verts, v[idx])]
+        counts["occluded"] += int(np.count_nonzero(~clear))
+        idx, cx, cy, h = idx[clear], cx[clear], cy[clear], h[clear]
+        verts, first = np.unique(v[idx], return_index=True)
+        offsets = np.column_stack([cx[first] - ax, cy[first] - ay])
+        share = (
+            dict.fromkeys(verts.tolist(), 1.0)
+            if fut is None
+            else dict(
+                zip(verts.tolist(), _future_fractions(scene, ok, fut[a], offsets), strict=True)
+            )
+        )
+        best: dict[int, tuple[float, int, int, float, float]] = {}
+        for k, x, y, hk in zip(idx.tolist(), cx.tolist(), cy.tolist(), h.tolist(), strict=True):
+            u = int(v[k])
+            quality = share[u] * shot_preference(float(coords[k, 1]), hk, scene)
+            if u not in best or best[u][0] < quality:
+                best[u] = (quality, k, u, x, y)
+        counts["duplicate"] += len(idx) - len(best)
+        kept.append(sorted(best.values(), key=lambda e: e[1]))
+    covers = _covers(grid, cam, xy, kept)
+    viewpoints: list[Viewpoint] = []
+    for a, entries in enumerate(kept):
+        ax, ay = float(xy[a, 0]), float(xy[a, 1])
+        for quality, k, u, x, y in entries:
+            yaw, tilt, dist = (float(c) for c in coords[k, :3])
+            viewpoints.append(
                 Viewpoint(
                     actor=a,
                     yaw=yaw,
                     tilt=tilt,
                     distance=dist,
-                    vertex=v,
-                    position=(cx, cy, dz),
-                    offset=(cx - ax, cy - ay),
-                    bearing=math.atan2(cy - ay, cx - ax),
+                    vertex=u,
+                    position=(x, y, float(coords[k, 5])),
+                    offset=(x - ax, y - ay),
+                    bearing=math.atan2(y - ay, x - ax),
                     quality=quality,
-                    covers=_covers(cam, xy, a, cx, cy, exact_sight, v),
-                ),
+                    covers=covers[(a, u)],
+                )
             )
-        kept = sorted(best.values(), key=lambda e: e[1])
-        counts["duplicate"] += survivors - len(kept)
-        per_actor.append(len(kept))
-        viewpoints.extend(e[2] for e in kept)
     out = ViewpointSet(
         t=float(t),
         viewpoints=tuple(viewpoints),
         candidates=n * k_pts,
-        per_actor=tuple(per_actor),
+        per_actor=tuple(len(e) for e in kept),
         rejected=tuple((r, counts[r]) for r in REJECT_REASONS),
     )
     logger.debug(
@@ -497,50 +499,61 @@ def _select(
 
 
 def _covers(
-    cam: Camera,
-    xy: np.ndarray,
-    own: int,
-    cx: float,
-    cy: float,
-    sight: Callable[[int, int], bool],
-    v: int,
-) -> tuple[int, ...]:
-    """Actors a camera at ``(cx, cy)`` yawed at actor ``own`` films (scene.md coverage)."""
-    yaw = math.atan2(xy[own, 1] - cy, xy[own, 0] - cx)
-    out = []
-    for b in range(len(xy)):
-        bx, by = float(xy[b, 0]), float(xy[b, 1])
-        if not (cam.min_range <= math.hypot(bx - cx, by - cy) <= cam.max_range):
-            continue
-        if (
-            b != own
-            and abs(wrap_angle(math.atan2(by - cy, bx - cx) - yaw)) > cam.half_fov + FOV_TOLERANCE
-        ):
-            continue
-        if sight(v, b):
-            out.append(b)
-    return tuple(out)
+    grid: Grid, cam: Camera, xy: np.ndarray, kept: list[list[tuple[float, int, int, float, float]]]
+) -> dict[tuple[int, int], tuple[int, ...]]:
+    """Per (actor, vertex) of a kept viewpoint, the actors a camera on the vertex's
+    centre yawed at that actor films (scene.md coverage: range, field of view, an exact
+    sight line), with one batch of sight lines for all of them."""
+    framed: dict[tuple[int, int], list[int]] = {}
+    actors = xy.tolist()
+    for own, entries in enumerate(kept):
+        for *_, u, cx, cy in entries:
+            yaw = math.atan2(xy[own, 1] - cy, xy[own, 0] - cx)
+            framed[(own, u)] = [
+                b
+                for b, (bx, by) in enumerate(actors)
+                if cam.min_range <= math.hypot(bx - cx, by - cy) <= cam.max_range
+                and (
+                    b == own
+                    or abs(wrap_angle(math.atan2(by - cy, bx - cx) - yaw))
+                    <= cam.half_fov + FOV_TOLERANCE
+                )
+            ]
+    pairs = sorted({(u, b) for (_, u), bs in framed.items() for b in bs})
+    p = grid.centers()[[u for u, _ in pairs]] if pairs else np.zeros((0, 2))
+    seen = dict(zip(pairs, grid.lines_of_sight(p, xy[[b for _, b in pairs]]).tolist(), strict=True))
+    return {key: tuple(b for b in bs if seen[(key[1], b)]) for key, bs in framed.items()}
 
 
-def _future_fraction(
-    scene: Scene, ok: np.ndarray, future: np.ndarray, ox: float, oy: float
-) -> float:
-    """Share of future samples at which the viewpoint, carried along, is still usable."""
+def _future_fractions(
+    scene: Scene, ok: np.ndarray, future: np.ndarray, offsets: np.ndarray
+) -> list[float]:
+    """Per offset, the share of the future samples at which the viewpoint, carried
+    along with the actor, is still usable: a passable cell whose centre is in range of
+    the actor, with a sight line (margin ``SIGHT_MARGIN``)."""
     if len(future) == 0:
-        return 1.0
-    grid, cam = scene.grid, scene.camera
-    good = 0
-    for fx, fy in future:
-        fx, fy = float(fx), float(fy)
-        w = grid.vertex_of(fx + ox, fy + oy)
-        if w is None or not ok[w]:
-            continue
-        cx, cy = grid.center(w)
-        if not (cam.min_range <= math.hypot(cx - fx, cy - fy) <= cam.max_range):
-            continue
-        if grid.line_of_sight((cx, cy), (fx, fy), SIGHT_MARGIN):
-            good += 1
-    return good / len(future)
+        return [1.0] * len(offsets)
+    grid, cam, s = scene.grid, scene.camera, scene.grid.cell_size
+    f = np.broadcast_to(future[None], (len(offsets), *future.shape))
+    i = np.floor((f[..., 0] + offsets[:, 0, None]) / s)
+    j = np.floor((f[..., 1] + offsets[:, 1, None]) / s)
+    inside = (i >= 0) & (i < grid.width) & (j >= 0) & (j < grid.height)
+    w = np.where(inside, j * grid.width + i, 0).astype(np.int64)
+    rows, cols = np.nonzero(inside & ok[w])
+    c = np.column_stack([(i[rows, cols] + 0.5) * s, (j[rows, cols] + 0.5) * s])
+    at = f[rows, cols]
+    fits = np.array(
+        [
+            cam.min_range <= math.hypot(cx - fx, cy - fy) <= cam.max_range
+            for (cx, cy), (fx, fy) in zip(c.tolist(), at.tolist(), strict=True)
+        ],
+        dtype=bool,
+    )
+    good = np.zeros(len(offsets), dtype=np.int64)
+    if fits.any():
+        seen = grid.lines_of_sight(c[fits], at[fits], SIGHT_MARGIN)
+        np.add.at(good, rows[fits][seen], 1)
+    return (good / len(future)).tolist()
 
 
 # --------------------------------------------------------------------------- tracks

@@ -90,6 +90,37 @@ def test_line_of_sight_is_all_of_segment_cells_in_the_map_and_free():
     assert outcomes == {True, False}
 
 
+@pytest.mark.parametrize("cell_size", [1.0, 0.5, 0.3])
+@pytest.mark.parametrize("margin", [0.0, 0.2, 0.35])
+def test_lines_of_sight_equals_line_of_sight_one_by_one(cell_size, margin):
+    # The batched walk against the one-segment walk, bit for bit: random segments,
+    # segments on grid lines and through corners (quarter cells), points, axis-parallel
+    # ones, and segments leaving the map.
+    rng = np.random.default_rng(int(cell_size * 10 + margin * 100))
+    g = Grid.random(11, 8, 0.15, rng, cell_size=cell_size)
+    side = 11 * cell_size
+    p = rng.uniform(-0.5, side + 0.5, (1500, 2))
+    q = p + rng.normal(0.0, 3.0 * cell_size, (1500, 2))
+    grid_pts = rng.random(1500) < 0.4
+    p[grid_pts] = np.round(p[grid_pts] / cell_size * 4) / 4 * cell_size
+    q[grid_pts] = np.round(q[grid_pts] / cell_size * 4) / 4 * cell_size
+    q[:50] = p[:50]
+    q[50:100, 0] = p[50:100, 0]
+    q[100:150, 1] = p[100:150, 1]
+    got = g.lines_of_sight(p, q, margin)
+    want = [
+        g.line_of_sight(tuple(a), tuple(b), margin)
+        for a, b in zip(p.tolist(), q.tolist(), strict=True)
+    ]
+    assert got.tolist() == want
+    assert 20 < got.sum() < 1480  # both outcomes, many times
+
+
+def test_lines_of_sight_of_no_segment():
+    g = Grid.from_rows(["..."])
+    assert g.lines_of_sight(np.zeros((0, 2)), np.zeros((0, 2)), 0.2).shape == (0,)
+
+
 def test_line_of_sight_leaving_map_is_blocked():
     g = Grid.from_rows(["...", "..."])
     assert not g.line_of_sight((0.5, 0.5), (3.5, 0.5))
