@@ -607,6 +607,14 @@ def viewpoint_track(
     SceneError
         If ``actor_future_xy`` or ``passable`` is malformed.
     """
+    blocked = list(blocked_vertices) if blocked_vertices is not None else []
+    fut, ok = _track_inputs(grid, actor_future_xy, passable)
+    return _tracks(grid, [vp], [fut], ok, blocked, camera, apart=False)[0]
+
+
+def _track_inputs(
+    grid: Grid, actor_future_xy: np.ndarray, passable: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     fut = np.asarray(actor_future_xy, dtype=float)
     if fut.ndim != 2 or fut.shape[1] != 2 or len(fut) == 0 or not np.all(np.isfinite(fut)):
         raise SceneError(
@@ -617,52 +625,91 @@ def viewpoint_track(
         raise SceneError(
             f"passable must be a flat bool mask of {grid.n_vertices} vertices, got shape {ok.shape}"
         )
-    blocked = list(blocked_vertices) if blocked_vertices is not None else []
+    return fut, ok
+
+
+def _tracks(
+    grid: Grid,
+    vps: Sequence[Viewpoint],
+    futures: Sequence[np.ndarray],
+    ok: np.ndarray,
+    blocked: list[frozenset[int]],
+    camera: Camera | None,
+    *,
+    apart: bool,
+) -> tuple[tuple[int, ...], ...]:
+    """The tracks of :func:`viewpoint_track`, built step by step for all viewpoints
+    together (so each step's sight lines go in one batch); with ``apart`` track ``i``
+    also avoids the cells of tracks ``0 .. i-1`` (:func:`viewpoint_tracks`)."""
     empty: frozenset[int] = frozenset()
 
     def blocked_at(k: int) -> frozenset[int]:
         return blocked[min(k, len(blocked) - 1)] if blocked else empty
 
-    track = [vp.vertex]
-    for k in range(len(fut) - 1):
-        cur = track[-1]
-        b_now, b_next = blocked_at(k), blocked_at(k + 1)
-        tx, ty = float(fut[k + 1, 0]) + vp.offset[0], float(fut[k + 1, 1]) + vp.offset[1]
-        options = [
-            c
-            for c in (cur, *grid.neighbours(cur))
-            if ok[c] and c not in b_next and not (c != cur and c in b_now and cur in b_next)
-        ]
-        if not options:
-            track.append(cur)
-            continue
-        if camera is not None:
-            ax, ay = float(fut[k + 1, 0]), float(fut[k + 1, 1])
-            filming = [c for c in options if _films(grid, camera, grid.center(c), (ax, ay))]
-            options = filming or options
-        ideal = grid.vertex_of(tx, ty)
-        if ideal in options:
-            track.append(ideal)
-            continue
-        best, best_d = options[0], math.inf
-        for c in options:
-            cx, cy = grid.center(c)
-            d = (cx - tx) ** 2 + (cy - ty) ** 2
-            if d < best_d:
-                best, best_d = c, d
-        track.append(best)
-    return tuple(track)
+    tracks = [[vp.vertex] for vp in vps]
+    for k in range(len(futures[0]) - 1):
+        actors = [(float(f[k + 1, 0]), float(f[k + 1, 1])) for f in futures]
+        films = _filming(grid, camera, ok, [t[-1] for t in tracks], actors) if camera else None
+        taken_now: set[int] = set()  # cells of the tracks before, at k and k + 1
+        taken_next: set[int] = set()
+        for i, (vp, track) in enumerate(zip(vps, tracks, strict=True)):
+            cur = track[-1]
+            b_now, b_next = blocked_at(k), blocked_at(k + 1)
+            if apart:
+                b_now, b_next = b_now | taken_now, b_next | taken_next
+            tx, ty = actors[i][0] + vp.offset[0], actors[i][1] + vp.offset[1]
+            options = [
+                c
+                for c in (cur, *grid.neighbours(cur))
+                if ok[c] and c not in b_next and not (c != cur and c in b_now and cur in b_next)
+            ]
+            nxt = cur
+            if films is not None:
+                options = [c for c in options if films[i][c]] or options
+            ideal = grid.vertex_of(tx, ty)
+            if ideal in options:
+                nxt = ideal
+            elif options:
+                best_d = math.inf
+                for c in options:
+                    cx, cy = grid.center(c)
+                    d = (cx - tx) ** 2 + (cy - ty) ** 2
+                    if d < best_d:
+                        nxt, best_d = c, d
+            track.append(nxt)
+            taken_now.add(cur)
+            taken_next.add(nxt)
+    return tuple(tuple(t) for t in tracks)
 
 
-def _films(
+def _filming(
     grid: Grid,
     camera: Camera,
-    p: tuple[float, float],
-    actor: tuple[float, float],
-) -> bool:
-    """Whether a camera at ``p`` [m], yawed at the actor, has it in range and in sight."""
-    d = math.hypot(actor[0] - p[0], actor[1] - p[1])
-    return camera.min_range <= d <= camera.max_range and grid.line_of_sight(p, actor)
+    ok: np.ndarray,
+    cells: Sequence[int],
+    actors: Sequence[tuple[float, float]],
+) -> list[dict[int, bool]]:
+    """Per track, for its cell ``cells[i]`` and the passable neighbours, whether a
+    camera on the cell's centre, yawed at ``actors[i]``, has it in range and in sight."""
+    out: list[dict[int, bool]] = []
+    pairs: list[tuple[int, int]] = []  # (track, cell) in range: their sight lines
+    for i, cur in enumerate(cells):
+        ax, ay = actors[i]
+        row: dict[int, bool] = {}
+        for c in (cur, *grid.neighbours(cur)):
+            if ok[c]:
+                cx, cy = grid.center(c)
+                row[c] = camera.min_range <= math.hypot(ax - cx, ay - cy) <= camera.max_range
+                if row[c]:
+                    pairs.append((i, c))
+        out.append(row)
+    if pairs:
+        seen = grid.lines_of_sight(
+            grid.centers()[[c for _, c in pairs]], np.array([actors[i] for i, _ in pairs])
+        )
+        for (i, c), clear in zip(pairs, seen.tolist(), strict=True):
+            out[i][c] = clear
+    return out
 
 
 def viewpoint_tracks(
@@ -718,15 +765,6 @@ def viewpoint_tracks(
     if any(len(f) != steps for f in actor_future_xy):
         raise SceneError("actor tracks must all have the same number of steps")
     base = list(blocked_vertices) if blocked_vertices is not None else []
-    empty: frozenset[int] = frozenset()
-    occupied: list[set[int]] = [set() for _ in range(steps)]
-    tracks: list[tuple[int, ...]] = []
-    for vp, fut in zip(vps, actor_future_xy, strict=True):
-        blocked = [
-            (base[min(k, len(base) - 1)] if base else empty) | occupied[k] for k in range(steps)
-        ]
-        track = viewpoint_track(grid, vp, fut, passable, blocked, camera)
-        for k, v in enumerate(track):
-            occupied[k].add(v)
-        tracks.append(track)
-    return tuple(tracks)
+    inputs = [_track_inputs(grid, f, passable) for f in actor_future_xy]
+    futures = [f for f, _ in inputs]
+    return _tracks(grid, vps, futures, inputs[0][1], base, camera, apart=True)

@@ -462,3 +462,44 @@ def test_track_with_camera_side_steps_an_occluding_pillar():
         abs(a % 8 - b % 8) + abs(a // 8 - b // 8) <= 1
         for a, b in zip(aware, aware[1:], strict=False)
     )
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_tracks_are_each_viewpoint_track_avoiding_the_tracks_before(seed):
+    # viewpoint_tracks builds the tracks step by step together; by its definition, track
+    # i is viewpoint_track with the base blocks and the cells of tracks 0..i-1 blocked.
+    rng = np.random.default_rng(seed)
+    g = Grid.random(14, 12, 0.2, rng)
+    ok = g.clear_of_obstacles(0.25)
+    cam = Camera(fov_deg=90, min_range=1.0, max_range=5.0)
+    free = np.flatnonzero(ok)
+    starts = rng.choice(free, size=5, replace=False)
+    vps, futs = [], []
+    for v in starts.tolist():
+        cx, cy = g.center(v)
+        ax, ay = cx + rng.uniform(-3, 3), cy + rng.uniform(-3, 3)
+        vps.append(
+            Viewpoint(
+                actor=0,
+                yaw=0.0,
+                tilt=0.5,
+                distance=3.0,
+                vertex=v,
+                position=(cx, cy, 2.0),
+                offset=(cx - ax, cy - ay),
+                bearing=0.0,
+                quality=1.0,
+                covers=(0,),
+            )
+        )
+        walk = np.cumsum(rng.normal(0.0, 0.6, (15, 2)), axis=0)
+        futs.append(np.array([ax, ay]) + walk - walk[0])
+    base = [frozenset(rng.choice(free, size=6).tolist()) for _ in range(10)]
+    joint = viewpoint_tracks(g, vps, futs, ok, base, cam)
+    taken = [set() for _ in range(15)]
+    for vp, fut, track in zip(vps, futs, joint, strict=True):
+        blocked = [base[min(k, 9)] | taken[k] for k in range(15)]
+        assert track == viewpoint_track(g, vp, fut, ok, blocked, cam)
+        for k, v in enumerate(track):
+            taken[k].add(v)
+    assert len({t for track in joint for t in track}) > 5  # the tracks move
