@@ -376,9 +376,13 @@ def assign_ilp(
 
     Notes
     -----
-    The integer program is solved without pruning. HiGHS is deterministic, so the same
-    input gives the same assignment; among equally good assignments the solver's choice
-    is kept.
+    The integer program is solved without pruning, its linear relaxation first: where the
+    relaxation's optimum is integral (within 1e-6; it was on every re-plan with at least
+    as many drones as actors measured, ``benchmarks/assignment_lp.py``) it is the
+    integer optimum, and HiGHS' simplex finds it 5-20x faster than its branch and bound;
+    otherwise the integer program is solved. HiGHS is deterministic, so the same input
+    gives the same assignment; among equally good assignments the solver's choice is
+    kept (the relaxation and branch and bound may choose different ones).
     """
     dist = _check_common(vps, drone_dist, cell_size, previous)
     if not (time_limit > 0):
@@ -410,45 +414,26 @@ def assign_ilp(
     w2 = c_total + 1.0
     w1 = m * w2 + c_total + 1.0
 
-    import cvxpy as cp  # the one module that needs it; imported late to keep import light
-
-    x = cp.Variable(n_pairs, boolean=True)
-    y = cp.Variable(len(cover_actors), boolean=True)
-    constraints = [y <= b @ x]
+    a_mat = None
     if rows:
         a_rows = [r for r, ps in enumerate(rows) for _ in ps]
         a_cols = [p for ps in rows for p in ps]
         a_mat = sp.csr_matrix((np.ones(len(a_cols)), (a_rows, a_cols)), shape=(len(rows), n_pairs))
-        constraints.append(a_mat @ x <= 1)
-    problem = cp.Problem(cp.Maximize(w1 * cp.sum(y) + (w2 - c) @ x), constraints)
+    # The linear relaxation first: where its optimum is integral (as it is on most
+    # re-plans) it is the integer program's optimum, found in a tenth of the time.
+    solved = _solve_program(b, a_mat, w1, w2 - c, time_limit, integer=False)
+    if not solved.integral:
+        solved = _solve_program(b, a_mat, w1, w2 - c, time_limit, integer=True)
+    status, has_solution, solve_time = solved.status, solved.has_solution, solved.solve_time
     n_constraints = len(rows) + len(cover_actors)
-    try:
-        with _quiet_solver():
-            # No presolve: the root LP is already integral, and presolving cost 4x the solve.
-            problem.solve(
-                solver=cp.HIGHS,
-                verbose=False,
-                time_limit=float(time_limit),
-                mip_rel_gap=0.0,
-                presolve="off",
-            )
-    except cp.SolverError as exc:
-        raise BackendError(f"HiGHS failed on the assignment ILP: {exc}") from None
-    status = str(problem.status)
-    stats = problem.solver_stats
-    solve_time = (
-        float(stats.solve_time) if stats is not None and stats.solve_time is not None else 0.0
-    )
     sizes = {
         "n_variables": n_pairs + len(cover_actors),
         "n_constraints": n_constraints,
         "solve_time_s": solve_time,
     }
-    info = stats.extra_stats if stats is not None else None
-    has_solution = getattr(info, "primal_solution_status", 2) == 2 and x.value is not None
     picked: list[int] = []
     if status in ("optimal", "optimal_inaccurate", "user_limit") and has_solution:
-        picked = [int(p) for p in np.flatnonzero(np.asarray(x.value) > 0.5)]
+        picked = [int(p) for p in np.flatnonzero(solved.x > 0.5)]
     elif status != "user_limit":
         raise BackendError(
             f"HiGHS returned status {status!r} on the assignment ILP, which is always "
@@ -490,6 +475,60 @@ def assign_ilp(
         out.covered,
     )
     return out
+
+
+@dataclass(frozen=True)
+class _Solved:
+    status: str
+    has_solution: bool
+    x: np.ndarray
+    integral: bool
+    solve_time: float
+
+
+def _solve_program(
+    b: sp.csr_matrix,
+    a_mat: sp.csr_matrix | None,
+    w1: float,
+    gain: np.ndarray,
+    time_limit: float,
+    *,
+    integer: bool,
+) -> _Solved:
+    """Maximise ``w1 * sum(y) + gain @ x`` subject to ``y <= b @ x`` and ``a_mat @ x <= 1``
+    with HiGHS: the binary program, or (``integer=False``) its relaxation to ``[0, 1]``,
+    whose solution is ``integral`` when every value is within 1e-6 of 0 or 1."""
+    import cvxpy as cp  # the one module that needs it; imported late to keep import light
+
+    kind = {"boolean": True} if integer else {"bounds": [0, 1]}
+    x = cp.Variable(len(gain), **kind)
+    y = cp.Variable(b.shape[0], **kind)
+    constraints = [y <= b @ x]
+    if a_mat is not None:
+        constraints.append(a_mat @ x <= 1)
+    problem = cp.Problem(cp.Maximize(w1 * cp.sum(y) + gain @ x), constraints)
+    try:
+        with _quiet_solver():
+            # No presolve: it cost 4x the solve of the integer program.
+            problem.solve(
+                solver=cp.HIGHS,
+                verbose=False,
+                time_limit=float(time_limit),
+                mip_rel_gap=0.0,
+                presolve="off",
+            )
+    except cp.SolverError as exc:
+        raise BackendError(f"HiGHS failed on the assignment ILP: {exc}") from None
+    stats = problem.solver_stats
+    solve_time = (
+        float(stats.solve_time) if stats is not None and stats.solve_time is not None else 0.0
+    )
+    info = stats.extra_stats if stats is not None else None
+    has_solution = getattr(info, "primal_solution_status", 2) == 2 and x.value is not None
+    values = np.asarray(x.value) if has_solution else np.zeros(len(gain))
+    both = np.concatenate([values, np.asarray(y.value)]) if has_solution else values
+    integral = has_solution and bool(np.all(np.minimum(np.abs(both), np.abs(1 - both)) <= 1e-6))
+    return _Solved(str(problem.status), has_solution, values, integral, solve_time)
 
 
 def _greedy_pairs(

@@ -301,6 +301,34 @@ def test_ilp_matches_brute_force_on_tiny_instances(data):
     assert (n_filmed(g, filmed), g.n_assigned, -g.cost) <= (best[0], best[1], -best[2] + 1e-6)
 
 
+def test_a_fractional_relaxation_goes_on_to_the_integer_program(monkeypatch):
+    # Two drones, four actors, one actor's viewpoints framing the others (found by a
+    # random search): the relaxation's optimum is fractional, so assign_ilp must solve
+    # the integer program, and its answer is the brute-force optimum.
+    import filmplan.assign as assign
+
+    calls = []
+    solve = assign._solve_program
+
+    def recorded(*args, integer, **kwargs):
+        out = solve(*args, integer=integer, **kwargs)
+        calls.append((integer, out.integral))
+        return out
+
+    monkeypatch.setattr(assign, "_solve_program", recorded)
+    vps = vset(
+        [vp(3, 0, 133.0, 1.0, [2]), vp(3, 1, 28.0, 0.25, [1, 2, 3])]
+        + [vp(3, 2, 350.0, 1.0, []), vp(3, 0, 49.0, 1.0, [0, 1, 3])],
+        4,
+    )
+    dist = np.array([[8, 8, 5, 2, 2, 8], [2, 8, 8, 0, 3, 2]], dtype=np.int64)
+    s = PlannerSettings(min_yaw_separation_deg=30.0, quality_weight=0.0, switch_penalty=0.0)
+    a = assign_ilp(vps, dist, 1.0, s)
+    assert calls == [(False, False), (True, True)]
+    best = brute_force(vps, dist, 1.0, s, None)
+    assert (n_filmed(a, filmed_rule(vps, dist)), a.n_assigned, -a.cost) == pytest.approx(best)
+
+
 # --------------------------------------------------------------------------- yaw cliques
 @settings(max_examples=200)
 @given(
