@@ -180,18 +180,25 @@ def yaw_cliques(bearings: Sequence[float], separation: float) -> tuple[frozenset
     >>> [sorted(c) for c in yaw_cliques([0.0, 0.5, 1.0, 6.0], 0.6)]
     [[0, 1], [1, 2], [0, 3]]
     """
-    limit = separation - _ANGLE_TOL
-    windows = []
-    for i, bi in enumerate(bearings):
-        w = frozenset(j for j, bj in enumerate(bearings) if _gap(bi, bj) < limit)
-        if len(w) >= 2:
-            windows.append((i, w))
-    kept: list[frozenset[int]] = []
-    for i, w in windows:
-        if any(w < o or (w == o and k < i) for k, o in windows if k != i):
-            continue
-        kept.append(w)
-    return tuple(kept)
+    b = np.asarray(bearings, dtype=float)
+    # _gap(b_i, b_j) for every pair, with its arithmetic (numpy's % is Python's on floats).
+    gap = (b[None, :] - b[:, None]) % _TWO_PI
+    inside = np.where(gap >= _TWO_PI, 0.0, gap) < separation - _ANGLE_TOL
+    big = np.flatnonzero(inside.sum(axis=1) >= 2)
+    win = inside[big].astype(np.int64)
+    # Window w is implied by o when w < o, or when w == o and o comes first.
+    common = win @ win.T
+    size = win.sum(axis=1)
+    subset = common == size[:, None]  # subset[w, o]: w is within o
+    equal = subset & subset.T
+    earlier = np.arange(len(big))[None, :] < np.arange(len(big))[:, None]
+    implied = (subset & ~equal) | (equal & earlier)
+    np.fill_diagonal(implied, False)
+    return tuple(
+        frozenset(np.flatnonzero(inside[i]).tolist())
+        for i, dropped in zip(big.tolist(), implied.any(axis=1).tolist(), strict=True)
+        if not dropped
+    )
 
 
 def _check_common(
@@ -268,8 +275,11 @@ def _packing_rows(
     rows.extend(ps for ps in by_vertex.values() if several_drones(ps))
     sep = math.radians(settings.min_yaw_separation_deg)
     n_cliques = 0
+    of_actor: dict[int, list[int]] = {}
+    for i in sorted(by_vp):
+        of_actor.setdefault(vp_list[i].actor, []).append(i)
     for a in range(vps.n_actors):
-        idx = [i for i, v in enumerate(vp_list) if v.actor == a and i in by_vp]
+        idx = of_actor.get(a, [])
         for clique in yaw_cliques([vp_list[i].bearing for i in idx], sep):
             ps = [p for k in sorted(clique) for p in by_vp[idx[k]]]
             if several_drones(ps):  # one drone alone: implied by its own row
@@ -298,11 +308,12 @@ def _cover_matrix(
         # An actor no drone can take as its own target still counts when framed.
         return tuple(a for a in v.covers if a == v.actor or a not in targetable)
 
-    cover_actors = sorted({a for _, i in pairs for a in filmed(vp_list[i])})
+    films = {i: filmed(vp_list[i]) for _, i in pairs}
+    cover_actors = sorted({a for f in films.values() for a in f})
     cover_row = {a: r for r, a in enumerate(cover_actors)}
     b_rows, b_cols = [], []
     for p, (_, i) in enumerate(pairs):
-        for a in filmed(vp_list[i]):
+        for a in films[i]:
             b_rows.append(cover_row[a])
             b_cols.append(p)
     b = sp.csr_matrix(
@@ -391,20 +402,22 @@ def assign_ilp(
     vp_list = vps.viewpoints
     prev_actor: list[int | None] = list(previous.actor) if previous is not None else [None] * m
 
-    pairs: list[tuple[int, int]] = []
-    costs: list[float] = []
-    for d in range(m):
-        for i, v in enumerate(vp_list):
-            steps = int(dist[d, v.vertex])
-            if steps < UNREACHABLE:
-                pairs.append((d, i))
-                costs.append(pair_cost(v, steps, cell_size, settings, prev_actor[d]))
+    # Every reachable (drone, viewpoint) pair, drone-major, costed as pair_cost does.
+    verts = np.array([v.vertex for v in vp_list], dtype=np.int64)
+    steps = dist[:, verts] if len(vp_list) else np.zeros((m, 0), dtype=np.int64)
+    pd, pi = np.nonzero(steps < UNREACHABLE)
+    pairs = list(zip(pd.tolist(), pi.tolist(), strict=True))
+    quality = np.array([v.quality for v in vp_list], dtype=float)
+    own = np.array([v.actor for v in vp_list], dtype=np.int64)
+    before = np.array([-1 if a is None else a for a in prev_actor], dtype=np.int64)
+    c = cell_size * steps[pd, pi].astype(float) + settings.quality_weight * (1.0 - quality[pi])
+    switched = (before[pd] >= 0) & (before[pd] != own[pi])
+    c = np.where(switched, c + settings.switch_penalty, c)
     if not pairs:
         logger.info("assign_ilp: no drone can reach a viewpoint")
         return _result("ilp", [None] * m, [], "no_viewpoints")
 
     n_pairs = len(pairs)
-    c = np.array(costs)
     rows, n_cliques = _packing_rows(vps, pairs, settings)
     cover_actors, b, filmed = _cover_matrix(vps, pairs, m)
 
