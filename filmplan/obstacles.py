@@ -77,6 +77,16 @@ def actor_blocks(
     edge: list[set[tuple[int, int]]] = [set() for _ in range(steps + 1)]
     frac = np.linspace(0.0, 1.0, substeps + 1)
     t_end = t0 + steps * dt
+    # The moves (u, v) between passable cells, waits included, by u then grid order.
+    all_moves = np.array(
+        [
+            (u, v)
+            for u in np.flatnonzero(passable).tolist()
+            for v in (u, *grid.neighbours(u))
+            if passable[v]
+        ],
+        dtype=np.int64,
+    ).reshape(-1, 2)
     for actor in actors:
         reach = actor.radius + drone_radius
         # Closing speed bound between cuts: drone at most one cell per step, actor its top speed.
@@ -99,10 +109,11 @@ def actor_blocks(
                 else (np.repeat(a0[None, :], substeps + 1, axis=0))
             )
             # Every move (u, v) out of a near cell, waits included, checked at once.
-            moves = [(u, v) for u in near.tolist() for v in (u, *grid.neighbours(u)) if passable[v]]
-            if not moves:
+            is_near = np.zeros(len(passable), dtype=bool)
+            is_near[near] = True
+            uv = all_moves[is_near[all_moves[:, 0]]]
+            if not len(uv):
                 continue
-            uv = np.array(moves)
             cu, cv = centers[uv[:, 0]], centers[uv[:, 1]]
             drone = cu[:, None, :] + frac[None, :, None] * (cv - cu)[:, None, :]
             gap = np.min(np.hypot(drone[..., 0] - path[:, 0], drone[..., 1] - path[:, 1]), axis=1)

@@ -771,8 +771,7 @@ class GraphEnvironment:
         self._nbr = nbr
 
         self._bv = tuple(
-            frozenset(self._vertex_index(v, f"blocked_vertices[{k}]") for v in vs)
-            for k, vs in enumerate(blocked_vertices)
+            self._vertex_set(vs, f"blocked_vertices[{k}]") for k, vs in enumerate(blocked_vertices)
         )
         be = []
         for k, edges in enumerate(blocked_edges):
@@ -877,6 +876,15 @@ class GraphEnvironment:
         if not 0 <= int(v) < self._n:
             raise SceneError(f"{what}: vertex {v} is outside the map (0 .. {self._n - 1})")
         return int(v)
+
+    def _vertex_set(self, vs: Iterable[object], what: str) -> frozenset[int]:
+        """``vs`` as a set of vertex indices, each checked as :meth:`_vertex_index` does
+        (for a set of plain ints in range, the online loop's case, in one pass)."""
+        if isinstance(vs, (set, frozenset)) and all(type(v) is int for v in vs):
+            ints: frozenset[int] = frozenset(vs)
+            if not ints or (min(ints) >= 0 and max(ints) < self._n):
+                return ints
+        return frozenset(self._vertex_index(v, what) for v in vs)
 
     def _check_vertex(self, v: object, what: str) -> int:
         v = self._vertex_index(v, what)
