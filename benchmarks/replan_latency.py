@@ -134,7 +134,8 @@ def profile(directory: Path, duration: float, sizes=SIZES) -> None:
         profiler.start()
         plan(scene)
         profiler.stop()
-        text = profiler.output_text(unicode=False, color=False)
+        # Paths relative to the repository: the call tree names no folder of this machine.
+        text = profiler.output_text(unicode=False, color=False).replace(f"{ROOT}/", "")
         name = directory / f"replan_{drones}x{actors}_{side}.txt"
         name.write_text(
             f"python benchmarks/replan_latency.py --profile {directory} "
