@@ -3,11 +3,12 @@
 ``assign_ilp`` solves the relaxation of the integer program first and keeps its optimum
 when it is integral (then it is the integer program's optimum); only a fractional
 optimum goes on to the integer program. This script plans the Table 1 batch's runs
-(``benchmarks/batch/table1.yaml``, the first ``--seeds`` seeds of every run) and the
-re-plan latency sizes and three with fewer drones than actors, and at every re-plan solves the same instance both ways: the
-objective values must agree (the relaxation's bound is the integer optimum) and the
-table gives how often the relaxation was integral and what each way took (HiGHS'
-solve time, the model built by cvxpy included in ``wall``).
+(``benchmarks/batch/table1.yaml``, the first ``--seeds`` seeds of every run), the
+re-plan latency sizes and three with fewer drones than actors, and at every re-plan
+solves the same instance both ways: the objective values must agree (the
+relaxation's bound is the integer optimum), and the table gives how often the
+relaxation was integral and what each way took (HiGHS' solve time, and with the
+model built by cvxpy).
 
 Usage::
 
