@@ -17,6 +17,7 @@ two cuts, so a move that passes is collision-free at every instant, not only at 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -87,40 +88,63 @@ def actor_blocks(
         ],
         dtype=np.int64,
     ).reshape(-1, 2)
+    first_move = np.searchsorted(all_moves[:, 0], np.arange(len(passable)))
+    n_moves = np.searchsorted(all_moves[:, 0], np.arange(len(passable)), side="right") - first_move
     for actor in actors:
         reach = actor.radius + drone_radius
         # Closing speed bound between cuts: drone at most one cell per step, actor its top speed.
         margin = 0.5 * (s + actor.max_speed * dt) / substeps
         ts = np.minimum(t0 + dt * np.arange(steps + 2), t_end)
         xy = actor.positions(ts)
-        for k in range(steps + 1):
-            a0, a1 = xy[k], xy[k + 1]
-            window = reach + s + float(np.hypot(*(a1 - a0))) + margin
-            near = np.flatnonzero(passable & (np.hypot(*(centers - 0.5 * (a0 + a1)).T) <= window))
-            cell0, cell1 = grid.vertex_of(*a0), grid.vertex_of(*a1)
-            if k > 0:
-                d0 = np.hypot(*(centers[near] - a0).T)
-                vert[k].update(int(v) for v in near[d0 < reach])
-                if cell0 is not None:
-                    vert[k].add(cell0)
-            path = (
-                actor.positions(ts[k] + frac * (ts[k + 1] - ts[k]))
-                if ts[k + 1] > ts[k]
-                else (np.repeat(a0[None, :], substeps + 1, axis=0))
-            )
-            # Every move (u, v) out of a near cell, waits included, checked at once.
-            is_near = np.zeros(len(passable), dtype=bool)
-            is_near[near] = True
-            uv = all_moves[is_near[all_moves[:, 0]]]
-            if not len(uv):
-                continue
-            cu, cv = centers[uv[:, 0]], centers[uv[:, 1]]
-            drone = cu[:, None, :] + frac[None, :, None] * (cv - cu)[:, None, :]
-            gap = np.min(np.hypot(drone[..., 0] - path[:, 0], drone[..., 1] - path[:, 1]), axis=1)
-            hit = gap < reach + margin
-            if cell0 is not None and cell1 is not None and cell0 != cell1:
-                hit |= (uv[:, 0] == cell1) & (uv[:, 1] == cell0)
-            edge[k].update(map(tuple, uv[hit].tolist()))
+        # Every step k at once (rows), with the arithmetic of one step at a time.
+        a0, a1 = xy[:-1], xy[1:]
+        window = reach + s + np.hypot(a1[:, 0] - a0[:, 0], a1[:, 1] - a0[:, 1]) + margin
+        mid = 0.5 * (a0 + a1)
+        # Distances only to the cells of a box around each step's midpoint that holds
+        # every cell within the window (a cell outside is farther than the window in x or
+        # y alone); the same values as to all cells, at a fraction of the cost.
+        r = int(math.ceil(float(window.max()) / s)) + 1
+        di, dj = (x.ravel() for x in np.meshgrid(np.arange(-r, r + 1), np.arange(-r, r + 1)))
+        ci = np.floor(mid[:, 0] / s).astype(np.int64)[:, None] + di[None, :]
+        cj = np.floor(mid[:, 1] / s).astype(np.int64)[:, None] + dj[None, :]
+        inside = (ci >= 0) & (ci < grid.width) & (cj >= 0) & (cj < grid.height)
+        box = np.where(inside, cj * grid.width + ci, 0)
+        c = centers[box]
+        d_mid = np.hypot(c[..., 0] - mid[:, 0, None], c[..., 1] - mid[:, 1, None])
+        near = inside & passable[box] & (d_mid <= window[:, None])  # (steps + 1, box)
+        d0 = np.hypot(c[..., 0] - a0[:, 0, None], c[..., 1] - a0[:, 1, None])
+        cells = [(grid.vertex_of(*xy[k]), grid.vertex_of(*xy[k + 1])) for k in range(steps + 1)]
+        for k in range(1, steps + 1):
+            vert[k].update(box[k][near[k] & (d0[k] < reach)].tolist())
+            here = cells[k][0]
+            if here is not None:
+                vert[k].add(here)
+        # The actor's path within each step, and every move (u, v) out of a near cell,
+        # waits included, against it.
+        path = actor.positions(
+            (ts[:-1, None] + frac[None, :] * (ts[1:] - ts[:-1])[:, None]).ravel()
+        )
+        path = path.reshape(steps + 1, substeps + 1, 2)
+        ks, slot = np.nonzero(near)
+        us = box[ks, slot]
+        count = n_moves[us]
+        row = np.repeat(np.arange(len(us)), count)
+        ks = ks[row]
+        uv = all_moves[
+            first_move[us][row] + np.arange(len(row)) - np.repeat(np.cumsum(count) - count, count)
+        ]
+        cu, cv = centers[uv[:, 0]], centers[uv[:, 1]]
+        drone = cu[:, None, :] + frac[None, :, None] * (cv - cu)[:, None, :]
+        gap = np.min(
+            np.hypot(drone[..., 0] - path[ks, :, 0], drone[..., 1] - path[ks, :, 1]), axis=1
+        )
+        hit = gap < reach + margin
+        c0 = np.array([-1 if c is None or d is None else c for c, d in cells])
+        c1 = np.array([-1 if c is None or d is None else d for c, d in cells])
+        swap = (c0[ks] != c1[ks]) & (c0[ks] >= 0)
+        hit |= swap & (uv[:, 0] == c1[ks]) & (uv[:, 1] == c0[ks])
+        for k, u, v in zip(ks[hit].tolist(), *uv[hit].T.tolist(), strict=True):
+            edge[k].add((u, v))
     # Past the horizon nothing is known and nothing is executed: the actors are released,
     # so a drone's cost-to-go is not made infinite by an actor predicted to stand in a
     # doorway at the horizon's end. (The empty entry is held forever.)
