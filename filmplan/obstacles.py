@@ -98,7 +98,13 @@ def actor_blocks(
         xy = actor.positions(ts)
         # Every step k at once (rows), with the arithmetic of one step at a time.
         a0, a1 = xy[:-1], xy[1:]
-        window = reach + s + np.hypot(a1[:, 0] - a0[:, 0], a1[:, 1] - a0[:, 1]) + margin
+        # A move out of cell u can meet the actor only if u's centre is within
+        # reach + margin + s of some point p of the actor's path in the step, and p is
+        # within half the path's length (at most max_speed * step) of the midpoint of
+        # a0 and a1: half the length bounds an actor that turns within the step, where
+        # the chord alone does not.
+        chord = np.hypot(a1[:, 0] - a0[:, 0], a1[:, 1] - a0[:, 1])
+        window = reach + s + np.maximum(chord, 0.5 * actor.max_speed * np.diff(ts)) + margin
         mid = 0.5 * (a0 + a1)
         # Distances only to the cells of a box around each step's midpoint that holds
         # every cell within the window (a cell outside is farther than the window in x or
