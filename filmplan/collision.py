@@ -224,10 +224,12 @@ class ObstacleWorld:
         return cls(boxes=boxes, n_boxes=n_boxes, extent=(w, h), manager=manager, _objects=objects)
 
     # ----------------------------------------------------------------- queries
-    def point_distances(self, points: np.ndarray) -> np.ndarray:
-        """Exact distance [m] from each point to each box, 0 inside; shape ``(P, B)``."""
+    def point_distances(self, points: np.ndarray, boxes: np.ndarray | None = None) -> np.ndarray:
+        """Exact distance [m] from each point to each box (or to the boxes of index
+        array ``boxes``), 0 inside; shape ``(P, B)``."""
         p = np.asarray(points, dtype=float)[:, None, :]
-        lo, hi = self.boxes[None, :, :3], self.boxes[None, :, 3:]
+        chosen = self.boxes if boxes is None else self.boxes[boxes]
+        lo, hi = chosen[None, :, :3], chosen[None, :, 3:]
         d = np.maximum(np.maximum(lo - p, p - hi), 0.0)
         return np.sqrt(np.einsum("pbk,pbk->pb", d, d))
 
@@ -414,12 +416,17 @@ def _obstacle_checks(
             )
     # Exact point-box distances at every sample, then the Lipschitz lower bound of the
     # segment clearance: min over boxes of (d_a + d_b - L) / 2, minus the radius.
-    dist = world.point_distances(pos.reshape(-1, 3)).reshape(m, T, -1)
+    # Drone by drone, over the boxes near its samples (the same minima as over all).
     seg_len = np.linalg.norm(np.diff(pos, axis=1), axis=2)  # (m, T-1)
-    lower = 0.5 * (dist[:, :-1, :] + dist[:, 1:, :] - seg_len[:, :, None]).min(axis=2)
+    lower = np.empty((m, T - 1))
+    nearest = np.empty((m, T))
+    for d in range(m):
+        dist = _near_distances(world, pos[d], float(seg_len[d].max(initial=0.0)))
+        lower[d] = 0.5 * (dist[:-1, :] + dist[1:, :] - seg_len[d][:, None]).min(axis=1)
+        nearest[d] = dist.min(axis=1)
     lower -= radii[:, None]
     # An upper bound on the minimum: the exact clearance at the samples.
-    best = float((dist.min(axis=2) - radii[:, None]).min())
+    best = float((nearest - radii[:, None]).min())
     # Segments in ascending order of their bound: every one that may hold a violation is
     # queried; the others only while they may still lower the minimum clearance.
     flat = np.argsort(lower, axis=None, kind="stable")
@@ -452,6 +459,34 @@ def _obstacle_checks(
     # above; every skipped segment is bounded below by the same value: the min is exact.
     lowest = min([best, best_seen] + [v.clearance for v in violations])
     return violations, lowest, n_queries
+
+
+#: Boxes farther than this [m] from the samples' bounding box are left out of the
+#: point-box distances when that provably changes no minimum (:func:`_near_distances`).
+NEAR_BOXES = 3.0
+
+
+def _near_distances(world: ObstacleWorld, points: np.ndarray, longest: float) -> np.ndarray:
+    """The columns of ``world.point_distances(points)`` that can hold a minimum of
+    :func:`_obstacle_checks`: of the boxes within ``NEAR_BOXES`` of the points'
+    bounding box, when every point's nearest of them is closer than
+    ``NEAR_BOXES - longest / 2`` (``longest`` the longest segment between samples);
+    else all boxes.
+
+    A box left out is farther than ``NEAR_BOXES`` from every point, so it is no
+    point's nearest, and its segment bound ``(d_a + d_b - L) / 2`` exceeds
+    ``NEAR_BOXES - L / 2``, more than the bound of the box nearest to ``a`` (at most
+    ``d_a``, the distance being 1-Lipschitz). Every minimum taken over the columns is
+    the one over all boxes, computed by the same operations.
+    """
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    gap = np.maximum(np.maximum(world.boxes[:, :3] - hi, lo - world.boxes[:, 3:]), 0.0)
+    near = np.flatnonzero(np.sqrt(np.einsum("bk,bk->b", gap, gap)) <= NEAR_BOXES)
+    if 0 < len(near) < len(world.boxes):
+        dist = world.point_distances(points, near)
+        if float(dist.min(axis=1).max()) + 0.5 * longest + 1e-6 <= NEAR_BOXES:
+            return dist
+    return world.point_distances(points)
 
 
 def _first_contact(

@@ -1,3 +1,6 @@
+import math
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -144,6 +147,41 @@ def test_prefilter_never_hides_a_collision():
             if clear[k] > 0:
                 step = np.linalg.norm(path[k + 1] - path[k]) / 200
                 assert clear[k] - FCL_TOLERANCE <= dense <= clear[k] + step  # fcl GJK tolerance
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_near_boxes_give_the_certificate_of_all_boxes(seed, monkeypatch):
+    # The point-box distances over the boxes near each drone's samples (and over all
+    # of them when that could change a minimum) give the certificate of all boxes,
+    # to the bit: flights through clutter, across open ground far from every box
+    # (the fall-back), and several drones in one call.
+    import filmplan.collision as collision
+
+    rng = np.random.default_rng(seed)
+    g = Grid.random(80, 30, 0.12, rng)
+    g = Grid(blocked=g.blocked & (np.arange(80)[None, :] < 20))  # open ground on the right
+    w = ObstacleWorld.from_grid(g, height=3.0)
+    t = np.linspace(0.0, 4.0, 60)
+    flights = []
+    for lo, hi, z in (((0.3, 0.3), (19.7, 29.7), 1.0), ((45.0, 10.0), (60.0, 20.0), 5.0)) * 2:
+        a, b = rng.uniform(lo, hi, size=(2, 2))
+        path = a + t[:, None] / 4.0 * (b - a) + 0.4 * np.sin(3 * t)[:, None]
+        flights.append(np.column_stack([t, path, np.full(len(t), z)]))  # z = 5: 5 m up
+    drones = np.stack(flights)
+    calls = []
+    distances = collision.ObstacleWorld.point_distances
+
+    def recorded(self, points, boxes=None):
+        calls.append(boxes is None)
+        return distances(self, points, boxes)
+
+    monkeypatch.setattr(collision.ObstacleWorld, "point_distances", recorded)
+    near = certify(w, drones, 0.25)
+    assert True in calls and False in calls  # both ways were taken
+    monkeypatch.setattr(collision, "NEAR_BOXES", math.inf)
+    everything = certify(w, drones, 0.25)
+    assert replace(near, runtime_s=0.0) == replace(everything, runtime_s=0.0)
+    assert near.min_obstacle_clearance < 0.5  # some flight comes close to a box
 
 
 def test_vertical_descent_onto_a_box_top():
