@@ -253,26 +253,30 @@ def _result(
 
 
 # --------------------------------------------------------------------------- ILP
+def _groups(keys: np.ndarray) -> list[np.ndarray]:
+    """The indices of ``keys`` grouped by value, groups in the order of their first
+    index, each ascending (what appending ``p`` to ``groups[keys[p]]`` in order gives)."""
+    order = np.argsort(keys, kind="stable")
+    ends = np.flatnonzero(np.diff(keys[order])) + 1
+    parts = np.split(order, ends) if len(order) else []
+    return sorted(parts, key=lambda g: int(g[0]))
+
+
 def _packing_rows(
-    vps: ViewpointSet, pairs: list[tuple[int, int]], settings: PlannerSettings
-) -> tuple[list[list[int]], int]:
-    """The ``<= 1`` rows of :func:`assign_ilp` over the pair variables: one viewpoint a
-    drone, one drone a cell, and the yaw-diversity cliques; and how many cliques."""
+    vps: ViewpointSet, pd: np.ndarray, pi: np.ndarray, settings: PlannerSettings
+) -> tuple[list[np.ndarray], int]:
+    """The ``<= 1`` rows of :func:`assign_ilp` over the pairs ``(pd[p], pi[p])`` (drone,
+    viewpoint), each as its ascending pair indices: one viewpoint a drone, one drone a
+    cell, and the yaw-diversity cliques; and how many cliques."""
     vp_list = vps.viewpoints
-    rows: list[list[int]] = []
-    by_drone: dict[int, list[int]] = {}
-    by_vertex: dict[int, list[int]] = {}
-    by_vp: dict[int, list[int]] = {}
-    for p, (d, i) in enumerate(pairs):
-        by_drone.setdefault(d, []).append(p)
-        by_vertex.setdefault(vp_list[i].vertex, []).append(p)
-        by_vp.setdefault(i, []).append(p)
-    rows.extend(ps for ps in by_drone.values() if len(ps) >= 2)
 
-    def several_drones(ps: list[int]) -> bool:
-        return len({pairs[p][0] for p in ps}) >= 2
+    def several_drones(ps: np.ndarray) -> bool:
+        return bool(pd[ps].min() != pd[ps].max())
 
-    rows.extend(ps for ps in by_vertex.values() if several_drones(ps))
+    rows = [ps for ps in _groups(pd) if len(ps) >= 2]
+    vertex = np.array([v.vertex for v in vp_list], dtype=np.int64)
+    rows += [ps for ps in _groups(vertex[pi]) if several_drones(ps)]
+    by_vp = {int(pi[g[0]]): g for g in _groups(pi)}
     sep = math.radians(settings.min_yaw_separation_deg)
     n_cliques = 0
     of_actor: dict[int, list[int]] = {}
@@ -281,7 +285,7 @@ def _packing_rows(
     for a in range(vps.n_actors):
         idx = of_actor.get(a, [])
         for clique in yaw_cliques([vp_list[i].bearing for i in idx], sep):
-            ps = [p for k in sorted(clique) for p in by_vp[idx[k]]]
+            ps = np.concatenate([by_vp[idx[k]] for k in sorted(clique)])
             if several_drones(ps):  # one drone alone: implied by its own row
                 rows.append(ps)
                 n_cliques += 1
@@ -289,17 +293,19 @@ def _packing_rows(
 
 
 def _cover_matrix(
-    vps: ViewpointSet, pairs: list[tuple[int, int]], m: int
+    vps: ViewpointSet, pi: np.ndarray, m: int
 ) -> tuple[list[int], sp.csr_matrix, Callable[[Viewpoint], tuple[int, ...]]]:
     """The actors :func:`assign_ilp` can cover, the ``(actors, pairs)`` 0/1 matrix of
-    which pair films which, and the rule: the actors a viewpoint counts as filming.
+    which pair (of viewpoint ``pi[p]``) films which, and the rule: the actors a
+    viewpoint counts as filming.
 
     With a drone for every actor that can be filmed, each actor gets a camera of its own
     (the paper's coverage(X) = n): framing a neighbour by chance does not count, since
     it does not last as the actors part. With fewer drones, every actor inside a
     viewpoint's field of view counts, so one drone may film several."""
     vp_list = vps.viewpoints
-    targetable = {vp_list[i].actor for _, i in pairs}
+    used = np.unique(pi).tolist()
+    targetable = {vp_list[i].actor for i in used}
     own_only = m >= len(targetable)
 
     def filmed(v: Viewpoint) -> tuple[int, ...]:
@@ -308,17 +314,19 @@ def _cover_matrix(
         # An actor no drone can take as its own target still counts when framed.
         return tuple(a for a in v.covers if a == v.actor or a not in targetable)
 
-    films = {i: filmed(vp_list[i]) for _, i in pairs}
+    films = {i: filmed(vp_list[i]) for i in used}
     cover_actors = sorted({a for f in films.values() for a in f})
     cover_row = {a: r for r, a in enumerate(cover_actors)}
-    b_rows, b_cols = [], []
-    for p, (_, i) in enumerate(pairs):
-        for a in films[i]:
-            b_rows.append(cover_row[a])
-            b_cols.append(p)
-    b = sp.csr_matrix(
-        (np.ones(len(b_rows)), (b_rows, b_cols)), shape=(len(cover_actors), len(pairs))
-    )
+    # Per viewpoint its rows; per pair those of its viewpoint, in the pair's order.
+    count = np.zeros(len(vp_list), dtype=np.int64)
+    rows_of = [np.zeros(0, dtype=np.int64)] * len(vp_list)
+    for i, f in films.items():
+        count[i] = len(f)
+        rows_of[i] = np.array([cover_row[a] for a in f], dtype=np.int64)
+    n = count[pi]
+    b_cols = np.repeat(np.arange(len(pi)), n)
+    b_rows = np.concatenate([rows_of[i] for i in pi.tolist()]) if len(pi) else b_cols
+    b = sp.csr_matrix((np.ones(len(b_rows)), (b_rows, b_cols)), shape=(len(cover_actors), len(pi)))
     return cover_actors, b, filmed
 
 
@@ -418,19 +426,19 @@ def assign_ilp(
         return _result("ilp", [None] * m, [], "no_viewpoints")
 
     n_pairs = len(pairs)
-    rows, n_cliques = _packing_rows(vps, pairs, settings)
-    cover_actors, b, filmed = _cover_matrix(vps, pairs, m)
+    rows, n_cliques = _packing_rows(vps, pd, pi, settings)
+    cover_actors, b, filmed = _cover_matrix(vps, pi, m)
 
     max_cost = np.zeros(m)
-    np.maximum.at(max_cost, [d for d, _ in pairs], c)
+    np.maximum.at(max_cost, pd, c)
     c_total = float(max_cost.sum())
     w2 = c_total + 1.0
     w1 = m * w2 + c_total + 1.0
 
     a_mat = None
     if rows:
-        a_rows = [r for r, ps in enumerate(rows) for _ in ps]
-        a_cols = [p for ps in rows for p in ps]
+        a_rows = np.repeat(np.arange(len(rows)), [len(ps) for ps in rows])
+        a_cols = np.concatenate(rows)
         a_mat = sp.csr_matrix((np.ones(len(a_cols)), (a_rows, a_cols)), shape=(len(rows), n_pairs))
     # The linear relaxation first: where its optimum is integral (as it is on most
     # re-plans) it is the integer program's optimum, found in a tenth of the time.
