@@ -31,6 +31,7 @@ from filmplan.grid import UNREACHABLE, Grid
 from filmplan.mapf import (
     GridEnvironment,
     MAPFResult,
+    MoveTables,
     SearchStats,
     Status,
     solve_cbs,
@@ -298,6 +299,7 @@ def evasive_route(
     occupied: Sequence[frozenset[int]],
     *,
     firsts: Sequence[int | None] | None = None,
+    tables: MoveTables | None = None,
 ) -> list[int] | None:
     """A route for drone ``d`` that keeps well clear of the actors, or None.
 
@@ -309,7 +311,8 @@ def evasive_route(
     starts and tracks), with the actors' vertex blocks widened to
     ``DODGE_STEPS`` steps either side (after step 0) and the cells of the drones already
     accepted (``occupied[k]``, step ``k``) blocked too, and the drone's committed
-    first move ``firsts[d]`` (see :func:`_start_cells`) kept.
+    first move ``firsts[d]`` (see :func:`_start_cells`) kept. ``tables``: the
+    re-plan's :class:`~filmplan.mapf.MoveTables`, so its distances are not built again.
 
     ``blocked`` holds the actors' blocked vertices and moves per step, as the
     environment takes them. ``starts``, ``goals``, ``passable`` and ``firsts`` must be
@@ -345,6 +348,7 @@ def evasive_route(
         blocked_vertices=widened,
         blocked_edges=blocked_edges,
         first_moves=None if firsts is None else [firsts[d]],
+        tables=tables,
     )
     result = solve_prioritized(env, safe=True)
     if result.unsafe_agents:
@@ -468,6 +472,7 @@ class _Routes:
     goals: list[tuple[int, ...]]
     blocked: Blocks
     demoted: int
+    tables: MoveTables
 
 
 class _Loop:
@@ -612,6 +617,7 @@ class _Loop:
         goals, demoted = goal_tracks(
             scene, assignment, cur, dist, horizon_t, self.passable, blocked[0]
         )
+        tables = MoveTables()  # the re-plan's environments share their tables
         environment = partial(
             GridEnvironment,
             scene.grid,
@@ -619,6 +625,7 @@ class _Loop:
             passable=self.passable,
             blocked_vertices=blocked[0],
             blocked_edges=blocked[1],
+            tables=tables,
         )
         if firsts is None:
             result = _routes(environment(cur), scene.planner)
@@ -630,7 +637,7 @@ class _Loop:
                 cur = [int(v) for v in late]
                 self.routes[:, k0] = cur
                 firsts = None
-        return _Routes(result, cur, firsts, goals, blocked, demoted)
+        return _Routes(result, cur, firsts, goals, blocked, demoted, tables)
 
     def film_targets(self, k0: int, assignment: Assignment) -> np.ndarray:
         """Each drone's target altitude, and the actor it films until the next re-plan."""
@@ -707,6 +714,7 @@ class _Loop:
                 routed.blocked,
                 H,
                 firsts=routed.firsts,
+                tables=routed.tables,
             ),
             urgent=urgent,
         )

@@ -201,3 +201,48 @@ def test_a_first_move_must_be_a_move_from_the_start():
         GridEnvironment(g, [0], [[5]], first_moves=[2])
     with pytest.raises(SceneError, match="1 starts but 2 first moves"):
         GridEnvironment(g, [0], [[5]], first_moves=[1, None])
+
+
+def test_environments_share_move_tables_and_refuse_another_graph():
+    from filmplan.mapf import MoveTables
+
+    g = Grid.random(9, 7, 0.2, np.random.default_rng(3))
+    free = [int(v) for v in g.free_vertices()]
+    tables = MoveTables()
+    a = GridEnvironment(g, [free[0]], [[free[-1]]], tables=tables)
+    b = GridEnvironment(g, [free[1]], [[free[-1]]], tables=tables)
+    assert a.distances(free[-1]) is b.distances(free[-1])
+    assert a.heuristic_rows(0) is b.heuristic_rows(0)  # the same goal track
+    alone = GridEnvironment(g, [free[1]], [[free[-1]]])
+    assert alone.heuristic_rows(0) == b.heuristic_rows(0)
+    assert alone.plan(0).path == b.plan(0).path
+    with pytest.raises(SceneError, match="another graph or usable mask"):
+        GridEnvironment(
+            g, [free[0]], [[free[-1]]], passable=np.arange(g.n_vertices) != free[2], tables=tables
+        )
+
+
+def test_blocked_sets_and_lists_give_the_same_environment():
+    # Sets of plain ints take a one-pass check; lists, numpy ints and bad entries the
+    # per-item one: the same blocks, the same errors.
+    g = Grid.from_rows(["....", "....", "...."])
+    bv = [frozenset({1, 5}), frozenset({6})]
+    be = [frozenset({(0, 1), (5, 6)}), frozenset({(2, 2)})]
+    fast = GridEnvironment(g, [0], [[11]], blocked_vertices=bv, blocked_edges=be)
+    slow = GridEnvironment(
+        g,
+        [0],
+        [[11]],
+        blocked_vertices=[sorted(b) for b in bv],
+        blocked_edges=[[tuple(np.int64(x) for x in e) for e in sorted(b)] for b in be],
+    )
+    assert fast.plan(0).path == slow.plan(0).path
+    assert fast.blocked_vertices == slow.blocked_vertices
+    assert fast.blocked_edges == slow.blocked_edges
+    assert (1, 0) in fast.blocked_edges[0]  # both directions
+    with pytest.raises(SceneError, match="outside the map"):
+        GridEnvironment(g, [0], [[11]], blocked_vertices=[frozenset({99})])
+    with pytest.raises(SceneError, match="must be integers"):
+        GridEnvironment(g, [0], [[11]], blocked_vertices=[frozenset({1.5})])
+    with pytest.raises(SceneError, match="outside the map"):
+        GridEnvironment(g, [0], [[11]], blocked_edges=[frozenset({(0, 99)})])

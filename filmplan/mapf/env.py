@@ -22,6 +22,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from collections.abc import Set as AbstractSet
 from dataclasses import dataclass
 from enum import StrEnum
+from itertools import chain
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -45,6 +46,7 @@ __all__ = [
     "Capability",
     "Environment",
     "GraphEnvironment",
+    "MoveTables",
     "UnsupportedError",
     "require",
     "GridEnvironment",
@@ -612,6 +614,60 @@ class ConflictRelation:
         object.__setattr__(self, "edges", tuple(tuple(tuple(m) for m in p) for p in edges))
 
 
+class MoveTables:
+    """What an environment derives from its graph and usable mask alone, shared by the
+    environments built with it: the moves, the free vertices, the padded move array
+    of the heuristic rows, and, as they are asked for, the BFS distances from a vertex
+    and the heuristic rows of a goal track.
+
+    The environments of one re-plan (the route search, its retry from late starts, each
+    drone's evasive search) share one, so each table is built once. The first
+    environment built with it fixes the graph and mask; another graph or mask raises
+    :class:`~filmplan.errors.SceneError`.
+
+    Examples
+    --------
+    >>> t = MoveTables()
+    >>> a = GraphEnvironment([[1], [0, 2], [1]], starts=[0], goals=[[2]], tables=t)
+    >>> b = GraphEnvironment([[1], [0, 2], [1]], starts=[2], goals=[[0]], tables=t)
+    >>> a.distances(2) is b.distances(2)
+    True
+    """
+
+    __slots__ = ("key", "moves", "free", "nbr", "distances", "rows")
+
+    def __init__(self) -> None:
+        self.key: tuple | None = None
+        self.moves: tuple[tuple[int, ...], ...] = ()
+        self.free: tuple[int, ...] = ()
+        self.nbr = np.zeros((0, 1), dtype=np.int64)
+        self.distances: dict[int, list[int]] = {}
+        self.rows: dict[tuple[int, ...], list[list[int]]] = {}
+
+    def fill(self, neighbours: Sequence[tuple[int, ...]], usable: tuple[bool, ...]) -> None:
+        """Derive the tables of ``neighbours`` and ``usable`` (done once), or check that
+        they are the ones derived."""
+        key = (tuple(neighbours), usable)
+        if self.key is not None:
+            if self.key != key:
+                raise SceneError("tables: made for another graph or usable mask")
+            return
+        n = len(neighbours)
+        moves = []
+        for v in range(n):
+            if usable[v]:
+                moves.append((v, *(w for w in neighbours[v] if usable[w])))
+            else:
+                moves.append(())
+        # Every vertex's moves, padded with itself: the heuristic rows' vectorised step.
+        width = max(1, *map(len, moves))
+        nbr = np.arange(n, dtype=np.int64)[:, None].repeat(width, axis=1)
+        for v, mv in enumerate(moves):
+            nbr[v, : len(mv)] = mv
+        self.key, self.moves, self.nbr = key, tuple(moves), nbr
+        self.free = tuple(v for v in range(n) if moves[v])
+
+
 class GraphEnvironment:
     """Agents on a graph with wait moves, goal tracks, moving obstacles and commitments.
 
@@ -650,11 +706,15 @@ class GraphEnvironment:
     conflicts : ConflictRelation, optional
         Pairs of distinct vertices, and of moves that are no swap, that two agents may
         not hold or make at the same step; default none.
+    tables : MoveTables, optional
+        Tables shared with other environments of the same graph and usable mask (the
+        moves, distances and heuristic rows are then built once); default its own.
 
     Raises
     ------
     SceneError
-        If the graph is not undirected, if a relation names a vertex twice or a move
+        If ``tables`` were made for another graph or mask, if the graph is not
+        undirected, if a relation names a vertex twice or a move
         that is not an edge, if two starts or two final goals conflict in it, if a
         start or goal is out of the graph or not usable, if two starts or two final
         goals coincide, if the counts of starts and
@@ -717,6 +777,7 @@ class GraphEnvironment:
         blocked_edges: Sequence[Iterable[tuple[int, int]]] = (),
         first_moves: Sequence[int | None] | None = None,
         conflicts: ConflictRelation | None = None,
+        tables: MoveTables | None = None,
     ) -> None:
         n = len(neighbours)
         self._n = n
@@ -748,14 +809,9 @@ class GraphEnvironment:
         self._check_distinct(self._starts, "start")
         self._check_distinct([t[-1] for t in self._tracks], "final goal")
 
-        moves = []
-        for v in range(n):
-            if self._usable[v]:
-                moves.append((v, *(w for w in nbrs[v] if self._usable[w])))
-            else:
-                moves.append(())
-        self._moves = tuple(moves)
-        self._free = tuple(v for v in range(n) if moves[v])
+        tables = MoveTables() if tables is None else tables
+        tables.fill(nbrs, self._usable)
+        self._moves, self._free, self._nbr = tables.moves, tables.free, tables.nbr
         firsts = [None] * len(self._starts) if first_moves is None else list(first_moves)
         if len(firsts) != len(self._starts):
             raise SceneError(f"got {len(self._starts)} starts but {len(firsts)} first moves")
@@ -763,29 +819,16 @@ class GraphEnvironment:
             None if v is None else self._first_move(a, v) for a, v in enumerate(firsts)
         )
         self._layers: dict[int, frozenset[int]] = {}
-        # Every vertex's moves, padded with itself: the heuristic rows' vectorised step.
-        width = max(1, *map(len, moves))
-        nbr = np.arange(n, dtype=np.int64)[:, None].repeat(width, axis=1)
-        for v, mv in enumerate(moves):
-            nbr[v, : len(mv)] = mv
-        self._nbr = nbr
 
         self._bv = tuple(
             self._vertex_set(vs, f"blocked_vertices[{k}]") for k, vs in enumerate(blocked_vertices)
         )
-        be = []
-        for k, edges in enumerate(blocked_edges):
-            both: set[tuple[int, int]] = set()
-            for edge in edges:
-                u, v = (self._vertex_index(x, f"blocked_edges[{k}]") for x in edge)
-                both.add((u, v))
-                both.add((v, u))
-            be.append(frozenset(both))
+        be = [self._move_set(edges, f"blocked_edges[{k}]") for k, edges in enumerate(blocked_edges)]
         self._be = tuple(be)
         self._obs_horizon = max(len(self._bv) - 1, len(self._be) - 1, 0)
         self._obs_keys: tuple[frozenset[int], frozenset[int]] = (frozenset(), frozenset())
         self._obs_span = -1
-        self._rows: dict[tuple[int, str], list[list[int]]] = {}
+        self._rows = tables.rows
         self._zero_rows = [[0] * n]
         self._cat_source: object = None
         self._cat_span = -1
@@ -796,7 +839,7 @@ class GraphEnvironment:
         )
         self._cat_size = 0
         self._path_cache: dict[tuple[int, ...], _PathKeys] = {}
-        self._distances: dict[int, list[int]] = {}
+        self._distances = tables.distances
         rel = conflicts or ConflictRelation()
         self._vrel, self._erel = self._relation(nbrs, rel.vertices, rel.edges)
         if self._vrel is not None:
@@ -880,11 +923,31 @@ class GraphEnvironment:
     def _vertex_set(self, vs: Iterable[object], what: str) -> frozenset[int]:
         """``vs`` as a set of vertex indices, each checked as :meth:`_vertex_index` does
         (for a set of plain ints in range, the online loop's case, in one pass)."""
-        if isinstance(vs, (set, frozenset)) and all(type(v) is int for v in vs):
+        if isinstance(vs, (set, frozenset)) and set(map(type, vs)) <= {int}:
             ints: frozenset[int] = frozenset(vs)
             if not ints or (min(ints) >= 0 and max(ints) < self._n):
                 return ints
         return frozenset(self._vertex_index(v, what) for v in vs)
+
+    def _move_set(
+        self, edges: Iterable[tuple[object, object]], what: str
+    ) -> frozenset[tuple[int, int]]:
+        """``edges`` and their reverses as a set of vertex pairs, each vertex checked as
+        :meth:`_vertex_index` does (for a set of pairs of plain ints in range, the online
+        loop's case, in one pass)."""
+        if isinstance(edges, (set, frozenset)) and set(map(len, edges)) <= {2}:
+            ends = set(chain.from_iterable(edges))
+            if set(map(type, ends)) <= {int} and (
+                not ends or (min(ends) >= 0 and max(ends) < self._n)
+            ):
+                pairs: set[tuple[int, int]] = set(edges)
+                return frozenset(pairs | {(v, u) for u, v in pairs})
+        both: set[tuple[int, int]] = set()
+        for edge in edges:
+            u, v = (self._vertex_index(x, what) for x in edge)
+            both.add((u, v))
+            both.add((v, u))
+        return frozenset(both)
 
     def _check_vertex(self, v: object, what: str) -> int:
         v = self._vertex_index(v, what)
@@ -1243,11 +1306,10 @@ class GraphEnvironment:
     def heuristic_rows(self, agent: int, mode: str = "goal") -> list[list[int]]:
         """Rows ``h[k][v]`` of :meth:`heuristic` for ``k = 0 .. T`` (the last row serves
         every later step); ``mode="stay"``: those of a track that is the start (cached)."""
-        key = (agent, mode)
-        rows = self._rows.get(key)
+        track = self._tracks[agent] if mode == "goal" else (self._starts[agent],)
+        rows = self._rows.get(track)
         if rows is not None:
             return rows
-        track = self._tracks[agent] if mode == "goal" else (self._starts[agent],)
         h = np.array(self.distances(track[-1]), dtype=np.int64)
         table = [h]
         # h_k(v) = 0 on g(k), else 1 + min over moves of h_{k+1}: the earliest meeting
@@ -1259,7 +1321,7 @@ class GraphEnvironment:
             table.append(h)
         table.reverse()
         rows = [row.tolist() for row in table]
-        self._rows[key] = rows
+        self._rows[track] = rows
         return rows
 
     def distances(self, source: int) -> list[int]:
@@ -1415,7 +1477,7 @@ class GridEnvironment(GraphEnvironment):
     ----------
     grid : Grid
         The map; vertices ``v = j * width + i``, every cell (free or not) a vertex.
-    starts, goals, blocked_vertices, blocked_edges, first_moves
+    starts, goals, blocked_vertices, blocked_edges, first_moves, tables
         As for :class:`GraphEnvironment`; starts and final goals must be free and
         passable.
     passable : array_like of bool, optional
@@ -1450,6 +1512,7 @@ class GridEnvironment(GraphEnvironment):
         blocked_vertices: Sequence[Iterable[int]] = (),
         blocked_edges: Sequence[Iterable[tuple[int, int]]] = (),
         first_moves: Sequence[int | None] | None = None,
+        tables: MoveTables | None = None,
     ) -> None:
         if not isinstance(grid, Grid):
             raise SceneError(f"grid must be a filmplan Grid, got {type(grid).__name__}")
@@ -1469,6 +1532,7 @@ class GridEnvironment(GraphEnvironment):
             blocked_vertices=blocked_vertices,
             blocked_edges=blocked_edges,
             first_moves=first_moves,
+            tables=tables,
         )
 
     def _graph(self, neighbours: Sequence[Sequence[int]]) -> Sequence[tuple[int, ...]]:
