@@ -359,6 +359,34 @@ class Grid:
         dist[:] = bfs(self._neighbours, source)
         return dist
 
+    def distance_maps(self, sources: Sequence[int]) -> np.ndarray:
+        """:meth:`distance_map` of each of ``sources`` at once, ``(len(sources),
+        n_vertices)`` ``int64`` (one breadth-first search per source in scipy's
+        compiled graph routines: the same exact step counts).
+
+        Examples
+        --------
+        >>> g = Grid.from_rows([".@.", "..."])
+        >>> d = g.distance_maps([0, 1])
+        >>> d[0].tolist(), bool((d[1] == UNREACHABLE).all())  # from a free and a blocked cell
+        ([0, 1073741824, 4, 1, 2, 3], True)
+        """
+        from scipy.sparse import csr_matrix
+        from scipy.sparse.csgraph import shortest_path
+
+        out = np.full((len(sources), self.n_vertices), UNREACHABLE, dtype=np.int64)
+        free = [
+            k for k, v in enumerate(sources) if not self.blocked.ravel()[v] or self._neighbours[v]
+        ]
+        if free:
+            nbrs = self._neighbours
+            rows = np.repeat(np.arange(self.n_vertices), [len(w) for w in nbrs])
+            cols = np.fromiter((w for ws in nbrs for w in ws), dtype=np.int64, count=len(rows))
+            graph = csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(self.n_vertices,) * 2)
+            steps = shortest_path(graph, unweighted=True, indices=[int(sources[k]) for k in free])
+            out[free] = np.where(np.isinf(steps), UNREACHABLE, steps).astype(np.int64)
+        return out
+
     def components(self) -> np.ndarray:
         """Label of the 4-connected free component of each vertex (-1 for blocked)."""
         label = np.full(self.n_vertices, -1, dtype=np.int64)

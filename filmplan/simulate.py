@@ -533,11 +533,10 @@ class _Loop:
         cur, firsts, late = self.start_cells(k0)
         # A committed drone reaches everything through its first move, a step later.
         grid = scene.grid
+        fs = firsts or [None] * len(cur)
+        maps = grid.distance_maps([v if f is None else f for v, f in zip(cur, fs, strict=True)])
         dist = np.stack(
-            [
-                grid.distance_map(v) if f is None else _one_step_later(grid.distance_map(f))
-                for v, f in zip(cur, firsts or [None] * len(cur), strict=True)
-            ]
+            [d if f is None else _one_step_later(d) for d, f in zip(maps, fs, strict=True)]
         )
         vps = self.viewpoints(t0, actor_xy, future_xy)
         t_vp = _time.perf_counter()

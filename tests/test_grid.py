@@ -153,3 +153,15 @@ def test_movingai_benchmark_map():
     g = Grid.from_movingai(benchmark_file("random-32-32-10.map"))
     assert (g.width, g.height) == (32, 32)
     assert 0.09 < g.blocked.mean() < 0.11
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_distance_maps_equal_distance_map_per_source(seed):
+    rng = np.random.default_rng(seed)
+    g = Grid.random(17, 11, 0.3, rng)  # several components and isolated cells
+    sources = rng.integers(0, g.n_vertices, 40).tolist()  # free and blocked
+    many = g.distance_maps(sources)
+    assert many.dtype == np.int64
+    for row, s in zip(many, sources, strict=True):
+        assert row.tolist() == g.distance_map(s).tolist()
+    assert (many == UNREACHABLE).any() and (many[many < UNREACHABLE] > 5).any()
