@@ -482,6 +482,8 @@ class _Loop:
         grid, tm, dr, pl = scene.grid, scene.time, scene.drones, scene.planner
         self.scene = scene
         m, K = dr.count, tm.total_steps
+        if pl.assignment == "ilp":
+            import cvxpy  # noqa: F401  (loaded once here, not inside the first re-plan's clock)
         self.passable = grid.clear_of_obstacles(dr.radius)
         self.routes = np.zeros((m, K + 1), dtype=np.int64)
         # Starts were checked to lie in free cells of the map at load.
