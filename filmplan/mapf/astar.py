@@ -48,6 +48,7 @@ __all__ = [
     "PlanStatus",
     "SearchInputs",
     "space_time_astar",
+    "earliest_arrival",
     "track_goals",
     "vertex_key",
     "edge_key",
@@ -362,3 +363,103 @@ def space_time_astar(
     rev.reverse()
     rev.extend(goals[goal_k + 1 :])
     return AgentPlan(path=tuple(rev), cost=goal_k, expanded=expanded, status=PlanStatus.FOUND)
+
+
+def earliest_arrival(
+    *,
+    start: int,
+    target: int,
+    n_vertices: int,
+    moves: Sequence[Sequence[int]],
+    distances: Sequence[int],
+    inputs: SearchInputs,
+    bound: int | None = None,
+    deadline: float | None = None,
+) -> tuple[int | None, int, bool]:
+    """The first step at which one agent can stand on ``target``, by space-time A*.
+
+    The agent keeps the forbidden keys of ``inputs`` (its constraints, moving obstacles,
+    first move: :meth:`~filmplan.mapf.env.GraphEnvironment.search_inputs`) up to that
+    step and nothing after it: no goal, no join time. Ties go to the later state, then
+    the smaller vertex (deterministic).
+
+    Parameters
+    ----------
+    start, target : int
+        Vertex at step 0, and the vertex to reach.
+    n_vertices : int
+        Number of vertices ``n`` (the key encoding).
+    moves : sequence of sequence of int
+        As for :func:`space_time_astar`.
+    distances : sequence of int
+        Static distances [steps] from every vertex to ``target`` (an admissible,
+        consistent heuristic); :data:`~filmplan.grid.UNREACHABLE` prunes.
+    inputs : SearchInputs
+        The forbidden keys and the static horizon (its track and ``min_join`` are not
+        used).
+    bound : int, optional
+        Latest step of interest [steps]: states that cannot arrive by it are pruned.
+    deadline : float, optional
+        ``time.perf_counter()`` value [s] after which the search gives up.
+
+    Returns
+    -------
+    (step, expanded, timed_out) : tuple
+        ``step`` [steps], None when ``target`` cannot be reached (by ``bound``);
+        states expanded; whether the deadline passed first (then ``step`` is None).
+
+    Examples
+    --------
+    The corridor ``0 - 1 - 2`` with vertex 1 forbidden at step 1:
+
+    >>> moves = [(0, 1), (1, 0, 2), (2, 1)]
+    >>> inputs = SearchInputs(track=None, horizon=2, vertex_forbidden={1 * 3 + 1},
+    ...     edge_forbidden=set(), min_join=0)
+    >>> earliest_arrival(start=0, target=2, n_vertices=3, moves=moves,
+    ...     distances=[2, 1, 0], inputs=inputs)
+    (3, 3, False)
+    """
+    n, S = n_vertices, inputs.horizon
+    vforb, eforb = inputs.vertex_forbidden, inputs.edge_forbidden
+    use_eforb = bool(eforb)
+    h0 = distances[start]
+    if start in vforb or not moves[start] or h0 >= UNREACHABLE:
+        return None, 0, False
+    if bound is not None and h0 > bound:
+        return None, 0, False
+    closed: set[int] = set()
+    # Earliest step pushed per key: below the horizon a key fixes its step; on the
+    # capped layer the earlier arrival dominates (the world is static there).
+    best = {start: 0}
+    heap: list[tuple[int, int, int]] = [(h0, 0, start)]
+    pop, push = heapq.heappop, heapq.heappush
+    expanded = 0
+    while heap:
+        _, negk, v = pop(heap)
+        k = -negk
+        if v == target:
+            return k, expanded, False
+        key = (k if k < S else S) * n + v
+        if key in closed:
+            continue
+        closed.add(key)
+        expanded += 1
+        if deadline is not None and expanded % _CLOCK_EVERY == 0:
+            if time.perf_counter() > deadline:
+                return None, expanded, True
+        k1 = k + 1
+        ck = k if k < S else S
+        base = (k1 if k1 < S else S) * n
+        ebase = (ck * n + v) * n
+        for w in moves[v]:
+            nkey = base + w
+            if nkey in vforb or best.get(nkey, k1 + 1) <= k1:
+                continue
+            if use_eforb and ebase + w in eforb:  # waits too: an actor may sweep over v
+                continue
+            hw = distances[w]
+            if hw >= UNREACHABLE or (bound is not None and k1 + hw > bound):
+                continue
+            best[nkey] = k1
+            push(heap, (k1 + hw, -k1, w))
+    return None, expanded, False

@@ -35,6 +35,7 @@ __all__ = [
     "Constraint",
     "LengthConstraint",
     "HoldOffConstraint",
+    "RangeConstraint",
     "PositiveConstraint",
     "Conflict",
     "ConflictRelation",
@@ -115,6 +116,21 @@ class HoldOffConstraint:
     agent: int
     k: int
     v: int
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class RangeConstraint:
+    """Corridor reasoning's constraint: ``agent`` is not at vertex ``v`` at any step
+    ``k`` with ``lo <= k <= hi`` [steps] (an empty range when ``hi < lo``).
+
+    Li, Harabor, Stuckey, Koenig, "Pairwise symmetry reasoning for multi-agent path
+    finding search", Artificial Intelligence 301 (2021).
+    """
+
+    agent: int
+    v: int
+    lo: int
+    hi: int
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -202,6 +218,9 @@ class SearchStats:
         Single-agent searches run, and states they expanded in total.
     runtime_s : float
         Wall-clock time [s].
+    corridor_splits : int
+        CBS with corridor reasoning: conflicts split as corridor conflicts (0 for every
+        other solver).
     """
 
     nodes_expanded: int
@@ -209,6 +228,7 @@ class SearchStats:
     low_level_calls: int
     low_level_expansions: int
     runtime_s: float
+    corridor_splits: int = 0
 
     @classmethod
     def total(cls, parts: Iterable[SearchStats]) -> SearchStats:
@@ -221,6 +241,7 @@ class SearchStats:
             low_level_calls=sum(r.low_level_calls for r in rows),
             low_level_expansions=sum(r.low_level_expansions for r in rows),
             runtime_s=sum(r.runtime_s for r in rows),
+            corridor_splits=sum(r.corridor_splits for r in rows),
         )
 
 
@@ -1114,8 +1135,12 @@ class GraphEnvironment:
             cons.append(first)
         horizon = max(last, self._obs_horizon, min_horizon)
         for c in cons:
-            # A prescribed move also pins step k + 1, which must stay below S.
-            horizon = max(horizon, c.k + 2 if isinstance(c, PositiveConstraint) else c.k + 1)
+            # A prescribed move also pins step k + 1, which must stay below S; a range's
+            # last step too, so that the capped layer S (forever) stays free of it.
+            if isinstance(c, RangeConstraint):
+                horizon = max(horizon, c.hi + 1)
+            else:
+                horizon = max(horizon, c.k + 2 if isinstance(c, PositiveConstraint) else c.k + 1)
         for p in reserved:
             horizon = max(horizon, len(p))
         if avoid is not None:
@@ -1141,6 +1166,8 @@ class GraphEnvironment:
                     vset.update(k * n + c.v for k in range(c.k, S + 1))
                 elif isinstance(c, LengthConstraint):
                     min_join = max(min_join, c.k + 1)
+                elif isinstance(c, RangeConstraint):
+                    vset.update(k * n + c.v for k in range(max(c.lo, 0), c.hi + 1))
                 elif isinstance(c, PositiveConstraint):
                     pins = ((c.k, c.u), (c.k + 1, c.v)) if c.u >= 0 else ((c.k, c.v),)
                     for k, keep in pins:
