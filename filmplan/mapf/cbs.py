@@ -15,8 +15,8 @@ Improvements (each a switch of :func:`solve_cbs`, all keeping the optimum), afte
 CBSH2-RTC (Li, Harabor, Stuckey, Koenig 2021): conflicts classified with MDDs
 (:mod:`~filmplan.mapf.mdd`) and cardinal ones split first; the admissible CG / DG / WDG
 heuristics (:mod:`~filmplan.mapf.heuristics`) with the open list on ``f = soc + h``;
-bypassing; target reasoning (:mod:`~filmplan.mapf.reasoning`); disjoint splitting.
-Not implemented: rectangle and corridor reasoning.
+bypassing; target reasoning and corridor reasoning (:mod:`~filmplan.mapf.reasoning`);
+disjoint splitting. Not implemented: rectangle reasoning.
 
 References
 ----------
@@ -30,7 +30,7 @@ with conflict-based search", IJCAI 2019 (DG, WDG).
 Li, Harabor, Stuckey, Felner, Ma, Koenig, "Disjoint splitting for multi-agent path
 finding with conflict-based search", ICAPS 2019.
 Li, Harabor, Stuckey, Koenig, "Pairwise symmetry reasoning for multi-agent path finding
-search", Artificial Intelligence 301 (2021) (CBSH2-RTC, target reasoning).
+search", Artificial Intelligence 301 (2021) (CBSH2-RTC, target and corridor reasoning).
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ from collections.abc import Mapping, Sequence
 from collections.abc import Set as AbstractSet
 from typing import Any
 
-from filmplan.mapf.astar import AgentPlan, PlanStatus
+from filmplan.mapf.astar import AgentPlan, PlanStatus, earliest_arrival
 from filmplan.mapf.env import (
     Capability,
     Conflict,
@@ -53,6 +53,7 @@ from filmplan.mapf.env import (
     LengthConstraint,
     MAPFResult,
     PositiveConstraint,
+    RangeConstraint,
     SearchStats,
     Status,
     conflict_order,
@@ -60,7 +61,7 @@ from filmplan.mapf.env import (
 )
 from filmplan.mapf.heuristics import HEURISTICS, INFEASIBLE, PairSide, min_vertex_cover, pair_delta
 from filmplan.mapf.mdd import MDD, mdds_dependent
-from filmplan.mapf.reasoning import target_split
+from filmplan.mapf.reasoning import corridor_split, target_split
 
 __all__ = ["solve_cbs", "choose_conflict", "candidate_conflicts"]
 
@@ -273,7 +274,14 @@ class CBSOptions:
         the vertex (makes the move) then, and every other agent is not" and "``x`` is
         not", so no solution lies in both children (with ``conflict_selection``
         ``"mdd"`` or ``"earliest"``; ``x`` is the agent whose MDD is narrow there, else
-        the lower one). Target conflicts keep their target split.
+        the lower one). Target and corridor conflicts keep their own splits.
+    corridor_reasoning : bool
+        Split corridor conflicts (two agents crossing a chain of degree-2 vertices in
+        opposite directions) with range constraints (:mod:`filmplan.mapf.reasoning`);
+        the entry and bypass times come from searches under the node's constraints.
+        Applied only where the module's conditions hold (static goals, no first
+        moves, no moving obstacle or conflict-relation pair on the corridor); any
+        other conflict gets the normal split.
 
     Raises
     ------
@@ -289,6 +297,7 @@ class CBSOptions:
     wdg_node_budget: int = 4
     target_reasoning: bool = True
     disjoint_splitting: bool = True
+    corridor_reasoning: bool = False
 
     def __post_init__(self) -> None:
         if self.conflict_selection not in CONFLICT_SELECTIONS:
@@ -318,8 +327,9 @@ def solve_cbs(
 
     The default :class:`CBSOptions` are CBSH2-style (Li et al. 2021): conflicts
     prioritised by MDDs, the WDG heuristic, bypassing, target reasoning and disjoint
-    splitting (no rectangle or corridor reasoning). Every combination of switches returns
-    the same optimal sum of costs; they change how many nodes it takes.
+    splitting (corridor reasoning on request; no rectangle reasoning). Every
+    combination of switches returns the same optimal sum of costs; they change how many
+    nodes it takes.
 
     Parameters
     ----------
@@ -399,7 +409,9 @@ class _CBS:
         self.t0 = time.perf_counter()
         self.deadline = None if time_limit is None else self.t0 + time_limit
         self.expanded = self.generated = self.calls = self.low = 0
+        self.corridors = 0
         self.pair_cache: dict[tuple, int] = {}
+        self.arrival_cache: dict[tuple, int | None] = {}
         self.use_kinds = options.conflict_selection == "mdd"
         self.tracks = env.goals if options.target_reasoning else None
         self.heap: list[tuple[int, int, int, _Node]] = []
@@ -415,6 +427,7 @@ class _CBS:
             low_level_calls=self.calls,
             low_level_expansions=self.low,
             runtime_s=time.perf_counter() - self.t0,
+            corridor_splits=self.corridors,
         )
         logger.debug("cbs: %s", message)
         if node is None:
@@ -561,7 +574,56 @@ class _CBS:
             pair = target_split(conflict, node.costs, self.tracks)
             if pair is not None:
                 return pair
+        if self.opts.corridor_reasoning:
+
+            def arrival(
+                agent: int, target: int, barred: tuple[int, int] | None, bound: int | None
+            ) -> int | None:
+                return self.arrival(node, agent, target, barred, bound)
+
+            ranges = corridor_split(self.env, conflict, node.paths, arrival)
+            if ranges is not None:
+                return ranges
         return self.env.split(conflict)
+
+    def arrival(
+        self,
+        node: _Node,
+        agent: int,
+        target: int,
+        barred: tuple[int, int] | None,
+        bound: int | None,
+    ) -> int | None:
+        """The earliest step ``agent`` can be on ``target`` under its constraints in
+        ``node``, never making the move ``barred``; None if not by ``bound`` (kept per
+        constraint set; raises :class:`_TimeUp`)."""
+        key = (agent, node.constraint_set(agent), target, barred, bound)
+        if key in self.arrival_cache:
+            return self.arrival_cache[key]
+        env = self.env
+        inputs = env.search_inputs(agent, node.constraints_of(agent))
+        if barred is not None:
+            n, (u, v) = env.n_vertices, barred
+            edges = {(k * n + u) * n + v for k in range(inputs.horizon + 1)}
+            inputs = dataclasses.replace(inputs, edge_forbidden=edges.union(inputs.edge_forbidden))
+        step, expanded, late = earliest_arrival(
+            start=env.start(agent),
+            target=target,
+            n_vertices=env.n_vertices,
+            moves=env.moves,
+            distances=env.distances(target),
+            inputs=inputs,
+            bound=bound,
+            deadline=self.deadline,
+        )
+        self.calls += 1
+        self.low += expanded
+        if late:
+            raise _TimeUp
+        if len(self.arrival_cache) >= 1 << 16:
+            self.arrival_cache.clear()
+        self.arrival_cache[key] = step
+        return step
 
     def children(self, node: _Node) -> tuple[list[_Child], bool]:
         """The children of the conflict chosen in ``node``, and whether it is cardinal."""
@@ -574,7 +636,9 @@ class _CBS:
         else:
             conflict = choose_conflict(node.conflicts)
         pair = self.split(node, conflict)
-        if self.opts.disjoint_splitting and not isinstance(pair[0], LengthConstraint):
+        if isinstance(pair[0], RangeConstraint):
+            self.corridors += 1
+        elif self.opts.disjoint_splitting and not isinstance(pair[0], LengthConstraint):
             return self.disjoint(node, conflict, pair), cardinal
         return [(c, [(c.agent, self.plan_child(node, c))]) for c in pair], cardinal
 
@@ -596,6 +660,8 @@ class _CBS:
                 best_gain, children = gain, tried
             if gain[0] > 0:
                 break
+        if children and isinstance(children[0][0], RangeConstraint):
+            self.corridors += 1
         return children, best_gain[0] > 0
 
     def disjoint(self, node: _Node, conflict: Conflict, pair: tuple) -> list[_Child]:
