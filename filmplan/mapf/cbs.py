@@ -575,16 +575,22 @@ class _CBS:
             if pair is not None:
                 return pair
         if self.opts.corridor_reasoning:
-
-            def arrival(
-                agent: int, target: int, barred: tuple[int, int] | None, bound: int | None
-            ) -> int | None:
-                return self.arrival(node, agent, target, barred, bound)
-
-            ranges = corridor_split(self.env, conflict, node.paths, arrival)
+            ranges = self.corridor(node, conflict)
             if ranges is not None:
                 return ranges
         return self.env.split(conflict)
+
+    def corridor(
+        self, node: _Node, conflict: Conflict
+    ) -> tuple[RangeConstraint, RangeConstraint] | None:
+        """The corridor split of ``conflict`` in ``node``, or None."""
+
+        def arrival(
+            agent: int, target: int, barred: tuple[int, int] | None, bound: int | None
+        ) -> int | None:
+            return self.arrival(node, agent, target, barred, bound)
+
+        return corridor_split(self.env, conflict, node.paths, arrival)
 
     def arrival(
         self,
@@ -632,10 +638,19 @@ class _CBS:
         cardinal = False
         if self.use_kinds:
             conflict = min(node.conflicts, key=lambda c: (-self.kind(node, c), *conflict_order(c)))
-            cardinal = self.kind(node, conflict) == 2
+            top = self.kind(node, conflict)
+            cardinal = top == 2
         else:
             conflict = choose_conflict(node.conflicts)
         pair = self.split(node, conflict)
+        if self.use_kinds and self.opts.corridor_reasoning and isinstance(pair[0], Constraint):
+            # CBSH2-RTC: within a class a corridor conflict goes before a standard one.
+            same = (c for c in node.conflicts if c is not conflict and self.kind(node, c) == top)
+            for other in sorted(same, key=conflict_order):
+                ranges = self.corridor(node, other)
+                if ranges is not None:
+                    conflict, pair = other, ranges
+                    break
         if isinstance(pair[0], RangeConstraint):
             self.corridors += 1
         elif self.opts.disjoint_splitting and not isinstance(pair[0], LengthConstraint):
