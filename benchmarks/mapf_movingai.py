@@ -60,6 +60,9 @@ CONFIGS: dict[str, tuple[str, dict]] = {
     "cbs-no-bypass": ("cbs", {"bypass": False}),
     "cbs-no-target": ("cbs", {"target_reasoning": False}),
     "cbs-no-disjoint": ("cbs", {"disjoint_splitting": False}),
+    # Corridor reasoning on and off, whatever its default.
+    "cbs-corridor": ("cbs", {"corridor_reasoning": True}),
+    "cbs-no-corridor": ("cbs", {"corridor_reasoning": False}),
     "cbs-lookahead": ("cbs", {"conflict_selection": "lookahead"}),
     "cbs-plain": (
         "cbs",

@@ -76,12 +76,14 @@ def benchmark_file(name: str) -> Path:
 
 #: Solver names of docs/formats/mapf.md.
 SOLVERS = ("cbs", "ecbs", "eecbs", "lacam", "pibt", "prioritized")
-#: CBS improvement switches and their defaults (``--no-<name>`` on the command line).
+#: CBS improvement switches and their defaults (``--no-<name>`` on the command line for
+#: a switch on by default, ``--<name>`` for one off by default).
 CBS_SWITCHES = {
     "conflict_avoidance": True,
     "bypass": True,
     "target_reasoning": True,
     "disjoint_splitting": True,
+    "corridor_reasoning": False,
 }
 #: CBS options with a choice of values (``--conflict-selection``, ``--cbs-heuristic``)
 #: and their defaults, the best combination measured (see docs/mapf.md).
@@ -270,7 +272,8 @@ def run_mapf(
     **switches : bool or str
         CBS improvements by name, all on by default: the booleans of
         :data:`CBS_SWITCHES` (``conflict_avoidance``, ``bypass`` — also used by
-        ecbs/eecbs —, ``target_reasoning``, ``disjoint_splitting``) and the choices of
+        ecbs/eecbs —, ``target_reasoning``, ``disjoint_splitting``,
+        ``corridor_reasoning``) and the choices of
         :data:`CBS_CHOICES` (``conflict_selection``: mdd | lookahead | earliest;
         ``heuristic``: none | cg | dg | wdg).
 
@@ -387,11 +390,11 @@ def add_mapf_arguments(parser: argparse.ArgumentParser) -> None:
     for name, default in CBS_SWITCHES.items():
         flag = name.replace("_", "-")
         parser.add_argument(
-            f"--no-{flag}",
+            f"--no-{flag}" if default else f"--{flag}",
             dest=name,
-            action="store_false",
+            action="store_false" if default else "store_true",
             default=default,
-            help=f"CBS switch: turn off {name.replace('_', ' ')}",
+            help=f"CBS switch: turn {'off' if default else 'on'} {name.replace('_', ' ')}",
         )
     for name, (choice, values) in CBS_CHOICES.items():
         flag = "cbs-heuristic" if name == "heuristic" else name.replace("_", "-")
