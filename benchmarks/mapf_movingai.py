@@ -72,6 +72,7 @@ CONFIGS: dict[str, tuple[str, dict]] = {
             "bypass": False,
             "target_reasoning": False,
             "disjoint_splitting": False,
+            "corridor_reasoning": False,
         },
     ),
     "prioritized": ("prioritized", {}),

@@ -23,6 +23,7 @@ PLAIN = {
     "bypass": False,
     "target_reasoning": False,
     "disjoint_splitting": False,
+    "corridor_reasoning": False,
 }
 DATA = BENCHMARK_DIR
 

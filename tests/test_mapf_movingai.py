@@ -160,6 +160,7 @@ def test_help_lists_solvers_and_switches():
         "--no-bypass",
         "--no-target-reasoning",
         "--no-disjoint-splitting",
+        "--no-corridor-reasoning",
         "--conflict-selection",
         "--cbs-heuristic",
     ):
@@ -182,6 +183,7 @@ def test_help_lists_solvers_and_switches():
     assert args.conflict_avoidance is False and args.bypass is False
     assert (args.heuristic, args.conflict_selection) == ("dg", "earliest")
     assert args.target_reasoning is True and args.disjoint_splitting is True
+    assert args.corridor_reasoning is True
     assert args.agents == 3 and args.solver == "cbs" and args.time_limit == 60.0
 
 
@@ -192,6 +194,7 @@ def test_switches_off_give_the_same_optimum():
             "bypass": False,
             "target_reasoning": False,
             "disjoint_splitting": False,
+            "corridor_reasoning": False,
             "conflict_selection": "earliest",
             "heuristic": "none",
         },

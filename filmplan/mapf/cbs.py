@@ -281,7 +281,8 @@ class CBSOptions:
         the entry and bypass times come from searches under the node's constraints.
         Applied only where the module's conditions hold (static goals, no first
         moves, no moving obstacle or conflict-relation pair on the corridor); any
-        other conflict gets the normal split.
+        other conflict gets the normal split. On by default: it never slowed the
+        measured benchmarks and solves larger rooms (``results/mapf/``).
 
     Raises
     ------
@@ -297,7 +298,7 @@ class CBSOptions:
     wdg_node_budget: int = 4
     target_reasoning: bool = True
     disjoint_splitting: bool = True
-    corridor_reasoning: bool = False
+    corridor_reasoning: bool = True
 
     def __post_init__(self) -> None:
         if self.conflict_selection not in CONFLICT_SELECTIONS:
@@ -326,10 +327,9 @@ def solve_cbs(
     """Optimal paths (minimum sum of join times) by conflict-based search.
 
     The default :class:`CBSOptions` are CBSH2-style (Li et al. 2021): conflicts
-    prioritised by MDDs, the WDG heuristic, bypassing, target reasoning and disjoint
-    splitting (corridor reasoning on request; no rectangle reasoning). Every
-    combination of switches returns the same optimal sum of costs; they change how many
-    nodes it takes.
+    prioritised by MDDs, the WDG heuristic, bypassing, target reasoning, disjoint
+    splitting and corridor reasoning (no rectangle reasoning). Every combination of
+    switches returns the same optimal sum of costs; they change how many nodes it takes.
 
     Parameters
     ----------

@@ -367,7 +367,7 @@ class Capability(StrEnum):
     #: agent's optimal paths (CBS's conflict classification and CG/DG/WDG heuristics).
     MDD = "mdd"
     #: ``env.grid``: the :class:`~filmplan.grid.Grid` the vertices are the cells of
-    #: (geometric reasoning on rectangles and corridors).
+    #: (geometric reasoning on rectangles; corridor reasoning needs only the graph).
     GRID = "grid"
 
 

@@ -83,7 +83,7 @@ CBS_SWITCHES = {
     "bypass": True,
     "target_reasoning": True,
     "disjoint_splitting": True,
-    "corridor_reasoning": False,
+    "corridor_reasoning": True,
 }
 #: CBS options with a choice of values (``--conflict-selection``, ``--cbs-heuristic``)
 #: and their defaults, the best combination measured (see docs/mapf.md).
