@@ -36,8 +36,10 @@ branches on every step of the wait. With ``t1`` the earliest step ``a1`` can be 
 - child 2: ``a2`` is not on ``c_0`` at any step in ``[0, T2]``, ``T2 = min(t2' - 1,
   t1 + L)``
 
-(Li, Harabor, Stuckey, Koenig 2021, with the bypass taken as "not entering ``c_L``
-from ``c_(L-1)``" rather than "not using one edge of the corridor"; see below).
+(Li, Harabor, Stuckey, Koenig 2021; their ``t1'`` is the earliest step "without
+traversing the corridor", which CBSH2-RTC's code computes with one corridor edge barred
+both ways. Barring only the last move into ``c_L`` is what the proof below needs; it
+bars less, so ``t1'`` is never later and the ranges never longer).
 
 *Why every solution lies in a child.* Take a solution that breaks both: ``a1`` is
 first on ``c_L`` at a step ``y <= T1`` and ``a2`` first on ``c_0`` at ``x <= T2``.
@@ -59,14 +61,14 @@ solution in the node keeps, moving obstacles and first moves included), that ``a
 does not start on ``c_1 .. c_L`` and ``a2`` not on ``c_0 .. c_(L-1)``, and that the
 graph is undirected; goals, extra rules and the time after ``y`` and ``x`` play no part.
 
-*When it is applied.* Beyond what the proof needs (checked: a vertex or swap
-conflict, not one of the conflict relation; the corridor; the agents' crossings in
-opposite directions on their current paths; the starts; both current paths break
-their child's constraint, so both children change them), the split is applied only in
-the setting the paper proves it for, as a margin: both agents' goals static (track of
-length 1), neither agent committed to a first move, no moving obstacle on or across a
-corridor vertex at any step, and no pair of the conflict relation on one. Anywhere
-else the conflict gets the normal split.
+*When it is applied.* :func:`corridor_split` checks what the proof needs (the corridor,
+the starts); what makes the split useful (a vertex or swap conflict, not one of the
+conflict relation; the two agents crossing the corridor in opposite directions on
+their current paths; both current paths breaking their child's constraint, so that
+both children change them); and, as a margin, the setting the paper proves it for:
+both agents' goals static (track of length 1), neither agent committed to a first
+move, no moving obstacle on or across a corridor vertex at any step, and no pair of the
+conflict relation on one. Anywhere else the conflict gets the normal split.
 
 References
 ----------
