@@ -4,7 +4,7 @@ that CBS with it stays optimal (against the joint A* of ``mapf_oracles``)."""
 from __future__ import annotations
 
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from mapf_oracles import OracleBudget, brute_force_soc, claim_draw
 from test_mapf_properties import KNOWN
@@ -256,10 +256,17 @@ def test_corridor_reasoning_fires_and_stays_optimal_on_fixed_draws():
     assert sum(1 for s in splits if s) >= len(FIRING_SEEDS) // 2
 
 
+#: Joint states the oracle may expand on a Hypothesis draw: its time grows faster than
+#: the states (50,000 took 28 s on an infeasible time-augmented draw, 10,000 under 2 s).
+DRAW_BUDGET = 10_000
+
+
 @settings(max_examples=150)
 @given(seed=st.integers(0, 2**32 - 1), moving=st.booleans())
+@example(seed=79187981, moving=True)  # found by the fuzzing run: 28 s in the oracle
+@example(seed=10757, moving=True)  # likewise, at the budget of 50,000 states
 def test_corridor_reasoning_matches_brute_force(seed, moving):
-    _check_draw(seed, moving, ON, budget=50_000)
+    _check_draw(seed, moving, ON, budget=DRAW_BUDGET)
 
 
 @settings(max_examples=80)
@@ -269,7 +276,7 @@ def test_the_proof_holds_without_the_margin_on_moving_draws(seed):
     # obstacle on the corridor): with it switched off, moving draws stay optimal too.
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(reasoning, "_quiet", lambda env, corridor, agents: True)
-        _check_draw(seed, True, ON, budget=50_000)
+        _check_draw(seed, True, ON, budget=DRAW_BUDGET)
 
 
 # ---------------------------------------------------------------- (c) where it must not fire
