@@ -98,6 +98,7 @@ def losses(
         "handovers": p.metrics["handovers"]["count"],
         "actor_minutes": n * duration / 60.0,
         "handover_gap": p.metrics["handovers"]["median_uncovered_s"],
+        "route_lag": p.metrics["route_lag"]["median"],
         "pairs": covered.size,
         "covered": int(covered.sum()),
         "coverable": int(coverable.sum()),
@@ -133,7 +134,8 @@ def main() -> None:
         "(share of coverable) | first 6 s | "
         + " | ".join(CAUSES)
         + " | of which behind | of which bad view | collisions | drone in frame "
-        "| hand-overs per actor-minute | uncovered around a hand-over, median [s] |"
+        "| hand-overs per actor-minute | uncovered around a hand-over, median [s] "
+        "| route lag, median [m] |"
     )
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for c in CONFIGS:
@@ -154,7 +156,8 @@ def main() -> None:
             f"| {sum(r['collisions'] for r in rows)} "
             f"| {np.mean([r['in_frame'] for r in rows]):.3f} "
             f"| {sum(r['handovers'] for r in rows) / sum(r['actor_minutes'] for r in rows):.2f} "
-            f"| {_median([r['handover_gap'] for r in rows])} |"
+            f"| {_median([r['handover_gap'] for r in rows])} "
+            f"| {_median([r['route_lag'] for r in rows])} |"
         )
     text = "\n".join(lines) + "\n"
     print(text)

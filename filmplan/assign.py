@@ -32,7 +32,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from filmplan.errors import BackendError, SceneError
-from filmplan.grid import UNREACHABLE, wrap_angle
+from filmplan.grid import UNREACHABLE, Grid, wrap_angle
 from filmplan.scene import PlannerSettings
 from filmplan.viewpoints import Viewpoint, ViewpointSet
 
@@ -135,6 +135,85 @@ def pair_cost(
     if previous_actor is not None and previous_actor != vp.actor:
         cost += settings.switch_penalty
     return cost
+
+
+def intercept_steps(
+    grid: Grid, viewpoints: Sequence[Viewpoint], tracks: np.ndarray, dist: np.ndarray
+) -> np.ndarray:
+    """Steps until each drone can be on each viewpoint's moving point: ``(m, V)``.
+
+    A viewpoint moves with its actor (``actor(t) + offset``). A drone ``dist[d, w]`` steps
+    from the cell ``w`` that point lies in at step ``j`` can be there at step ``j`` when
+    ``dist <= j`` (waiting if early), so it can join the viewpoint's track at the first
+    such ``j``: the time to catch the viewpoint, not the distance to where it is now (a
+    view that comes towards the drone is caught sooner, one that runs away later). Steps
+    whose point lies outside the map or in a cell the drone cannot reach do not count.
+    When no step of the horizon ``H`` qualifies the catch lies beyond it, and the pair
+    costs ``max(H + 1, min over j of dist[d, w_j])``; with no step left at all it is
+    ``UNREACHABLE``.
+
+    Parameters
+    ----------
+    grid : Grid
+    viewpoints : sequence of Viewpoint
+    tracks : numpy.ndarray
+        ``(n, H + 1, 2)`` the actors' positions [m] at the next ``H + 1`` steps, the
+        first at planning time.
+    dist : numpy.ndarray
+        ``(m, n_vertices)`` shortest-path distances [steps] from the drones.
+
+    >>> g = Grid.from_rows(["......"])
+    >>> vp = Viewpoint(actor=0, yaw=0.0, tilt=0.0, distance=1.0, vertex=1, position=(1.5, 0.5, 1.0),
+    ...                offset=(1.0, 0.0), bearing=0.0, quality=1.0, covers=(0,))
+    >>> walking = np.array([[[0.5, 0.5], [1.5, 0.5], [2.5, 0.5], [3.5, 0.5]]])
+    >>> dist = g.distance_maps([5])  # a drone ahead of the walking actor
+    >>> int(dist[0, 1]), intercept_steps(g, [vp], walking, dist).tolist()
+    (4, [[2]])
+    """
+    vp_list = list(viewpoints)
+    m = dist.shape[0]
+    if not vp_list:
+        return np.zeros((m, 0), dtype=np.int64)
+    actor = np.array([v.actor for v in vp_list], dtype=np.int64)
+    offset = np.array([v.offset for v in vp_list], dtype=float)
+    cells = grid.cells_of(tracks[actor] + offset[:, None, :])  # (V, H + 1, 2)
+    i, j = cells[..., 0], cells[..., 1]
+    inside = (i >= 0) & (i < grid.width) & (j >= 0) & (j < grid.height)
+    verts = np.where(inside, j * grid.width + i, 0)
+    h = tracks.shape[1] - 1
+    when = np.arange(h + 1, dtype=np.int64)
+    out = np.empty((m, len(vp_list)), dtype=np.int64)
+    for d in range(m):
+        steps = np.where(inside, dist[d, verts], UNREACHABLE)  # (V, H + 1)
+        caught = steps <= when
+        later = np.maximum(h + 1, steps.min(axis=1))
+        out[d] = np.where(caught.any(axis=1), caught.argmax(axis=1), later)
+    return np.minimum(out, UNREACHABLE)
+
+
+def missed_steps(viewpoints: Sequence[Viewpoint], reach: np.ndarray) -> np.ndarray:
+    """Steps of the horizon a drone on each viewpoint would not film its actor: ``(m, V)``.
+
+    Those before it catches the viewpoint (``reach``, e.g. :func:`intercept_steps`) and,
+    after, those at which the viewpoint carried along with its actor does not hold
+    (``Viewpoint.window``, its sample ``s`` at step ``s + 1``). ``UNREACHABLE`` stays.
+
+    >>> from filmplan.viewpoints import Viewpoint
+    >>> vp = Viewpoint(actor=0, yaw=0.0, tilt=0.0, distance=1.0, vertex=1, position=(1.5, 0.5, 1.0),
+    ...                offset=(1.0, 0.0), bearing=0.0, quality=0.5, covers=(0,),
+    ...                window=(True, False, True, False))
+    >>> missed_steps([vp], np.array([[0], [3], [6]])).tolist()
+    [[2], [4], [6]]
+    """
+    reach = np.asarray(reach, dtype=np.int64)
+    windows = np.array([v.window for v in viewpoints], dtype=bool).reshape(len(viewpoints), -1)
+    h = windows.shape[1]
+    # after[v, j]: steps from j + 1 to the horizon's end at which viewpoint v fails.
+    after = np.zeros((len(viewpoints), h + 1), dtype=np.int64)
+    after[:, :h] = np.cumsum(~windows[:, ::-1], axis=1)[:, ::-1]
+    cols = np.arange(len(viewpoints))[None, :]
+    misses = after[cols, np.clip(reach, 1, h + 1) - 1]
+    return np.where(reach >= UNREACHABLE, UNREACHABLE, reach + misses)
 
 
 def _gap(a: float, b: float) -> float:
@@ -337,6 +416,8 @@ def assign_ilp(
     settings: PlannerSettings,
     previous: Assignment | None = None,
     time_limit: float = 10.0,
+    *,
+    reach: np.ndarray | None = None,
 ) -> Assignment:
     """Optimal assignment of drones to viewpoints by an integer program.
 
@@ -381,6 +462,10 @@ def assign_ilp(
         HiGHS time limit [s]. Reaching it is not an error: the best incumbent is returned
         with status ``"user_limit"``; without one (or when it is worse) a feasible greedy
         assignment (most new coverage first, then cheapest) with ``"user_limit_greedy"``.
+    reach : numpy.ndarray, optional
+        ``(m, len(vps.viewpoints))`` steps [steps] each drone needs to each viewpoint, used
+        instead of the distance to its vertex (e.g. :func:`intercept_steps`, the time to
+        catch a viewpoint that moves with its actor); ``UNREACHABLE`` where unreachable.
 
     Returns
     -------
@@ -413,6 +498,12 @@ def assign_ilp(
     # Every reachable (drone, viewpoint) pair, drone-major, costed as pair_cost does.
     verts = np.array([v.vertex for v in vp_list], dtype=np.int64)
     steps = dist[:, verts] if len(vp_list) else np.zeros((m, 0), dtype=np.int64)
+    if reach is not None:
+        if np.shape(reach) != steps.shape:
+            raise SceneError(
+                f"reach must have shape (drones, viewpoints) = {steps.shape}, got {np.shape(reach)}"
+            )
+        steps = np.asarray(reach, dtype=np.int64)
     pd, pi = np.nonzero(steps < UNREACHABLE)
     pairs = list(zip(pd.tolist(), pi.tolist(), strict=True))
     quality = np.array([v.quality for v in vp_list], dtype=float)

@@ -277,6 +277,16 @@ class PlannerSettings:
         Where a camera looks (smooth flight): ``"needed"`` (at each moment at the actor
         that most needs it among those it can film, its own first; see
         :mod:`filmplan.smooth.aim`) or ``"assigned"`` (always at its own actor).
+    view_cost : str
+        What a viewpoint costs a drone in the integer program: ``"intercept"`` (the steps
+        until it can be on the viewpoint as it moves with its actor,
+        :func:`filmplan.assign.intercept_steps`) or ``"distance"`` (the steps to the
+        viewpoint's cell at planning time, the paper's cost).
+    frame : str
+        How a camera frames its actor (smooth flight): ``"clear"`` (turned by up to 20 deg
+        off the actor to keep other drones out of the shot,
+        :func:`filmplan.smooth.aim.clear_frame`) or ``"centred"`` (the actor in the
+        middle).
     """
 
     assignment: str = "ilp"
@@ -289,6 +299,8 @@ class PlannerSettings:
     refine: str = "repair"
     max_yaw_rate: float = 3.0
     yaw: str = "needed"
+    view_cost: str = "window"
+    frame: str = "clear"
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -1088,6 +1100,8 @@ def parse_planner(c: Checker, value: Any) -> PlannerSettings:
         "refine",
         "max_yaw_rate",
         "yaw",
+        "view_cost",
+        "frame",
         "limits",  # read by _parse_limits
     }
     m = c.mapping(value, "planner", keys)
@@ -1096,6 +1110,8 @@ def parse_planner(c: Checker, value: Any) -> PlannerSettings:
         "trajectory": ("smooth", "linear"),
         "refine": ("repair", "always", "off"),
         "yaw": ("needed", "assigned"),
+        "view_cost": ("window", "intercept", "distance"),
+        "frame": ("clear", "centred"),
     }
     for key, allowed in choices.items():
         got = m.get(key, allowed[0])
@@ -1127,6 +1143,8 @@ def parse_planner(c: Checker, value: Any) -> PlannerSettings:
         refine=m.get("refine", "repair"),
         max_yaw_rate=c.number(m.get("max_yaw_rate", 3.0), "planner.max_yaw_rate", positive=True),
         yaw=m.get("yaw", "needed"),
+        view_cost=m.get("view_cost", "window"),
+        frame=m.get("frame", "clear"),
     )
 
 
@@ -1181,6 +1199,8 @@ def scene_to_dict(scene: Scene) -> dict:
             "refine": p.refine,
             "max_yaw_rate": p.max_yaw_rate,
             "yaw": p.yaw,
+            "view_cost": p.view_cost,
+            "frame": p.frame,
         },
     }
     if scene.limits != Limits():

@@ -25,7 +25,13 @@ from functools import partial
 
 import numpy as np
 
-from filmplan.assign import Assignment, assign_ilp, assign_ring_greedy
+from filmplan.assign import (
+    Assignment,
+    assign_ilp,
+    assign_ring_greedy,
+    intercept_steps,
+    missed_steps,
+)
 from filmplan.collision import ObstacleWorld
 from filmplan.grid import UNREACHABLE, Grid
 from filmplan.mapf import (
@@ -509,6 +515,7 @@ class _Loop:
                 refine=pl.refine,
                 camera=scene.camera,
                 yaw=pl.yaw,
+                frame=pl.frame,
             )
             # Position, velocity, acceleration of x, y, z, yaw.
             self.states = np.zeros((m, 3, 4))
@@ -532,7 +539,10 @@ class _Loop:
         clock = _time.perf_counter()
         actors = self.predict(t0)
         actor_xy = np.array([a.position(t0) for a in actors])
-        future_t = t0 + tm.replan_every * np.arange(1, self.n_future + 1)
+        if scene.planner.view_cost == "window":  # every step of the horizon
+            future_t = t0 + tm.dt * np.arange(1, tm.horizon_steps + 1)
+        else:
+            future_t = t0 + tm.replan_every * np.arange(1, self.n_future + 1)
         future_xy = np.stack([a.positions(future_t) for a in actors])
         cur, firsts, late = self.start_cells(k0)
         # A committed drone reaches everything through its first move, a step later.
@@ -544,7 +554,7 @@ class _Loop:
         )
         vps = self.viewpoints(t0, actor_xy, future_xy)
         t_vp = _time.perf_counter()
-        assignment = self.assign(vps, dist)
+        assignment = self.assign(vps, dist, actors, t0)
         t_as = _time.perf_counter()
         blocked = actor_blocks(
             grid, actors, t0, tm.dt, tm.horizon_steps, scene.drones.radius, self.passable
@@ -596,10 +606,19 @@ class _Loop:
             return make_viewpoints(scene, t0, actor_xy, self.passable, future_xy=future_xy)
         return ring_viewpoints(scene, t0, actor_xy, self.passable)
 
-    def assign(self, vps: ViewpointSet, dist: np.ndarray) -> Assignment:
-        grid, pl = self.scene.grid, self.scene.planner
+    def assign(
+        self, vps: ViewpointSet, dist: np.ndarray, actors: Sequence[Actor], t0: float
+    ) -> Assignment:
+        grid, pl, tm = self.scene.grid, self.scene.planner, self.scene.time
         if pl.assignment == "ilp":
-            return assign_ilp(vps, dist, grid.cell_size, pl, previous=self.previous)
+            reach = None
+            if pl.view_cost != "distance":
+                horizon_t = t0 + tm.dt * np.arange(tm.horizon_steps + 1)
+                tracks = np.stack([a.positions(horizon_t) for a in actors])
+                reach = intercept_steps(grid, vps.viewpoints, tracks, dist)
+                if pl.view_cost == "window":
+                    reach = missed_steps(vps.viewpoints, reach)
+            return assign_ilp(vps, dist, grid.cell_size, pl, previous=self.previous, reach=reach)
         return assign_ring_greedy(vps, dist, grid.cell_size, pl, previous=self.previous)
 
     def route(

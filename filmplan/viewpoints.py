@@ -87,6 +87,10 @@ class Viewpoint:
     covers : tuple of int
         Every actor (its own included), ascending, that a camera at the cell centre, yawed
         at its own actor, films at planning time under the coverage rule of scene.md.
+    window : tuple of bool
+        Per future sample (``future_xy`` of :func:`make_viewpoints`), whether the
+        viewpoint carried along with its actor still films it there (empty without
+        future samples); the quality's ``f`` is their share.
     """
 
     actor: int
@@ -99,6 +103,7 @@ class Viewpoint:
     bearing: float
     quality: float
     covers: tuple[int, ...]
+    window: tuple[bool, ...] = ()
 
     def target(self, actor_xy: Sequence[float]) -> tuple[float, float]:
         """Desired point ``actor_xy + offset`` [m] for the actor standing at ``actor_xy``."""
@@ -412,6 +417,7 @@ def _select(
     high_or_low = ~((alt_lo <= dz) & (dz <= alt_hi))
     # Per actor, (quality, lattice index, vertex, cell centre) of each vertex's best point.
     kept: list[list[tuple[float, int, int, float, float]]] = []
+    window: dict[tuple[int, int], tuple[bool, ...]] = {}
     for a in range(n):
         ax, ay = float(xy[a, 0]), float(xy[a, 1])
         # Filters 1-5 on every lattice point at once, with the arithmetic of
@@ -445,12 +451,20 @@ def _select(
         idx, cx, cy, h = idx[clear], cx[clear], cy[clear], h[clear]
         verts, first = np.unique(v[idx], return_index=True)
         offsets = np.column_stack([cx[first] - ax, cy[first] - ay])
-        share = (
-            dict.fromkeys(verts.tolist(), 1.0)
+        holds = (
+            np.ones((len(verts), 0), dtype=bool)
             if fut is None
-            else dict(
-                zip(verts.tolist(), _future_fractions(scene, ok, fut[a], offsets), strict=True)
+            else _future_holds(scene, ok, fut[a], offsets)
+        )
+        share = dict(
+            zip(
+                verts.tolist(),
+                holds.mean(axis=1) if holds.shape[1] else [1.0] * len(verts),
+                strict=True,
             )
+        )
+        window.update(
+            zip(((a, u) for u in verts.tolist()), map(tuple, holds.tolist()), strict=True)
         )
         best: dict[int, tuple[float, int, int, float, float]] = {}
         for k, x, y, hk in zip(idx.tolist(), cx.tolist(), cy.tolist(), h.tolist(), strict=True):
@@ -478,6 +492,7 @@ def _select(
                     bearing=math.atan2(y - ay, x - ax),
                     quality=quality,
                     covers=covers[(a, u)],
+                    window=window[(a, u)],
                 )
             )
     out = ViewpointSet(
@@ -525,14 +540,12 @@ def _covers(
     return {key: tuple(b for b in bs if seen[(key[1], b)]) for key, bs in framed.items()}
 
 
-def _future_fractions(
+def _future_holds(
     scene: Scene, ok: np.ndarray, future: np.ndarray, offsets: np.ndarray
-) -> list[float]:
-    """Per offset, the share of the future samples at which the viewpoint, carried
-    along with the actor, is still usable: a passable cell whose centre is in range of
-    the actor, with a sight line (margin ``SIGHT_MARGIN``)."""
-    if len(future) == 0:
-        return [1.0] * len(offsets)
+) -> np.ndarray:
+    """``(offsets, samples)``: whether the viewpoint, carried along with the actor, is
+    still usable at each future sample: a passable cell whose centre is in range of the
+    actor, with a sight line (margin ``SIGHT_MARGIN``)."""
     grid, cam, s = scene.grid, scene.camera, scene.grid.cell_size
     f = np.broadcast_to(future[None], (len(offsets), *future.shape))
     i = np.floor((f[..., 0] + offsets[:, 0, None]) / s)
@@ -549,11 +562,11 @@ def _future_fractions(
         ],
         dtype=bool,
     )
-    good = np.zeros(len(offsets), dtype=np.int64)
+    good = np.zeros((len(offsets), len(future)), dtype=bool)
     if fits.any():
         seen = grid.lines_of_sight(c[fits], at[fits], SIGHT_MARGIN)
-        np.add.at(good, rows[fits][seen], 1)
-    return (good / len(future)).tolist()
+        good[rows[fits][seen], cols[fits][seen]] = True
+    return good
 
 
 # --------------------------------------------------------------------------- tracks

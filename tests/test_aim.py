@@ -6,10 +6,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from filmplan import plan, random_scene
-from filmplan.grid import Grid
+from filmplan.grid import Grid, wrap_angle
 from filmplan.metrics import coverage_mask
 from filmplan.scene import Camera, PlannerSettings, TimeSettings
-from filmplan.smooth.aim import choose_targets, filmed
+from filmplan.smooth.aim import FRAME_SHIFT, choose_targets, clear_frame, filmed
 
 K = 12
 
@@ -72,8 +72,8 @@ def test_filmed_is_the_coverage_rule(seed):
     assert (rule == mine).all()
 
 
-@pytest.mark.parametrize("yaw", ["needed", "assigned"])
-def test_plans_with_either_aim_keep_every_bound(yaw):
+@pytest.mark.parametrize(("yaw", "frame"), [("needed", "clear"), ("assigned", "centred")])
+def test_plans_with_either_aim_keep_every_bound(yaw, frame):
     scene = random_scene(
         2,
         4,
@@ -81,7 +81,7 @@ def test_plans_with_either_aim_keep_every_bound(yaw):
         size=16,
         seed=2,
         time=TimeSettings(duration=8.0),
-        planner=PlannerSettings(yaw=yaw),
+        planner=PlannerSettings(yaw=yaw, frame=frame),
     )
     p = plan(scene)
     m = p.metrics
@@ -91,3 +91,53 @@ def test_plans_with_either_aim_keep_every_bound(yaw):
     t = np.linspace(0.0, scene.time.duration, 801)
     rate = np.abs(np.stack([f.derivative(1)(t)[:, 3] for f in p.execution.flights]))
     assert rate.max() <= scene.planner.max_yaw_rate * 1.02
+
+
+def _in_shot(cam, xy, yaw, others):
+    rel = others - xy
+    dist = np.hypot(rel[..., 0], rel[..., 1])
+    off = np.abs(wrap_angle(np.arctan2(rel[..., 1], rel[..., 0]) - yaw))
+    return int(np.sum((dist >= cam.min_range) & (dist <= cam.max_range) & (off <= cam.half_fov)))
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1))
+def test_clear_frame_leaves_no_more_drones_in_the_shot_and_keeps_the_actor_in_it(seed):
+    """Against every turn of a fine sweep of [-FRAME_SHIFT, FRAME_SHIFT]: the chosen turn
+    leaves no more other drones in the shot than the centred one, never turns more than
+    FRAME_SHIFT (the actor stays half_fov - FRAME_SHIFT inside the frame's edge), and
+    with no drone in the centred shot does not turn."""
+    rng = np.random.default_rng(seed)
+    cam = Camera(fov_deg=90.0, min_range=1.0, max_range=8.0)
+    k = int(rng.integers(0, 5))
+    xy = rng.uniform(0, 10, (K, 2))
+    target = xy + rng.uniform(-6, 6, (K, 2))
+    others = rng.uniform(0, 10, (k, K, 2))
+    turn = clear_frame(xy, target, others, cam)
+    look = np.arctan2(target[:, 1] - xy[:, 1], target[:, 0] - xy[:, 0])
+    assert np.all(np.abs(turn) <= FRAME_SHIFT + 1e-12)
+    for s in range(K):
+        centred = _in_shot(cam, xy[s], look[s], others[:, s])
+        chosen = _in_shot(cam, xy[s], look[s] + turn[s], others[:, s])
+        assert chosen <= centred
+        if centred == 0:
+            assert turn[s] == 0.0
+
+
+def test_a_clear_frame_lowers_the_drones_in_the_shot_and_films_no_less():
+    """Two 10 x 10 scenes planned both ways: with ``frame: clear`` fewer (drone, sample)
+    shots hold another drone, and coverage is not lower by more than a point."""
+    base = dict(time=TimeSettings(duration=10.0))
+    got = {}
+    for frame in ("centred", "clear"):
+        rows = []
+        for seed in (0, 1):
+            p = plan(
+                random_scene(
+                    10, 10, 0.1, size=24, seed=seed, planner=PlannerSettings(frame=frame), **base
+                )
+            )
+            rows.append((p.metrics["drones_in_frame"], p.metrics["coverage"]))
+        got[frame] = np.mean(rows, axis=0)
+    assert got["clear"][0] < got["centred"][0]
+    assert got["clear"][1] >= got["centred"][1] - 0.01

@@ -454,3 +454,110 @@ def test_highs_prints_nothing():
     )
     assert out.returncode == 0, out.stderr
     assert out.stdout == "" and out.stderr == ""
+
+
+# --------------------------------------------------------------------------- moving views
+def _walk_reach(grid, start, cells, steps):
+    """The earliest step ``j <= steps`` at which a drone moving at most one cell a step
+    (waiting allowed) from ``start`` can stand on ``cells[j]``, by growing the set of
+    cells it can be on step by step (None: not within ``steps``)."""
+    can = {start}
+    for j in range(steps + 1):
+        if cells[j] in can:
+            return j
+        can |= {w for v in can for w in grid.neighbours(v)}
+    return None
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    rows=st.lists(st.text("..@", min_size=7, max_size=7), min_size=5, max_size=5),
+    start=st.integers(0, 34),
+    point=st.tuples(st.floats(0.0, 7.0), st.floats(0.0, 5.0)),
+    velocity=st.tuples(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0)),
+    offset=st.tuples(st.floats(-3.0, 3.0), st.floats(-3.0, 3.0)),
+)
+def test_intercept_steps_is_the_earliest_step_a_drone_can_join_the_moving_view(
+    rows, start, point, velocity, offset
+):
+    """``intercept_steps`` against an independent space-time reachability: the set of
+    cells a drone can stand on grows by one move a step; the first step whose viewpoint
+    point lies in that set is the intercept (beyond the horizon: the formula's value,
+    past the horizon)."""
+    from filmplan.assign import intercept_steps
+
+    g = Grid.from_rows(rows)
+    h = 8
+    if g.blocked.flat[start]:
+        start = int(np.flatnonzero(~g.blocked.ravel())[0]) if (~g.blocked).any() else None
+    if start is None:
+        return
+    track = np.array(point) + np.outer(np.arange(h + 1) * 0.5, velocity)
+    own = g.vertex_of(*(track[0] + offset))
+    if own is None or g.blocked.flat[own]:
+        return
+    centre = np.array(g.center(own))
+    view = replace(vp(0, own), offset=tuple(centre - track[0]))
+    dist = g.distance_maps([start])
+    got = int(intercept_steps(g, [view], track[None], dist)[0, 0])
+    points = track + (centre - track[0])
+    cells = [g.vertex_of(*q) for q in points]
+    walk = _walk_reach(
+        g, start, [c if c is not None and not g.blocked.flat[c] else -1 for c in cells], h
+    )
+    if walk is not None:
+        assert got == walk
+    else:
+        assert got > h
+
+
+def test_the_view_caught_first_is_taken_not_the_one_nearest_now():
+    """On an open corridor an actor walks past a drone towards +x at 1 m/s. The view 3 m
+    ahead of the actor is nearer now (2 steps against 3) but runs away; the one 2 m
+    behind it comes to the drone. With the time to catch the moving viewpoint as the
+    cost the drone takes the view behind; with the distance at planning time, the one
+    ahead."""
+    from filmplan.assign import intercept_steps
+
+    g = Grid.from_rows(["." * 24])
+    track = np.array([[[9.5 + 0.5 * k, 0.5] for k in range(21)]])
+    behind = replace(vp(0, 7, bearing_deg=180.0), offset=(-2.0, 0.0))  # x = 7.5 + 0.5 k
+    ahead = replace(vp(0, 12, bearing_deg=0.0), offset=(3.0, 0.0))  # x = 12.5 + 0.5 k
+    views = vset([behind, ahead], 1)
+    dist = g.distance_maps([10])
+    reach = intercept_steps(g, views.viewpoints, track, dist)
+    assert dist[0, [7, 12]].tolist() == [3, 2]
+    # behind: cell 8 at step 2 (x = 8.5); ahead: cell 14 at step 4 (x = 14.5).
+    assert reach.tolist() == [[2, 4]]
+    assert assign_ilp(views, dist, 1.0, PLAIN, reach=reach).viewpoint[0] is behind
+    assert assign_ilp(views, dist, 1.0, PLAIN).viewpoint[0] is ahead
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    window=st.lists(st.booleans(), min_size=0, max_size=10),
+    reach=st.lists(st.integers(0, 14) | st.just(UNREACHABLE), min_size=1, max_size=4),
+)
+def test_missed_steps_counts_the_steps_before_the_catch_and_after_it_where_the_view_fails(
+    window, reach
+):
+    """Step by step: a step ``j`` of the horizon is missed when the drone is not there
+    yet (``j < reach``) or the carried view fails there (``window[j - 1]``)."""
+    from filmplan.assign import missed_steps
+
+    view = replace(vp(0, 0), window=tuple(window))
+    got = missed_steps([view], np.array(reach)[:, None])[:, 0].tolist()
+    h = len(window)
+    for r, g in zip(reach, got, strict=True):
+        if r >= UNREACHABLE:
+            assert g == UNREACHABLE
+        elif r > h:
+            assert g == r
+        else:
+            assert g == sum(j < r or (j >= 1 and not window[j - 1]) for j in range(h + 1))
+
+
+def test_reach_of_the_wrong_shape_is_refused():
+    views = vset([vp(0, 1)], 1)
+    with pytest.raises(SceneError, match=r"reach must have shape \(drones, viewpoints\)"):
+        assign_ilp(views, line_dist([0]), 1.0, PLAIN, reach=np.zeros((2, 1)))

@@ -267,6 +267,11 @@ def test_trajectory_keys_parse_and_round_trip(tmp_path, scene_dict, planner):
             r"^scene.yaml: planner.max_yaw_rate must be a finite number, got True$",
         ),
         ({"yaw_rate": 1.0}, r"^scene.yaml: planner.yaw_rate is not a known key"),
+        (
+            {"view_cost": "time"},
+            r"^scene.yaml: planner.view_cost must be 'window' or 'intercept' or 'distance', "
+            r"got 'time'$",
+        ),
     ],
 )
 def test_trajectory_keys_pinned_messages(scene_dict, planner, message):

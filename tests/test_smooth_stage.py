@@ -603,9 +603,12 @@ def test_a_drone_an_actor_is_about_to_reach_is_planned_first_or_gets_away(monkey
 
     from filmplan.generate import random_scene
     from filmplan.pipeline import plan
+    from filmplan.scene import PlannerSettings
 
-    # Drone 3 rests at (6.5, 3.5); an actor walking at 2.5 m/s crosses its cell at 0.8 s.
-    scene = random_scene(4, 3, 0.1, size=12, seed=1, actor_speed=2.5)
+    # Drone 3 rests at (6.5, 3.5); an actor walking at 2.5 m/s crosses its cell at 0.8 s
+    # (the viewpoints costed by distance, as when the scene was found).
+    planner = PlannerSettings(view_cost="distance")
+    scene = random_scene(4, 3, 0.1, size=12, seed=1, actor_speed=2.5, planner=planner)
     scene = replace(scene, time=replace(scene.time, duration=8.0))
     m = plan(scene).metrics
     assert m["collisions"] == 0 and m["certificate"]["ok"]

@@ -17,16 +17,30 @@ with no actor of its own at the nearest actor. A look away from the own actor sh
 than ``min_run`` samples is dropped: turning there and back would cost more of the shot
 than it films (the yaw rate is bounded). ``planner.yaw: assigned`` keeps the camera on
 the assigned actor throughout (the paper's behaviour).
+
+:func:`clear_frame` then turns the camera, by at most ``FRAME_SHIFT`` from the bearing
+to the actor it films, so that as few other drones as it can manage are in the shot
+(``planner.frame: clear``; Bucker et al.'s mutual visibility): the actor stays in the
+frame, off its centre.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
 from filmplan.grid import Grid, wrap_angle
 from filmplan.scene import FOV_TOLERANCE, Camera
 
-__all__ = ["choose_targets", "filmed", "filmable"]
+__all__ = ["FRAME_SHIFT", "choose_targets", "clear_frame", "filmed", "filmable"]
+
+#: Largest turn [rad] of a camera away from the bearing to its actor to keep other
+#: drones out of the shot: 20 deg of a 45 deg half field of view leaves the actor
+#: 25 deg inside the frame's edge for the yaw's tracking error.
+FRAME_SHIFT = math.radians(20.0)
+#: Turns tried, evenly spread over ``[-FRAME_SHIFT, FRAME_SHIFT]``.
+FRAME_TRIES = 9
 
 
 def filmable(grid: Grid, camera: Camera, xy: np.ndarray, actors: np.ndarray) -> np.ndarray:
@@ -117,3 +131,42 @@ def choose_targets(
         if stop - start < min_run:
             out[start:stop] = own
     return out.astype(np.int64)
+
+
+def clear_frame(
+    xy: np.ndarray, target: np.ndarray, others: np.ndarray, camera: Camera
+) -> np.ndarray:
+    """Per sample, the turn [rad] from the bearing to ``target`` that leaves the fewest
+    ``others`` in the shot (in range, inside the field of view; sight lines are not
+    tested, so a hidden drone counts), the smallest turn among equals (the counter-
+    clockwise one on a tie): 0 where no other drone is in the shot anyway.
+
+    Parameters
+    ----------
+    xy, target : numpy.ndarray
+        ``(..., 2)`` the camera and the actor it films [m].
+    others : numpy.ndarray
+        ``(k, ..., 2)`` the other drones at the same samples [m].
+    camera : Camera
+
+    >>> cam = Camera()
+    >>> xy, target = np.zeros((1, 2)), np.array([[4.0, 0.0]])
+    >>> other = np.array([[[5.0, 4.5]]])  # 42 deg left of the actor: in the shot, until
+    >>> round(math.degrees(float(clear_frame(xy, target, other, cam)[0])))  # a 5 deg turn
+    -5
+    """
+    shape = np.shape(xy)[:-1]
+    if not len(others):
+        return np.zeros(shape)
+    turns = np.linspace(-FRAME_SHIFT, FRAME_SHIFT, FRAME_TRIES)
+    order = np.argsort(np.abs(turns) - 1e-9 * turns, kind="stable")  # small first, + on ties
+    turns = turns[order]
+    look = np.arctan2(target[..., 1] - xy[..., 1], target[..., 0] - xy[..., 0])
+    rel = others - xy[None]
+    dist = np.hypot(rel[..., 0], rel[..., 1])
+    near = (dist >= camera.min_range) & (dist <= camera.max_range)  # (k, ...)
+    bearing = np.arctan2(rel[..., 1], rel[..., 0])
+    off = wrap_angle(bearing[None] - look[None, None] - turns.reshape((-1, 1) + (1,) * len(shape)))
+    inside = near[None] & (np.abs(off) <= camera.half_fov + FOV_TOLERANCE)
+    count = inside.sum(axis=1)  # (tries, ...)
+    return turns[np.argmin(count, axis=0)]

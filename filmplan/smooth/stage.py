@@ -82,7 +82,7 @@ import numpy as np
 from filmplan.collision import Certificate, ObstacleWorld, certify
 from filmplan.grid import Grid
 from filmplan.scene import Camera
-from filmplan.smooth.aim import choose_targets, filmable, filmed
+from filmplan.smooth.aim import choose_targets, clear_frame, filmable, filmed
 from filmplan.smooth.corridors import NoFreeBox, free_box
 from filmplan.smooth.retime import retime
 from filmplan.smooth.track import (
@@ -452,6 +452,11 @@ class FlightStage:
     yaw : str
         ``"assigned"`` (the camera looks at the drone's actor) or ``"needed"`` (at each
         sample at the actor that most needs it, :mod:`filmplan.smooth.aim`).
+    frame : str
+        ``"centred"`` (the filmed actor in the middle of the shot) or ``"clear"`` (turned
+        by up to :data:`~filmplan.smooth.aim.FRAME_SHIFT` to keep the other drones out of
+        the shot, :func:`~filmplan.smooth.aim.clear_frame`: those planned before on their
+        new flights, the others on the flights they fly now; needs ``camera``).
     """
 
     grid: Grid
@@ -465,6 +470,7 @@ class FlightStage:
     refine: str = "repair"
     camera: Camera | None = None
     yaw: str = "assigned"
+    frame: str = "centred"
     workspaces: dict[int, TrackingWorkspace] = field(default_factory=dict)
     dash_workspaces: dict[int, TrackingWorkspace] = field(default_factory=dict)
     _boxes: dict[frozenset[int], tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
@@ -669,6 +675,16 @@ class FlightStage:
         used_routes = [tuple(int(v) for v in r) for r in routes]
         queue = self._by_threat(states, tc, actors_c, actor_radii)
         seen: dict[int, tuple[PiecewisePolynomial, np.ndarray]] = {}
+        # Where the drones not planned yet will be, for keeping them out of the shots:
+        # on the flights they fly now.
+        guess = None
+        if self.frame == "clear" and self.camera is not None:
+            guess = np.stack(
+                [
+                    _tail(f.spline, t0, t1)(ts.ravel())[:, :2].reshape(ts.shape + (2,))
+                    for f in previous
+                ]
+            )
         while queue:
             d = queue.pop(0)
             drone = _Drone.of(d, states[d], aims)
@@ -678,6 +694,10 @@ class FlightStage:
                 others_xy = _stacked_xy(accepted, ts)
                 check = partial(self._check, h, d, among=accepted, tally=tally)
                 aim = self._aim(h, drone, accepted, aims.look_at, seen)
+                shot = None
+                if guess is not None:
+                    later = [j for j in range(m) if j != d and j not in accepted]
+                    shot = np.concatenate([others_xy, guess[later]])
                 # A drone whose route an actor faster than it runs over right behind it
                 # tries the evasive route first: it leaves sooner.
                 fast = urgent is not None and bool(urgent[d])
@@ -685,7 +705,15 @@ class FlightStage:
                 for way in order:
                     if way == "route":
                         flight, more = self._plan_one(
-                            h, drone, routes[d], others_xy, check, tally, fast=fast, aim=aim
+                            h,
+                            drone,
+                            routes[d],
+                            others_xy,
+                            check,
+                            tally,
+                            fast=fast,
+                            aim=aim,
+                            shot=shot,
                         )
                         flyable += more
                     elif reroute is not None:
@@ -695,7 +723,15 @@ class FlightStage:
                         alt = reroute(d, occupied)
                         if alt is not None and tuple(alt) != tuple(routes[d]):
                             flight, more = self._plan_one(
-                                h, drone, alt, others_xy, check, tally, fast=fast, aim=aim
+                                h,
+                                drone,
+                                alt,
+                                others_xy,
+                                check,
+                                tally,
+                                fast=fast,
+                                aim=aim,
+                                shot=shot,
                             )
                             flyable += more
                             if flight is not None:
@@ -863,6 +899,7 @@ class FlightStage:
         *,
         fast: bool = False,
         aim: Callable[[np.ndarray], np.ndarray] | None = None,
+        shot: np.ndarray | None = None,
     ) -> tuple[Flight | None, list[PiecewisePolynomial]]:
         """The first of the attempts (module notes) that passes both checks, or None;
         and the attempts that passed the dynamics check but not the certificate (with
@@ -870,7 +907,8 @@ class FlightStage:
         ``fast`` (an urgent drone) ``qp`` and ``qp_scp`` are tried once more, before the
         slower references, with the reference and its boxes at ``FAST`` shares of the
         bounds. ``aim`` maps a reference ``(P, S, 2)`` to the actor to look at per
-        sample (default: ``look_at``)."""
+        sample (default: ``look_at``); ``shot`` (``(k, P, S, 2)``) are the other drones
+        to keep out of the shot, with ``frame="clear"``."""
         grid, dt = self.grid, self.dt
         t0, steps, ts, state = h.t0, h.steps, h.ts, drone.state
         actors_s, actor_radii = h.actors_s, h.actor_radii
@@ -913,6 +951,8 @@ class FlightStage:
                             look_at,
                             actors_s,
                             None if aim is None else aim(track_xy),
+                            others=shot,
+                            camera=self.camera,
                         )[..., None],
                     ],
                     axis=-1,
@@ -1173,9 +1213,14 @@ class FlightStage:
         look_at: int,
         actors_s: np.ndarray,
         targets: np.ndarray | None = None,
+        *,
+        others: np.ndarray | None = None,
+        camera: Camera | None = None,
     ) -> np.ndarray:
         """Yaw towards the filmed (or the nearest) actor, or per sample towards
-        ``targets`` (actor indices, ``ref_xy.shape[:-1]``), unwrapped from the current yaw."""
+        ``targets`` (actor indices, ``ref_xy.shape[:-1]``), unwrapped from the current yaw;
+        with ``others`` (``(k,) + ref_xy.shape``) and ``camera`` turned to keep them out
+        of the shot (:func:`~filmplan.smooth.aim.clear_frame`)."""
         if not len(actors_s):
             return np.full(ref_xy.shape[:-1], state[0, 3])
         if targets is not None:
@@ -1188,7 +1233,10 @@ class FlightStage:
                 0
             ]
         look = target - ref_xy
-        bearing = np.arctan2(look[..., 1], look[..., 0]).ravel()
+        bearing = np.arctan2(look[..., 1], look[..., 0])
+        if others is not None and camera is not None and len(others):
+            bearing = bearing + clear_frame(ref_xy, target, others, camera)
+        bearing = bearing.ravel()
         return np.unwrap(np.concatenate([[state[0, 3]], bearing]))[1:].reshape(ref_xy.shape[:-1])
 
     def _halfplanes(

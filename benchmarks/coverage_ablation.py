@@ -1,0 +1,109 @@
+"""Each filming-quality item of the planner switched off alone, on the scenes of
+``coverage_losses.py``: coverage, its ratio to the bound, drones in the shot, hand-overs
+and the route lag, per configuration.
+
+The variants are ``planner:`` settings over the defaults (docs/formats/scene.md):
+
+- ``all on``: the defaults;
+- ``aim off`` (``yaw: assigned``): each camera on its own actor, never on the actor that
+  most needs it;
+- ``window off`` (``view_cost: intercept``): a viewpoint costs the steps until the drone
+  catches it, not the steps of the horizon it would not film from it;
+- ``catch off`` (``view_cost: distance``): the steps to the viewpoint's cell now (the
+  paper's cost; the window off too);
+- ``hysteresis off`` (``switch_penalty: 0``): nothing holds a drone on its actor;
+- ``clear frame off`` (``frame: centred``): the actor in the middle of the shot, other
+  drones or not.
+
+Usage::
+
+    python benchmarks/coverage_ablation.py --seeds 20 --out results/quality/coverage_ablation.md
+"""
+
+from __future__ import annotations
+
+import argparse
+import concurrent.futures as cf
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from filmplan.scene import PlannerSettings
+
+sys.path.insert(0, str(Path(__file__).parent))
+from coverage_losses import CONFIGS, _median, losses  # noqa: E402
+
+VARIANTS: tuple[tuple[str, dict], ...] = (
+    ("all on", {}),
+    ("aim off", {"yaw": "assigned"}),
+    ("window off", {"view_cost": "intercept"}),
+    ("catch off", {"view_cost": "distance"}),
+    ("hysteresis off", {"switch_penalty": 0.0}),
+    ("clear frame off", {"frame": "centred"}),
+)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=20)
+    ap.add_argument("--duration", type=float, default=20.0)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--out", default=None)
+    args = ap.parse_args()
+    jobs = [(v, c, s) for v in range(len(VARIANTS)) for c in CONFIGS for s in range(args.seeds)]
+    planners = [replace(PlannerSettings(), **changes) for _, changes in VARIANTS]
+    with cf.ProcessPoolExecutor(args.workers) as pool:
+        results = list(
+            pool.map(
+                losses,
+                [c for _, c, _ in jobs],
+                [s for _, _, s in jobs],
+                [args.duration] * len(jobs),
+                [planners[v] for v, _, _ in jobs],
+            )
+        )
+    head = (
+        "| drones / actors / density | variant | coverage | coverage / bound | collisions "
+        "| drone in the shot | hand-overs per actor-minute "
+        "| uncovered around a hand-over, median [s] | route lag, median [m] |"
+    )
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    for c in CONFIGS:
+        for v, (name, _) in enumerate(VARIANTS):
+            rows = [r for (vv, cc, _), r in zip(jobs, results, strict=True) if (vv, cc) == (v, c)]
+            pairs = sum(r["pairs"] for r in rows)
+            cov, able = sum(r["covered"] for r in rows), sum(r["coverable"] for r in rows)
+            minutes = sum(r["actor_minutes"] for r in rows)
+            lines.append(
+                f"| {c[0]} / {c[1]} / {c[2]:.0%} | {name} | {cov / pairs:.3f} "
+                f"| {cov / max(able, 1):.3f} | {sum(r['collisions'] for r in rows)} "
+                f"| {np.mean([r['in_frame'] for r in rows]):.3f} "
+                f"| {sum(r['handovers'] for r in rows) / minutes:.2f} "
+                f"| {_median([r['handover_gap'] for r in rows])} "
+                f"| {_median([r['route_lag'] for r in rows])} |"
+            )
+    text = "\n".join(lines) + "\n"
+    print(text)
+    if args.out:
+        cmd = f"python benchmarks/coverage_ablation.py --seeds {args.seeds} --out {args.out}"
+        with open(args.out, "w") as f:
+            f.write(
+                "# Filming quality: each item switched off alone\n\n"
+                f"Made by `{cmd}` ({args.seeds} seeds a row, {args.duration:g} s shots, "
+                "`random_scene` with seeds 0 and up, the configurations of "
+                "`coverage_losses.py`).\n\n"
+                + (__doc__ or "").split("\n\n")[1].replace("\n", " ")
+                + "\n\n"
+                + "\n".join(
+                    f"- `{name}`: " + (", ".join(f"{k}: {v}" for k, v in ch.items()) or "defaults")
+                    for name, ch in VARIANTS
+                )
+                + "\n\n"
+                + text
+            )
+
+
+if __name__ == "__main__":
+    main()
