@@ -28,12 +28,10 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-import numpy as np
-
 from filmplan.scene import PlannerSettings
 
 sys.path.insert(0, str(Path(__file__).parent))
-from coverage_losses import CONFIGS, _median, losses  # noqa: E402
+from coverage_losses import CONFIGS, losses, shot_columns  # noqa: E402
 
 VARIANTS: tuple[tuple[str, dict], ...] = (
     ("all on", {}),
@@ -75,14 +73,10 @@ def main() -> None:
             rows = [r for (vv, cc, _), r in zip(jobs, results, strict=True) if (vv, cc) == (v, c)]
             pairs = sum(r["pairs"] for r in rows)
             cov, able = sum(r["covered"] for r in rows), sum(r["coverable"] for r in rows)
-            minutes = sum(r["actor_minutes"] for r in rows)
             lines.append(
                 f"| {c[0]} / {c[1]} / {c[2]:.0%} | {name} | {cov / pairs:.3f} "
                 f"| {cov / max(able, 1):.3f} | {sum(r['collisions'] for r in rows)} "
-                f"| {np.mean([r['in_frame'] for r in rows]):.3f} "
-                f"| {sum(r['handovers'] for r in rows) / minutes:.2f} "
-                f"| {_median([r['handover_gap'] for r in rows])} "
-                f"| {_median([r['route_lag'] for r in rows])} |"
+                + shot_columns(rows)
             )
     text = "\n".join(lines) + "\n"
     print(text)

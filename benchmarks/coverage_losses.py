@@ -153,11 +153,7 @@ def main() -> None:
             f"| {sum(r['early'] for r in rows) / max(lost, 1):.2f} | "
             + " | ".join(share)
             + f" | {behind / max(lost, 1):.2f} | {bad / max(lost, 1):.2f} "
-            f"| {sum(r['collisions'] for r in rows)} "
-            f"| {np.mean([r['in_frame'] for r in rows]):.3f} "
-            f"| {sum(r['handovers'] for r in rows) / sum(r['actor_minutes'] for r in rows):.2f} "
-            f"| {_median([r['handover_gap'] for r in rows])} "
-            f"| {_median([r['route_lag'] for r in rows])} |"
+            f"| {sum(r['collisions'] for r in rows)} " + shot_columns(rows)
         )
     text = "\n".join(lines) + "\n"
     print(text)
@@ -176,6 +172,18 @@ def main() -> None:
                 + "\n\n"
                 + text
             )
+
+
+def shot_columns(rows: list[dict]) -> str:
+    """The table's last columns for a row's runs: drone in the shot, hand-overs per
+    actor-minute, the median uncovered time around a hand-over and the route lag."""
+    minutes = sum(r["actor_minutes"] for r in rows)
+    return (
+        f"| {np.mean([r['in_frame'] for r in rows]):.3f} "
+        f"| {sum(r['handovers'] for r in rows) / minutes:.2f} "
+        f"| {_median([r['handover_gap'] for r in rows])} "
+        f"| {_median([r['route_lag'] for r in rows])} |"
+    )
 
 
 def _median(values: list[float | None]) -> str:

@@ -149,8 +149,9 @@ def intercept_steps(
     view that comes towards the drone is caught sooner, one that runs away later). Steps
     whose point lies outside the map or in a cell the drone cannot reach do not count.
     When no step of the horizon ``H`` qualifies the catch lies beyond it, and the pair
-    costs ``max(H + 1, min over j of dist[d, w_j])``; with no step left at all it is
-    ``UNREACHABLE``.
+    costs ``max(H + 1, dist[d, w_j])`` for the last step ``j`` that counts (where the
+    viewpoint is when the horizon ends, as if it stopped there); with no step left at
+    all it is ``UNREACHABLE``.
 
     Parameters
     ----------
@@ -186,7 +187,11 @@ def intercept_steps(
     for d in range(m):
         steps = np.where(inside, dist[d, verts], UNREACHABLE)  # (V, H + 1)
         caught = steps <= when
-        later = np.maximum(h + 1, steps.min(axis=1))
+        # Not caught within the horizon: the steps to where the viewpoint is at its
+        # last step inside the map and in reach.
+        valid = steps < UNREACHABLE
+        last = h - np.argmax(valid[:, ::-1], axis=1)
+        later = np.maximum(h + 1, steps[np.arange(len(vp_list)), last])
         out[d] = np.where(caught.any(axis=1), caught.argmax(axis=1), later)
     return np.minimum(out, UNREACHABLE)
 

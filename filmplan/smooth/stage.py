@@ -702,19 +702,19 @@ class FlightStage:
                 # tries the evasive route first: it leaves sooner.
                 fast = urgent is not None and bool(urgent[d])
                 order = ["evasive", "route"] if fast else ["route", "evasive"]
+                plan_on = partial(
+                    self._plan_one,
+                    h,
+                    drone,
+                    check=check,
+                    tally=tally,
+                    fast=fast,
+                    aim=aim,
+                    shot=shot,
+                )
                 for way in order:
                     if way == "route":
-                        flight, more = self._plan_one(
-                            h,
-                            drone,
-                            routes[d],
-                            others_xy,
-                            check,
-                            tally,
-                            fast=fast,
-                            aim=aim,
-                            shot=shot,
-                        )
+                        flight, more = plan_on(routes[d], others_xy)
                         flyable += more
                     elif reroute is not None:
                         occupied = self._occupied(
@@ -722,17 +722,7 @@ class FlightStage:
                         )
                         alt = reroute(d, occupied)
                         if alt is not None and tuple(alt) != tuple(routes[d]):
-                            flight, more = self._plan_one(
-                                h,
-                                drone,
-                                alt,
-                                others_xy,
-                                check,
-                                tally,
-                                fast=fast,
-                                aim=aim,
-                                shot=shot,
-                            )
+                            flight, more = plan_on(alt, others_xy)
                             flyable += more
                             if flight is not None:
                                 flight, route = replace(flight, source="rerouted"), alt
