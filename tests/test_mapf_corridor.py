@@ -253,6 +253,7 @@ def test_corridor_reasoning_matches_brute_force(seed, moving):
 @settings(max_examples=80)
 @given(seed=st.integers(0, 2**32 - 1))
 @example(seed=549139)  # found by the fuzzing run: 27 s in the oracle at 50,000 states
+@example(seed=10222)  # likewise: 15.6 s on a loaded machine, past the fuzzing deadline
 def test_the_proof_holds_without_the_margin_on_moving_draws(seed):
     # The soundness argument does not use the margin (static goals, no first moves, no
     # obstacle on the corridor): with it switched off, moving draws stay optimal too.

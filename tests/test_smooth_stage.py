@@ -734,3 +734,41 @@ def test_an_urgent_drone_tries_a_reference_at_the_full_bounds_before_slower_ones
     fast = tuple(round(x, 6) for x in stage_mod.FAST)
     assert fast[0] < 1.0 and fast[1] > stage_mod.REF_ACCEL
     assert paces == [usual, fast, *slower, usual, *slower]
+
+
+def _crossing_in_a_dense_map():
+    """A group crossing a map at 20 % obstacles (6 drones, 6 actors, seed 1) where, at the
+    re-plan at 16 s, three drones have no certified attempt and an unsafe held flight."""
+    from functools import cache
+
+    from filmplan.generate import random_scene
+    from filmplan.pipeline import plan
+    from filmplan.scene import TimeSettings
+
+    @cache
+    def metrics() -> dict:
+        scene = random_scene(
+            6, 6, 0.2, size=32, seed=1, group="crossing", time=TimeSettings(duration=20.0)
+        )
+        return plan(scene).metrics
+
+    return metrics
+
+
+_CROSSING = _crossing_in_a_dense_map()
+
+
+def test_a_collision_the_flight_stage_cannot_avoid_is_flagged_not_hidden():
+    m = _CROSSING()
+    if m["collisions"]:
+        assert not m["certificate"]["ok"] and m["trajectory_sources"]["uncertified"] >= 1
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="known (found by benchmarks/coverage_families.py): at 16 s three drones' held "
+    "flights are unsafe, and two of their escapes (each the safest failed attempt) come "
+    "within 0.32 m of each other at 16.6-17.0 s; the certificate flags it",
+)
+def test_a_crossing_group_in_a_dense_map_is_flown_without_collisions():
+    assert _CROSSING()["collisions"] == 0
