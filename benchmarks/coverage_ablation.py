@@ -22,7 +22,6 @@ Usage::
 
 from __future__ import annotations
 
-import argparse
 import concurrent.futures as cf
 import sys
 from dataclasses import replace
@@ -31,7 +30,7 @@ from pathlib import Path
 from filmplan.scene import PlannerSettings
 
 sys.path.insert(0, str(Path(__file__).parent))
-from coverage_losses import CONFIGS, losses, shot_columns  # noqa: E402
+from coverage_losses import CONFIGS, arguments, losses, shot_columns  # noqa: E402
 
 VARIANTS: tuple[tuple[str, dict], ...] = (
     ("all on", {}),
@@ -44,12 +43,7 @@ VARIANTS: tuple[tuple[str, dict], ...] = (
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, default=20)
-    ap.add_argument("--duration", type=float, default=20.0)
-    ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--out", default=None)
-    args = ap.parse_args()
+    args = arguments(__doc__).parse_args()
     jobs = [(v, c, s) for v in range(len(VARIANTS)) for c in CONFIGS for s in range(args.seeds)]
     planners = [replace(PlannerSettings(), **changes) for _, changes in VARIANTS]
     with cf.ProcessPoolExecutor(args.workers) as pool:

@@ -108,12 +108,18 @@ def losses(
     }
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def arguments(doc: str | None) -> argparse.ArgumentParser:
+    """The options of these benchmarks: seeds a row, shot length, workers, output."""
+    ap = argparse.ArgumentParser(description=(doc or "").splitlines()[0])
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--duration", type=float, default=20.0)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default=None)
+    return ap
+
+
+def main() -> None:
+    ap = arguments(__doc__)
     ap.add_argument(
         "--planner",
         nargs="*",

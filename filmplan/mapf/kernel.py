@@ -104,33 +104,37 @@ def _slot(nbr: np.ndarray, deg: np.ndarray, u: int, v: int) -> int:
 
 
 @nb.njit(cache=True, nogil=True)
-def _mark(
-    marks: tuple, graph: tuple, keys: tuple, sizes: np.ndarray, gen: int
-) -> None:  # pragma: no cover - compiled
+def _move_slot(graph: tuple, key: int) -> int:  # pragma: no cover - compiled
+    """The dense slot ``(step * n + u) * width + j`` of the move key ``(step * n + u) * n
+    + v`` (the move ``u -> v`` leaving at ``step``, ``nbr[u, j] == v``); -1 where
+    ``u -> v`` is not a move."""
+    nbr, deg = graph
+    n, width = nbr.shape
+    q, v = divmod(key, n)
+    step, u = divmod(q, n)
+    j = _slot(nbr, deg, u, v)
+    return -1 if j < 0 else (step * n + u) * width + j
+
+
+@nb.njit(cache=True, nogil=True)
+def _mark(marks: tuple, graph: tuple, keys: tuple, gen: int) -> None:  # pragma: no cover - compiled
     """Mark the forbidden vertex and move keys with generation ``gen``."""
     vmark, emark = marks
-    nbr, deg = graph
     vkeys, ekeys = keys
-    n, width = sizes[0], sizes[1]
     for key in vkeys:
         if key < vmark.size:
             vmark[key] = gen
     for key in ekeys:
-        q, v = divmod(key, n)
-        ck, u = divmod(q, n)
-        j = _slot(nbr, deg, u, v)
-        if j >= 0:
-            e = (ck * n + u) * width + j
-            if e < emark.size:
-                emark[e] = gen
+        e = _move_slot(graph, key)
+        if 0 <= e < emark.size:
+            emark[e] = gen
 
 
 @nb.njit(cache=True, nogil=True)
 def _flags(graph: tuple, keys: tuple, layers: int) -> tuple:  # pragma: no cover - compiled
     """Dense flags of forbidden vertex and move keys over ``layers`` steps (the
     moving obstacles of an environment, made once)."""
-    nbr, deg = graph
-    n, width = nbr.shape
+    n, width = graph[0].shape
     vflag = np.zeros(layers * n, dtype=np.bool_)
     eflag = np.zeros(layers * n * width, dtype=np.bool_)
     vkeys, ekeys = keys
@@ -138,11 +142,9 @@ def _flags(graph: tuple, keys: tuple, layers: int) -> tuple:  # pragma: no cover
         if key < vflag.size:
             vflag[key] = True
     for key in ekeys:
-        q, v = divmod(key, n)
-        ck, u = divmod(q, n)
-        j = _slot(nbr, deg, u, v)
-        if j >= 0 and (ck * n + u) * width + j < eflag.size:
-            eflag[(ck * n + u) * width + j] = True
+        e = _move_slot(graph, key)
+        if 0 <= e < eflag.size:
+            eflag[e] = True
     return vflag, eflag
 
 
@@ -673,7 +675,7 @@ def _forbid(
     else:
         keys = (_keys(inputs.vertex_forbidden), _keys(inputs.edge_forbidden))
         flags = (np.zeros(0, dtype=np.bool_), np.zeros(0, dtype=np.bool_))
-    _mark((scratch.vmark, scratch.emark), graph, keys, np.array([n, width], np.int64), gen)
+    _mark((scratch.vmark, scratch.emark), graph, keys, gen)
     return (scratch.vmark, scratch.emark, *flags), gen
 
 
