@@ -278,8 +278,10 @@ class PlannerSettings:
         that most needs it among those it can film, its own first; see
         :mod:`filmplan.smooth.aim`) or ``"assigned"`` (always at its own actor).
     view_cost : str
-        What a viewpoint costs a drone in the integer program: ``"intercept"`` (the steps
-        until it can be on the viewpoint as it moves with its actor,
+        What a viewpoint costs a drone in the integer program: ``"window"`` (the steps of
+        the horizon it would not film the actor from it, :func:`filmplan.assign.missed_steps`;
+        the quality then scored over every step of the horizon), ``"intercept"`` (the
+        steps until it can be on the viewpoint as it moves with its actor,
         :func:`filmplan.assign.intercept_steps`) or ``"distance"`` (the steps to the
         viewpoint's cell at planning time, the paper's cost).
     frame : str
