@@ -539,11 +539,14 @@ class _Loop:
         clock = _time.perf_counter()
         actors = self.predict(t0)
         actor_xy = np.array([a.position(t0) for a in actors])
+        # The actors at every step of the horizon, the first now.
+        horizon_t = t0 + tm.dt * np.arange(tm.horizon_steps + 1)
+        tracks = np.stack([a.positions(horizon_t) for a in actors])
         if scene.planner.view_cost == "window":  # every step of the horizon
-            future_t = t0 + tm.dt * np.arange(1, tm.horizon_steps + 1)
+            future_xy = tracks[:, 1:]
         else:
             future_t = t0 + tm.replan_every * np.arange(1, self.n_future + 1)
-        future_xy = np.stack([a.positions(future_t) for a in actors])
+            future_xy = np.stack([a.positions(future_t) for a in actors])
         cur, firsts, late = self.start_cells(k0)
         # A committed drone reaches everything through its first move, a step later.
         grid = scene.grid
@@ -554,7 +557,7 @@ class _Loop:
         )
         vps = self.viewpoints(t0, actor_xy, future_xy)
         t_vp = _time.perf_counter()
-        assignment = self.assign(vps, dist, actors, t0)
+        assignment = self.assign(vps, dist, tracks)
         t_as = _time.perf_counter()
         blocked = actor_blocks(
             grid, actors, t0, tm.dt, tm.horizon_steps, scene.drones.radius, self.passable
@@ -606,15 +609,12 @@ class _Loop:
             return make_viewpoints(scene, t0, actor_xy, self.passable, future_xy=future_xy)
         return ring_viewpoints(scene, t0, actor_xy, self.passable)
 
-    def assign(
-        self, vps: ViewpointSet, dist: np.ndarray, actors: Sequence[Actor], t0: float
-    ) -> Assignment:
-        grid, pl, tm = self.scene.grid, self.scene.planner, self.scene.time
+    def assign(self, vps: ViewpointSet, dist: np.ndarray, tracks: np.ndarray) -> Assignment:
+        """The assignment; ``tracks`` (``(n, H + 1, 2)``) are the actors over the horizon."""
+        grid, pl = self.scene.grid, self.scene.planner
         if pl.assignment == "ilp":
             reach = None
             if pl.view_cost != "distance":
-                horizon_t = t0 + tm.dt * np.arange(tm.horizon_steps + 1)
-                tracks = np.stack([a.positions(horizon_t) for a in actors])
                 reach = intercept_steps(grid, vps.viewpoints, tracks, dist)
                 if pl.view_cost == "window":
                     reach = missed_steps(vps.viewpoints, reach)

@@ -113,8 +113,8 @@ def test_clear_frame_leaves_no_more_drones_in_the_shot_and_keeps_the_actor_in_it
     xy = rng.uniform(0, 10, (K, 2))
     target = xy + rng.uniform(-6, 6, (K, 2))
     others = rng.uniform(0, 10, (k, K, 2))
-    turn = clear_frame(xy, target, others, cam)
     look = np.arctan2(target[:, 1] - xy[:, 1], target[:, 0] - xy[:, 0])
+    turn = clear_frame(xy, look, others, cam)
     assert np.all(np.abs(turn) <= FRAME_SHIFT + 1e-12)
     for s in range(K):
         centred = _in_shot(cam, xy[s], look[s], others[:, s])

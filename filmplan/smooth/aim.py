@@ -41,6 +41,9 @@ __all__ = ["FRAME_SHIFT", "choose_targets", "clear_frame", "filmed", "filmable"]
 FRAME_SHIFT = math.radians(20.0)
 #: Turns tried, evenly spread over ``[-FRAME_SHIFT, FRAME_SHIFT]``.
 FRAME_TRIES = 9
+_SPREAD = np.linspace(-FRAME_SHIFT, FRAME_SHIFT, FRAME_TRIES)
+#: The turns, smallest first (the counter-clockwise one of two equal turns first).
+_TURNS = _SPREAD[np.argsort(np.abs(_SPREAD) - 1e-9 * _SPREAD, kind="stable")]
 
 
 def filmable(grid: Grid, camera: Camera, xy: np.ndarray, actors: np.ndarray) -> np.ndarray:
@@ -133,40 +136,36 @@ def choose_targets(
     return out.astype(np.int64)
 
 
-def clear_frame(
-    xy: np.ndarray, target: np.ndarray, others: np.ndarray, camera: Camera
-) -> np.ndarray:
-    """Per sample, the turn [rad] from the bearing to ``target`` that leaves the fewest
-    ``others`` in the shot (in range, inside the field of view; sight lines are not
-    tested, so a hidden drone counts), the smallest turn among equals (the counter-
-    clockwise one on a tie): 0 where no other drone is in the shot anyway.
+def clear_frame(xy: np.ndarray, look: np.ndarray, others: np.ndarray, camera: Camera) -> np.ndarray:
+    """Per sample, the turn [rad] from the bearing ``look`` (to the filmed actor) that
+    leaves the fewest ``others`` in the shot (in range, inside the field of view; sight
+    lines are not tested, so a hidden drone counts), the smallest turn among equals (the
+    counter-clockwise one on a tie): 0 where no other drone is in the shot anyway.
 
     Parameters
     ----------
-    xy, target : numpy.ndarray
-        ``(..., 2)`` the camera and the actor it films [m].
+    xy : numpy.ndarray
+        ``(..., 2)`` the camera [m].
+    look : numpy.ndarray
+        ``(...)`` the bearing [rad] from the camera to the actor it films.
     others : numpy.ndarray
         ``(k, ..., 2)`` the other drones at the same samples [m].
     camera : Camera
 
     >>> cam = Camera()
-    >>> xy, target = np.zeros((1, 2)), np.array([[4.0, 0.0]])
+    >>> xy, look = np.zeros((1, 2)), np.zeros(1)  # the actor straight ahead, along +x
     >>> other = np.array([[[5.0, 4.5]]])  # 42 deg left of the actor: in the shot, until
-    >>> round(math.degrees(float(clear_frame(xy, target, other, cam)[0])))  # a 5 deg turn
+    >>> round(math.degrees(float(clear_frame(xy, look, other, cam)[0])))  # a 5 deg turn
     -5
     """
     shape = np.shape(xy)[:-1]
     if not len(others):
         return np.zeros(shape)
-    turns = np.linspace(-FRAME_SHIFT, FRAME_SHIFT, FRAME_TRIES)
-    order = np.argsort(np.abs(turns) - 1e-9 * turns, kind="stable")  # small first, + on ties
-    turns = turns[order]
-    look = np.arctan2(target[..., 1] - xy[..., 1], target[..., 0] - xy[..., 0])
     rel = others - xy[None]
     dist = np.hypot(rel[..., 0], rel[..., 1])
     near = (dist >= camera.min_range) & (dist <= camera.max_range)  # (k, ...)
     bearing = np.arctan2(rel[..., 1], rel[..., 0])
-    off = wrap_angle(bearing[None] - look[None, None] - turns.reshape((-1, 1) + (1,) * len(shape)))
+    off = wrap_angle(bearing[None] - look[None, None] - _TURNS.reshape((-1, 1) + (1,) * len(shape)))
     inside = near[None] & (np.abs(off) <= camera.half_fov + FOV_TOLERANCE)
     count = inside.sum(axis=1)  # (tries, ...)
-    return turns[np.argmin(count, axis=0)]
+    return _TURNS[np.argmin(count, axis=0)]

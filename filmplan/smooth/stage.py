@@ -1225,7 +1225,7 @@ class FlightStage:
         look = target - ref_xy
         bearing = np.arctan2(look[..., 1], look[..., 0])
         if others is not None and camera is not None and len(others):
-            bearing = bearing + clear_frame(ref_xy, target, others, camera)
+            bearing = bearing + clear_frame(ref_xy, bearing, others, camera)
         bearing = bearing.ravel()
         return np.unwrap(np.concatenate([[state[0, 3]], bearing]))[1:].reshape(ref_xy.shape[:-1])
 
