@@ -758,17 +758,46 @@ def _crossing_in_a_dense_map():
 _CROSSING = _crossing_in_a_dense_map()
 
 
-def test_a_collision_the_flight_stage_cannot_avoid_is_flagged_not_hidden():
-    m = _CROSSING()
-    if m["collisions"]:
-        assert not m["certificate"]["ok"] and m["trajectory_sources"]["uncertified"] >= 1
-
-
-@pytest.mark.xfail(
-    strict=True,
-    reason="known (found by benchmarks/coverage_families.py): at 16 s three drones' held "
-    "flights are unsafe, and two of their escapes (each the safest failed attempt) come "
-    "within 0.32 m of each other at 16.6-17.0 s; the certificate flags it",
-)
 def test_a_crossing_group_in_a_dense_map_is_flown_without_collisions():
-    assert _CROSSING()["collisions"] == 0
+    # Found by benchmarks/coverage_families.py: at 16 s three drones' held flights are
+    # unsafe; drone 1's escape was ranked against the held drones only, so it took the
+    # flight that ignores drone 2, drone 2 was planned again with nothing left and its
+    # escape and drone 4's came within 0.32 m of each other at 16.6-17.0 s.
+    m = _CROSSING()
+    assert m["collisions"] == 0 and m["certificate"]["ok"]
+
+
+def test_an_escape_is_ranked_against_the_accepted_drones_too(monkeypatch):
+    # Drone 1 cannot get a new flight and an actor walks into its hover spot at 3.8 s.
+    # Of its two flyable attempts, one rams the accepted drone 0 at 1.25 s and clears
+    # the actor; the other clears drone 0 and touches the actor at 4.0 s, the horizon's
+    # end. The second is flown and drone 0 keeps its flight; ranked against the held
+    # drones only (none), the first would be, and drone 0 re-planned around it.
+    stage = _field_stage()
+    args = _field_args()
+    z = args["states"][1, 0, 2]
+    ram = PiecewisePolynomial.linear(
+        [0.0, 1.5, 4.0], [[3.5, 1.5, z, 0], [0.5, 1.5, z, 0], [0.5, 1.5, z, 0]]
+    )
+    late = PiecewisePolynomial.linear([0.0, 4.0], [[3.5, 1.5, z, 0], [3.0, 1.5, z, 0]])
+    args["routes"][0] = [args["routes"][0][0]] * len(args["routes"][0])
+    planned = []
+    original = FlightStage._plan_one
+
+    def plan_one(self, h, drone, *rest, **kw):
+        planned.append(drone.index)
+        if drone.index == 1:
+            return None, [ram, late]
+        return original(self, h, drone, *rest, **kw)
+
+    def actors_at(t):
+        t = np.asarray(t, dtype=float)
+        x = np.where(t < 3.0, 6.5, 6.5 - 3.0 * (t - 3.0))
+        return np.stack([x, np.full_like(x, 1.5)], axis=-1)[None]
+
+    monkeypatch.setattr(FlightStage, "_plan_one", plan_one)
+    monkeypatch.setattr(FlightStage, "_dash", lambda self, *a: (None, []))
+    win = stage.window(**{**args, "actors_at": actors_at})
+    f0, f1 = win.flights
+    assert f1.source == "escape" and f1.spline is late and not f1.certified
+    assert planned == [0, 1] and f0.certified and f0.source != "held"

@@ -62,11 +62,11 @@ straight line if it can (``dash``, :meth:`FlightStage._dash`: from where it is t
 border of a free box, as fast as the QP's bounds allow, ranked by how long and how far
 a point flying it stays clear of the actors, tracked on a finer spline); else it flies
 the safest of its attempts that were flyable but failed their certificate, dashes
-included (``escape``: the latest first violation, then the largest clearance), when it
-is safer than the held flight. Either is marked ``certified=False`` when it fails the
-re-check, and the plan's certificate and ``trajectory_sources["uncertified"]`` count
-it: never silently. At the start every drone rests at its start position, facing the
-actor it films first.
+included (``escape``: the latest first violation, then the largest clearance, against
+every drone planned so far), when it is safer than the held flight. Either is marked
+``certified=False`` when it fails the re-check, and the plan's certificate and
+``trajectory_sources["uncertified"]`` count it: never silently. At the start every
+drone rests at its start position, facing the actor it films first.
 """
 
 from __future__ import annotations
@@ -755,11 +755,17 @@ class FlightStage:
                         flight = dash
                         used_routes[d] = tuple(self._cells(dash.spline(step_t)[:, :2]))
                 if not flight.certified and flyable:
-                    runs = [
-                        (self._check(h, d, f, among=holds_only, tally=tally), f) for f in flyable
-                    ]
-                    run, best = max(runs, key=lambda cf: _safety(cf[0], self.radius))
-                    if cert is None or _safety(run, self.radius) > _safety(cert, self.radius):
+                    # Ranked against every drone planned so far: an escape that runs
+                    # into an accepted drone soon, where another would fail only at the
+                    # horizon's end, sends that drone back to be planned with fewer
+                    # flights left (three drones bunched, issue 16's crossing scene).
+                    against_all = partial(self._check, h, d, among=accepted, tally=tally)
+                    score, best = max(
+                        ((_safety(against_all(f), self.radius), f) for f in flyable),
+                        key=lambda sf: sf[0],
+                    )
+                    if cert is None or score > _safety(against_all(spline), self.radius):
+                        run = self._check(h, d, best, among=holds_only, tally=tally)
                         flight = Flight(spline=best, source="escape", certified=run.ok)
                 # Accepted drones that conflict with the held one are planned again.
                 accepted[d] = _accept(h, flight)
