@@ -177,10 +177,7 @@ def intercept_steps(
         return np.zeros((m, 0), dtype=np.int64)
     actor = np.array([v.actor for v in vp_list], dtype=np.int64)
     offset = np.array([v.offset for v in vp_list], dtype=float)
-    cells = grid.cells_of(tracks[actor] + offset[:, None, :])  # (V, H + 1, 2)
-    i, j = cells[..., 0], cells[..., 1]
-    inside = (i >= 0) & (i < grid.width) & (j >= 0) & (j < grid.height)
-    verts = np.where(inside, j * grid.width + i, 0)
+    _, verts, inside = grid.vertices_of(tracks[actor] + offset[:, None, :])  # (V, H + 1)
     h = tracks.shape[1] - 1
     when = np.arange(h + 1, dtype=np.int64)
     out = np.empty((m, len(vp_list)), dtype=np.int64)

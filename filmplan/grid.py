@@ -305,6 +305,20 @@ class Grid:
         array of the same shape; cells may lie outside the map)."""
         return np.floor(np.asarray(points) / self.cell_size).astype(int)
 
+    def vertices_of(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """For world points ``(..., 2)`` [m]: their cells (as :meth:`cells_of`), their
+        vertices (0 for a point outside the map) and whether each lies in the map.
+
+        >>> g = Grid.from_rows(["...", "..."])
+        >>> cells, verts, inside = g.vertices_of(np.array([[2.5, 1.2], [3.5, 0.5]]))
+        >>> verts.tolist(), inside.tolist()
+        ([5, 0], [True, False])
+        """
+        cells = self.cells_of(points)
+        i, j = cells[..., 0], cells[..., 1]
+        inside = (i >= 0) & (i < self.width) & (j >= 0) & (j < self.height)
+        return cells, np.where(inside, j * self.width + i, 0), inside
+
     def vertex_of(self, x: float, y: float) -> int | None:
         """Vertex containing ``(x, y)`` [m], or None outside the map."""
         i, j = self.cell_of(x, y)

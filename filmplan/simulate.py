@@ -203,11 +203,12 @@ def goal_tracks(
     assignment: Assignment,
     cur: list[int],
     dist: np.ndarray,
-    horizon_t: np.ndarray,
+    tracks: np.ndarray,
     passable: np.ndarray,
     blocked_v: tuple[frozenset[int], ...],
 ) -> tuple[list[tuple[int, ...]], int]:
-    """Each drone's goal track over the horizon, pairwise apart.
+    """Each drone's goal track over the horizon, pairwise apart, given the actors'
+    positions ``tracks`` (``(n, H + 1, 2)`` [m]) at every step of the horizon.
 
     A drone with a viewpoint follows its viewpoint's track (tracks computed in drone order,
     each keeping clear of the ones before). A drone without one, or whose track would end
@@ -222,10 +223,10 @@ def goal_tracks(
     """
     grid, m = scene.grid, len(cur)
     chosen = [(d, vp) for d, vp in enumerate(assignment.viewpoint) if vp is not None]
-    tracks = viewpoint_tracks(
+    vp_tracks = viewpoint_tracks(
         grid,
         [vp for _, vp in chosen],
-        [scene.actors[vp.actor].positions(horizon_t) for _, vp in chosen],
+        [tracks[vp.actor] for _, vp in chosen],
         passable,
         blocked_v,
         scene.camera,
@@ -233,7 +234,7 @@ def goal_tracks(
     goals: list[tuple[int, ...] | None] = [None] * m
     finals: set[int] = set()
     demoted = 0
-    for (d, _), track in zip(chosen, tracks, strict=True):
+    for (d, _), track in zip(chosen, vp_tracks, strict=True):
         if track[-1] in finals:
             demoted += 1
             continue
@@ -563,7 +564,7 @@ class _Loop:
             grid, actors, t0, tm.dt, tm.horizon_steps, scene.drones.radius, self.passable
         )
         t_ob = _time.perf_counter()
-        routed = self.route(k0, t0, assignment, cur, firsts, late, dist, blocked)
+        routed = self.route(k0, assignment, cur, firsts, late, dist, tracks, blocked)
         t_rt = _time.perf_counter()
         z_target = self.film_targets(k0, assignment)
         if self.smooth:
@@ -624,27 +625,24 @@ class _Loop:
     def route(
         self,
         k0: int,
-        t0: float,
         assignment: Assignment,
         cur: list[int],
         firsts: list[int | None] | None,
         late: list[int],
         dist: np.ndarray,
+        tracks: np.ndarray,
         blocked: Blocks,
     ) -> _Routes:
-        """Goal tracks from the assignment, then collision-free routes (committed first
-        moves kept, else from the late starts)."""
-        scene, tm = self.scene, self.scene.time
-        horizon_t = t0 + tm.dt * np.arange(tm.horizon_steps + 1)
-        goals, demoted = goal_tracks(
-            scene, assignment, cur, dist, horizon_t, self.passable, blocked[0]
-        )
+        """Goal tracks from the assignment along the actors' ``tracks``, then
+        collision-free routes (committed first moves kept, else from the late starts)."""
+        scene, passable = self.scene, self.passable
+        goals, demoted = goal_tracks(scene, assignment, cur, dist, tracks, passable, blocked[0])
         tables = MoveTables()  # the re-plan's environments share their tables
         environment = partial(
             GridEnvironment,
             scene.grid,
             goals=goals,
-            passable=self.passable,
+            passable=passable,
             blocked_vertices=blocked[0],
             blocked_edges=blocked[1],
             tables=tables,

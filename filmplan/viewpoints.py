@@ -412,7 +412,7 @@ def _select(
     alt_lo, alt_hi = scene.drones.altitude
     keep_out = np.array([a.radius for a in scene.actors]) + scene.drones.radius + ACTOR_MARGIN
     counts = dict.fromkeys(REJECT_REASONS, 0)
-    s, width = grid.cell_size, grid.width
+    s = grid.cell_size
     dz = coords[:, 5]
     high_or_low = ~((alt_lo <= dz) & (dz <= alt_hi))
     # Per actor, (quality, lattice index, vertex, cell centre) of each vertex's best point.
@@ -420,11 +420,9 @@ def _select(
     window: dict[tuple[int, int], tuple[bool, ...]] = {}
     for a in range(n):
         ax, ay = float(xy[a, 0]), float(xy[a, 1])
-        # Filters 1-5 on every lattice point at once, with the arithmetic of
-        # Grid.vertex_of and Grid.center applied to one point at a time.
-        i, j = np.floor((ax + coords[:, 3]) / s), np.floor((ay + coords[:, 4]) / s)
-        inside = (i >= 0) & (i < width) & (j >= 0) & (j < grid.height)
-        v = np.where(inside, j * width + i, 0).astype(np.int64)
+        # Filters 1-5 on every lattice point at once.
+        cells, v, inside = grid.vertices_of(np.column_stack([ax + coords[:, 3], ay + coords[:, 4]]))
+        i, j = cells[:, 0], cells[:, 1]
         blocked = inside & ~ok[v]
         high = inside & ~blocked & high_or_low
         counts["outside"] += int(np.count_nonzero(~inside))
@@ -548,12 +546,9 @@ def _future_holds(
     actor, with a sight line (margin ``SIGHT_MARGIN``)."""
     grid, cam, s = scene.grid, scene.camera, scene.grid.cell_size
     f = np.broadcast_to(future[None], (len(offsets), *future.shape))
-    i = np.floor((f[..., 0] + offsets[:, 0, None]) / s)
-    j = np.floor((f[..., 1] + offsets[:, 1, None]) / s)
-    inside = (i >= 0) & (i < grid.width) & (j >= 0) & (j < grid.height)
-    w = np.where(inside, j * grid.width + i, 0).astype(np.int64)
+    cells, w, inside = grid.vertices_of(f + offsets[:, None, :])
     rows, cols = np.nonzero(inside & ok[w])
-    c = np.column_stack([(i[rows, cols] + 0.5) * s, (j[rows, cols] + 0.5) * s])
+    c = (cells[rows, cols] + 0.5) * s
     at = f[rows, cols]
     fits = np.array(
         [
