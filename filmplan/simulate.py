@@ -716,6 +716,7 @@ class _Loop:
             flat = np.asarray(times, dtype=float).ravel()
             return np.stack([a.positions(flat).reshape(np.shape(times) + (2,)) for a in actors])
 
+        steps = min(tm.replan_steps, tm.total_steps - k0)
         win = self.stage.window(
             t0,
             H,
@@ -737,10 +738,10 @@ class _Loop:
                 tables=routed.tables,
             ),
             urgent=urgent,
+            committed=steps,
         )
         paths = [list(r) for r in win.routes]
         self.flights = list(win.flights)
-        steps = min(tm.replan_steps, tm.total_steps - k0)
         t_end = t0 + steps * tm.dt
         step_t = t0 + tm.dt * np.arange(1, steps + 1)
         for d in range(m):

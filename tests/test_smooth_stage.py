@@ -767,19 +767,13 @@ def test_a_crossing_group_in_a_dense_map_is_flown_without_collisions():
     assert m["collisions"] == 0 and m["certificate"]["ok"]
 
 
-def test_an_escape_is_ranked_against_the_accepted_drones_too(monkeypatch):
-    # Drone 1 cannot get a new flight and an actor walks into its hover spot at 3.8 s.
-    # Of its two flyable attempts, one rams the accepted drone 0 at 1.25 s and clears
-    # the actor; the other clears drone 0 and touches the actor at 4.0 s, the horizon's
-    # end. The second is flown and drone 0 keeps its flight; ranked against the held
-    # drones only (none), the first would be, and drone 0 re-planned around it.
+def _escape_between(monkeypatch, flights, actors_at, committed):
+    """Drone 0 rests in its cell, accepted; drone 1 gets no new flight, its held one is
+    unsafe, no dash passes, and ``flights`` are its flyable attempts. Returns the window
+    (4 s, the next re-plan after ``committed`` steps of 0.5 s) and the order the drones
+    were planned in."""
     stage = _field_stage()
     args = _field_args()
-    z = args["states"][1, 0, 2]
-    ram = PiecewisePolynomial.linear(
-        [0.0, 1.5, 4.0], [[3.5, 1.5, z, 0], [0.5, 1.5, z, 0], [0.5, 1.5, z, 0]]
-    )
-    late = PiecewisePolynomial.linear([0.0, 4.0], [[3.5, 1.5, z, 0], [3.0, 1.5, z, 0]])
     args["routes"][0] = [args["routes"][0][0]] * len(args["routes"][0])
     planned = []
     original = FlightStage._plan_one
@@ -787,17 +781,58 @@ def test_an_escape_is_ranked_against_the_accepted_drones_too(monkeypatch):
     def plan_one(self, h, drone, *rest, **kw):
         planned.append(drone.index)
         if drone.index == 1:
-            return None, [ram, late]
+            return None, list(flights)
         return original(self, h, drone, *rest, **kw)
-
-    def actors_at(t):
-        t = np.asarray(t, dtype=float)
-        x = np.where(t < 3.0, 6.5, 6.5 - 3.0 * (t - 3.0))
-        return np.stack([x, np.full_like(x, 1.5)], axis=-1)[None]
 
     monkeypatch.setattr(FlightStage, "_plan_one", plan_one)
     monkeypatch.setattr(FlightStage, "_dash", lambda self, *a: (None, []))
-    win = stage.window(**{**args, "actors_at": actors_at})
+    win = stage.window(**{**args, "actors_at": actors_at}, committed=committed)
+    return win, planned
+
+
+def _walking_in(t_start, stop):
+    """An actor walking along y = 1.5 from x = 6.5 at 3 m/s from ``t_start``, to ``stop``."""
+
+    def actors_at(t):
+        t = np.asarray(t, dtype=float)
+        x = np.maximum(np.where(t < t_start, 6.5, 6.5 - 3.0 * (t - t_start)), stop)
+        return np.stack([x, np.full_like(x, 1.5)], axis=-1)[None]
+
+    return actors_at
+
+
+def _line(*points, times):
+    return PiecewisePolynomial.linear(times, [[x, y, 3.0, 0.0] for x, y in points])
+
+
+#: Drone 1 flies from its cell into drone 0's (at 0.5, 1.5) in 1.5 s; it meets it at 1.25 s.
+_RAM = _line((3.5, 1.5), (0.5, 1.5), (0.5, 1.5), times=[0.0, 1.5, 4.0])
+
+
+def test_an_escape_that_fails_after_the_next_replan_beats_one_into_an_accepted_drone(
+    monkeypatch,
+):
+    # The actor walks into drone 1's hover spot at 3.8 s, after the next re-plan (2 s).
+    # One attempt rams drone 0 at 1.25 s and clears the actor; the other clears drone 0
+    # and touches the actor at 4.0 s. The second is flown and drone 0 keeps its flight.
+    # Ranked against the held drones only (none), the first would be, and drone 0 be
+    # planned again around it (issue 16's crossing scene at 20 %, seed 1).
+    late = _line((3.5, 1.5), (3.0, 1.5), times=[0.0, 4.0])
+    win, planned = _escape_between(monkeypatch, [_RAM, late], _walking_in(3.0, -10.0), 4)
     f0, f1 = win.flights
     assert f1.source == "escape" and f1.spline is late and not f1.certified
     assert planned == [0, 1] and f0.certified and f0.source != "held"
+
+
+def test_an_escape_into_an_accepted_drone_beats_one_an_actor_runs_over_before_the_replan(
+    monkeypatch,
+):
+    # Now the next re-plan is at 3 s, and the actor reaches drone 1's spot at 2.3 s (too
+    # late to put drone 1 first) and stops at x = 2.5. The attempt that sidesteps it
+    # slowly is caught at about 2.4 s, before the re-plan; the one into drone 0 clears
+    # the actor, and drone 0, which can make way, is planned again.
+    slow = _line((3.5, 1.5), (3.5, 1.0), times=[0.0, 4.0])
+    win, planned = _escape_between(monkeypatch, [slow, _RAM], _walking_in(1.5, 2.5), 6)
+    f0, f1 = win.flights
+    assert f1.source == "escape" and f1.spline is _RAM and f1.certified
+    assert planned == [0, 1, 0]

@@ -62,11 +62,12 @@ straight line if it can (``dash``, :meth:`FlightStage._dash`: from where it is t
 border of a free box, as fast as the QP's bounds allow, ranked by how long and how far
 a point flying it stays clear of the actors, tracked on a finer spline); else it flies
 the safest of its attempts that were flyable but failed their certificate, dashes
-included (``escape``: the latest first violation, then the largest clearance, against
-every drone planned so far), when it is safer than the held flight. Either is marked
-``certified=False`` when it fails the re-check, and the plan's certificate and
-``trajectory_sources["uncertified"]`` count it: never silently. At the start every
-drone rests at its start position, facing the actor it films first.
+included (``escape``, ranked by :meth:`FlightStage._escape_rank`: how long it stays
+clear of what cannot make way until the next re-plan, then of every drone planned so
+far), when it ranks above the held flight. Either is marked ``certified=False`` when
+it fails the re-check, and the plan's certificate and ``trajectory_sources
+["uncertified"]`` count it: never silently. At the start every drone rests at its start
+position, facing the actor it films first.
 """
 
 from __future__ import annotations
@@ -611,6 +612,7 @@ class FlightStage:
         actor_radii: np.ndarray,
         reroute: Callable[[int, list[frozenset[int]]], Sequence[int] | None] | None = None,
         urgent: Sequence[bool] | None = None,
+        committed: int | None = None,
     ) -> Window:
         """Plan and certify every drone's flight for the horizon ``[t0, t0 + steps dt]``.
 
@@ -641,6 +643,9 @@ class FlightStage:
             Per drone: whether its CBS route keeps it within reach of an actor faster
             than it (see :func:`filmplan.simulate.run_online`); such a drone asks for
             the evasive route first and falls back to its CBS route.
+        committed : int, optional
+            Steps flown before the next re-plan (default: all ``steps``); an escape's
+            violations after them rank below the ones before (:meth:`_escape_rank`).
 
         Returns
         -------
@@ -649,6 +654,7 @@ class FlightStage:
         clock = time.perf_counter()
         m, dt = len(routes), self.dt
         t1 = t0 + steps * dt
+        t_next = t0 + (steps if committed is None else committed) * dt
         ts = t0 + dt * (np.arange(steps)[:, None] + sample_points(SAMPLES)[None, :])
         n_c = int(round((t1 - t0) / CERT_DT))
         tc = t0 + (t1 - t0) * np.arange(n_c + 1) / n_c
@@ -755,18 +761,12 @@ class FlightStage:
                         flight = dash
                         used_routes[d] = tuple(self._cells(dash.spline(step_t)[:, :2]))
                 if not flight.certified and flyable:
-                    # Ranked against every drone planned so far: an escape that runs
-                    # into an accepted drone soon, where another would fail only at the
-                    # horizon's end, sends that drone back to be planned with fewer
-                    # flights left (three drones bunched, issue 16's crossing scene).
-                    against_all = partial(self._check, h, d, among=accepted, tally=tally)
-                    score, best = max(
-                        ((_safety(against_all(f), self.radius), f) for f in flyable),
-                        key=lambda sf: sf[0],
+                    rank = partial(
+                        self._escape_rank, h, d, holds_only, accepted, tally, until=t_next
                     )
-                    if cert is None or score > _safety(against_all(spline), self.radius):
-                        run = self._check(h, d, best, among=holds_only, tally=tally)
-                        flight = Flight(spline=best, source="escape", certified=run.ok)
+                    (score, ok), best = max(((rank(f), f) for f in flyable), key=lambda r: r[0])
+                    if cert is None or score > rank(spline)[0]:
+                        flight = Flight(spline=best, source="escape", certified=ok)
                 # Accepted drones that conflict with the held one are planned again.
                 accepted[d] = _accept(h, flight)
                 for j in sorted(accepted):
@@ -789,6 +789,30 @@ class FlightStage:
             qp_status=tally.status,
             routes=tuple(used_routes),
         )
+
+    def _escape_rank(
+        self,
+        h: _Horizon,
+        d: int,
+        fixed: dict[int, _Accepted],
+        planned: dict[int, _Accepted],
+        tally: _Tally,
+        flight: PiecewisePolynomial,
+        *,
+        until: float,
+    ) -> tuple[tuple[float, float, float], bool]:
+        """How good ``flight`` is as drone ``d``'s escape, larger is better, and whether
+        it is certified against the world, the actors and the drones that cannot make
+        way (``fixed``, the held ones). First how long it stays clear of those, counted
+        up to ``until`` (the next re-plan, which can move it again); then the latest
+        first violation and the largest clearance against every drone ``planned`` so
+        far, accepted ones included: they could be planned again, but with fewer flights
+        left (ranked without them, a drone whose attempts failed only at the horizon's
+        end took the one that ignored the other drones, 0.85 s from an accepted drone,
+        and left that drone nothing: issue 16's crossing scene)."""
+        held = self._check(h, d, flight, among=fixed, tally=tally)
+        everyone = self._check(h, d, flight, among=planned, tally=tally)
+        return (min(_safety(held, self.radius)[0], until), *_safety(everyone, self.radius)), held.ok
 
     def _aim(
         self,
