@@ -801,15 +801,11 @@ class FlightStage:
         *,
         until: float,
     ) -> tuple[tuple[float, float, float], bool]:
-        """How good ``flight`` is as drone ``d``'s escape, larger is better, and whether
-        it is certified against the world, the actors and the drones that cannot make
-        way (``fixed``, the held ones). First how long it stays clear of those, counted
-        up to ``until`` (the next re-plan, which can move it again); then the latest
-        first violation and the largest clearance against every drone ``planned`` so
-        far, accepted ones included: they could be planned again, but with fewer flights
-        left (ranked without them, a drone whose attempts failed only at the horizon's
-        end took the one that ignored the other drones, 0.85 s from an accepted drone,
-        and left that drone nothing: issue 16's crossing scene)."""
+        """How good ``flight`` is as drone ``d``'s escape (larger is better), and whether
+        it passes against the world, the actors and the held drones ``fixed``: first how
+        long it stays clear of those, counted up to ``until`` (the next re-plan can move
+        it again); then its :func:`_safety` against every drone ``planned`` so far,
+        which could make way, but with fewer flights left (docs/trajectories.md)."""
         held = self._check(h, d, flight, among=fixed, tally=tally)
         everyone = self._check(h, d, flight, among=planned, tally=tally)
         return (min(_safety(held, self.radius)[0], until), *_safety(everyone, self.radius)), held.ok
