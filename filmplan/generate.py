@@ -22,9 +22,11 @@ from filmplan.scene import (
     Scene,
     TimeSettings,
 )
+from filmplan.smooth.stage import FAST
 
 __all__ = [
     "GROUPS",
+    "ESCAPE_SHARE",
     "START_MARGIN",
     "random_scene",
     "rest_to_rest",
@@ -36,6 +38,12 @@ __all__ = [
 #: a flight that starts with zero acceleration and keeps a margin of its own falls a few
 #: centimetres behind the straight full-throttle move the test assumes.
 START_MARGIN = 0.1
+#: Shares of the drones' speed and acceleration bounds :func:`random_scene`'s start test
+#: allows an escape: the ones the flight stage's dash and its urgent drones' reference
+#: fly at (:data:`filmplan.smooth.stage.FAST`). At the full bounds the test passed a
+#: start whose only escape needed 95 % of them, which no flight of the stage can fly:
+#: the drone was run over, 38 mm deep (fuzzing, ``tests/test_pipeline.py``).
+ESCAPE_SHARE = FAST
 #: Straight escapes the start test tries: directions (evenly spaced, the first along +x)
 #: and lengths in units of the actor's grown radius.
 ESCAPE_DIRECTIONS = 32
@@ -387,7 +395,8 @@ def random_scene(
     with ``safe_starts``, out of reach of being run down: from rest there the drone
     has a way out of the path of the first actor to come within
     ``actor radius + drone_radius + START_MARGIN`` of it during the shot
-    (:func:`start_can_escape`).
+    (:func:`start_can_escape`), at the shares ``ESCAPE_SHARE`` of its bounds that the
+    flight stage flies an escape at.
 
     ``safe_starts`` changes the drone starts only: for a seed the map, the actors and
     the order the cells are tried in are the same either way, and the starts differ
@@ -504,7 +513,14 @@ def random_scene(
         ):
             continue
         if safe_starts and not start_can_escape(
-            grid, np.array(xy), shot_t, shot_xy, shot_r, drone_radius, max_speed, fleet.max_accel
+            grid,
+            np.array(xy),
+            shot_t,
+            shot_xy,
+            shot_r,
+            drone_radius,
+            ESCAPE_SHARE[0] * max_speed,
+            ESCAPE_SHARE[1] * fleet.max_accel,
         ):
             continue
         starts.append(xy)

@@ -5,7 +5,13 @@ import pytest
 
 from filmplan import generate
 from filmplan.errors import InfeasibleError
-from filmplan.generate import random_scene, rest_to_rest, shortest_route, start_can_escape
+from filmplan.generate import (
+    ESCAPE_SHARE,
+    random_scene,
+    rest_to_rest,
+    shortest_route,
+    start_can_escape,
+)
 from filmplan.grid import Grid
 from filmplan.scene import parse_scene, scene_to_dict
 
@@ -133,6 +139,28 @@ def test_safe_starts_only_replace_the_starts_that_fail_the_escape_test():
     assert not safe(old, old.drones.starts[0])
     assert safe(new, new.drones.starts[0])
     assert not np.array_equal(old.drones.starts, new.drones.starts)
+
+
+def test_safe_starts_have_an_escape_at_the_shares_of_the_bounds_the_stage_flies(monkeypatch):
+    import filmplan.generate as generate
+
+    kw = dict(size=12, seed=100, actor_speed=2.5)  # found by fuzzing (test_pipeline.py)
+    new = random_scene(2, 3, 0.2, **kw)
+    monkeypatch.setattr(generate, "ESCAPE_SHARE", (1.0, 1.0))
+    full = random_scene(2, 3, 0.2, **kw)
+    times = np.linspace(0.0, new.time.duration, 3001)
+    actor_xy = np.stack([a.positions(times) for a in new.actors])
+    radii = np.array([a.radius for a in new.actors])
+    dr = new.drones
+    speed, accel = ESCAPE_SHARE[0] * dr.max_speed, ESCAPE_SHARE[1] * dr.max_accel
+
+    def safe(xy, speed, accel):
+        return start_can_escape(new.grid, xy, times, actor_xy, radii, dr.radius, speed, accel)
+
+    assert all(safe(xy, speed, accel) for xy in new.drones.starts)
+    # At the full bounds the test let through a start whose one escape needs 95 % of them.
+    (moved,) = [xy for xy in full.drones.starts if not any(np.all(xy == new.drones.starts, 1))]
+    assert safe(moved, dr.max_speed, dr.max_accel) and not safe(moved, speed, accel)
 
 
 def test_safe_starts_keep_slow_actor_scenes_and_pass_the_acceleration_through():

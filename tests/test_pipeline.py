@@ -104,6 +104,10 @@ def test_more_drones_use_spare_viewpoints_with_separation():
 # Drawn without the start test, the drone starts in a dead-end corridor that a faster
 # actor walks down (see the test after this one); with it, elsewhere.
 @example(drones=1, actors=3, density=0.2, actor_speed=2.5, seed=784)
+# Found by fuzzing: a start whose only escape from a faster actor needs 95 % of the
+# bounds, which the start test passed at the full bounds and no flight of the stage can
+# fly (run over, 38 mm deep); the test now allows the dash's shares (ESCAPE_SHARE).
+@example(drones=2, actors=3, density=0.2, actor_speed=2.5, seed=100)
 def test_random_small_worlds_give_valid_plans(drones, actors, density, actor_speed, seed):
     try:
         sc = random_scene(drones, actors, density, size=12, seed=seed, actor_speed=actor_speed)
