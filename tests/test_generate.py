@@ -142,8 +142,6 @@ def test_safe_starts_only_replace_the_starts_that_fail_the_escape_test():
 
 
 def test_safe_starts_have_an_escape_at_the_shares_of_the_bounds_the_stage_flies(monkeypatch):
-    import filmplan.generate as generate
-
     kw = dict(size=12, seed=100, actor_speed=2.5)  # found by fuzzing (test_pipeline.py)
     new = random_scene(2, 3, 0.2, **kw)
     monkeypatch.setattr(generate, "ESCAPE_SHARE", (1.0, 1.0))
