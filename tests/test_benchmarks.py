@@ -140,3 +140,29 @@ def test_replan_latency_times_every_stage_and_marks_what_a_tree_cannot_plan():
     text = rl.table(this, ref, "REF")
     assert "| 2 x 2 on 12 x 12 | total |" in text and "| 0.50 |" in text
     assert "not planned: InfeasibleError" in text
+
+
+def test_coverage_headroom_points_one_camera_at_the_most_actors():
+    import numpy as np
+
+    from filmplan.generate import random_scene
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    ch = _load("coverage_headroom")
+    scene = random_scene(2, 3, 0.0, size=10, seed=0)
+    # Sample 0: actors at bearings 0, 0.5 and 2.0 rad from drone 0, which alone can film
+    # them; one 90-degree frame holds the first two. Sample 1: drone 1 films the third.
+    bearing = np.zeros((2, 3, 2))
+    bearing[0, :, :] = np.array([0.0, 0.5, 2.0])[:, None]
+    bearing[1, 2, 1] = -3.0
+    can = np.zeros((2, 3, 2), dtype=bool)
+    can[0] = True
+    can[1, 2, 1] = True
+    out = ch.greedy_one_yaw(scene, can, bearing)
+    assert out[:, 0].tolist() == [True, True, False]
+    assert out[:, 1].tolist() == [True, True, True]
+    # All on one run: every column is a share, and coverage never exceeds the bound.
+    r = ch.headroom((1, 2, 0.0, 10), 0, 4.0)
+    for part in (0, 1):
+        assert r["plan"][part] <= r["all round"][part] <= r["bound"][part] <= r["pairs"][part]
+        assert r["one yaw, greedy"][part] <= r["all round"][part]
