@@ -315,9 +315,17 @@ class Grid:
         ([5, 0], [True, False])
         """
         cells = self.cells_of(points)
-        i, j = cells[..., 0], cells[..., 1]
+        return cells, *self.cell_vertices(cells[..., 0], cells[..., 1])
+
+    def cell_vertices(self, i: np.ndarray, j: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """For cells ``(i, j)`` (integer-valued arrays of one shape, maybe outside the
+        map): their vertices (``int64``, 0 for a cell outside) and whether each is in it.
+
+        >>> Grid.from_rows(["...", "..."]).cell_vertices(np.array([2, 3]), np.array([1, 0]))
+        (array([5, 0]), array([ True, False]))
+        """
         inside = (i >= 0) & (i < self.width) & (j >= 0) & (j < self.height)
-        return cells, np.where(inside, j * self.width + i, 0), inside
+        return np.where(inside, j * self.width + i, 0).astype(np.int64), inside
 
     def vertex_of(self, x: float, y: float) -> int | None:
         """Vertex containing ``(x, y)`` [m], or None outside the map."""
@@ -567,7 +575,5 @@ class Grid:
             r = np.round(x / s)
             x = np.where((d != 0.0)[:, None] & (np.abs(x / s - r) < 1e-9), r * s, x)
             cells.append(np.floor(x / s))
-        i, j = cells
-        inside = (i >= 0) & (i < self.width) & (j >= 0) & (j < self.height)
-        flat = np.where(inside, j * self.width + i, 0).astype(np.int64)
+        flat, inside = self.cell_vertices(*cells)
         return np.asarray(np.all(inside & ~self.blocked.ravel()[flat], axis=1))

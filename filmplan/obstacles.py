@@ -113,8 +113,7 @@ def actor_blocks(
         di, dj = (x.ravel() for x in np.meshgrid(np.arange(-r, r + 1), np.arange(-r, r + 1)))
         ci = np.floor(mid[:, 0] / s).astype(np.int64)[:, None] + di[None, :]
         cj = np.floor(mid[:, 1] / s).astype(np.int64)[:, None] + dj[None, :]
-        inside = (ci >= 0) & (ci < grid.width) & (cj >= 0) & (cj < grid.height)
-        box = np.where(inside, cj * grid.width + ci, 0)
+        box, inside = grid.cell_vertices(ci, cj)
         c = centers[box]
         d_mid = np.hypot(c[..., 0] - mid[:, 0, None], c[..., 1] - mid[:, 1, None])
         near = inside & passable[box] & (d_mid <= window[:, None])  # (steps + 1, box)
