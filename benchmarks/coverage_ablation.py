@@ -12,8 +12,10 @@ The variants are ``planner:`` settings over the defaults (docs/formats/scene.md)
 - ``catch off`` (``view_cost: distance``): the steps to the viewpoint's cell now (the
   paper's cost; the window off too);
 - ``hysteresis off`` (``switch_penalty: 0``): nothing holds a drone on its actor;
-- ``clear frame off`` (``frame: centred``): the actor in the middle of the shot, other
-  drones or not.
+- ``group frame off`` (``frame: clear``): the frame turned only to keep other drones
+  out of the shot, not to hold the actors nobody films;
+- ``frame off`` (``frame: centred``): the actor in the middle of the shot, other drones
+  and other actors or not.
 
 Usage::
 
@@ -38,7 +40,8 @@ VARIANTS: tuple[tuple[str, dict], ...] = (
     ("window off", {"view_cost": "intercept"}),
     ("catch off", {"view_cost": "distance"}),
     ("hysteresis off", {"switch_penalty": 0.0}),
-    ("clear frame off", {"frame": "centred"}),
+    ("group frame off", {"frame": "clear"}),
+    ("frame off", {"frame": "centred"}),
 )
 
 

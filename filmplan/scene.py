@@ -285,10 +285,11 @@ class PlannerSettings:
         :func:`filmplan.assign.intercept_steps`) or ``"distance"`` (the steps to the
         viewpoint's cell at planning time, the paper's cost).
     frame : str
-        How a camera frames its actor (smooth flight): ``"clear"`` (turned by up to 20 deg
-        off the actor to keep other drones out of the shot,
-        :func:`filmplan.smooth.aim.clear_frame`) or ``"centred"`` (the actor in the
-        middle).
+        How a camera frames its actor (smooth flight): ``"group"`` (turned by up to
+        35 deg off the actor to hold first the most other actors nobody films there, then
+        as ``"clear"``; :func:`filmplan.smooth.aim.clear_frame`), ``"clear"`` (turned by
+        up to 20 deg to keep other drones out of the shot) or ``"centred"`` (the actor in
+        the middle).
     """
 
     assignment: str = "ilp"
@@ -302,7 +303,7 @@ class PlannerSettings:
     max_yaw_rate: float = 3.0
     yaw: str = "needed"
     view_cost: str = "window"
-    frame: str = "clear"
+    frame: str = "group"
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -1113,7 +1114,7 @@ def parse_planner(c: Checker, value: Any) -> PlannerSettings:
         "refine": ("repair", "always", "off"),
         "yaw": ("needed", "assigned"),
         "view_cost": ("window", "intercept", "distance"),
-        "frame": ("clear", "centred"),
+        "frame": ("group", "clear", "centred"),
     }
     for key, allowed in choices.items():
         got = m.get(key, allowed[0])
@@ -1146,7 +1147,7 @@ def parse_planner(c: Checker, value: Any) -> PlannerSettings:
         max_yaw_rate=c.number(m.get("max_yaw_rate", 3.0), "planner.max_yaw_rate", positive=True),
         yaw=m.get("yaw", "needed"),
         view_cost=m.get("view_cost", "window"),
-        frame=m.get("frame", "clear"),
+        frame=m.get("frame", "group"),
     )
 
 

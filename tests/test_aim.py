@@ -9,7 +9,13 @@ from filmplan import plan, random_scene
 from filmplan.grid import Grid, wrap_angle
 from filmplan.metrics import coverage_mask
 from filmplan.scene import Camera, PlannerSettings, TimeSettings
-from filmplan.smooth.aim import FRAME_SHIFT, choose_targets, clear_frame, filmed
+from filmplan.smooth.aim import (
+    FRAME_SHIFT,
+    GROUP_SHIFT,
+    choose_targets,
+    clear_frame,
+    filmed,
+)
 
 K = 12
 
@@ -72,7 +78,9 @@ def test_filmed_is_the_coverage_rule(seed):
     assert (rule == mine).all()
 
 
-@pytest.mark.parametrize(("yaw", "frame"), [("needed", "clear"), ("assigned", "centred")])
+@pytest.mark.parametrize(
+    ("yaw", "frame"), [("needed", "group"), ("needed", "clear"), ("assigned", "centred")]
+)
 def test_plans_with_either_aim_keep_every_bound(yaw, frame):
     scene = random_scene(
         2,
@@ -124,6 +132,45 @@ def test_clear_frame_leaves_no_more_drones_in_the_shot_and_keeps_the_actor_in_it
             assert turn[s] == 0.0
 
 
+def _held(cam, xy, yaw, actors, want):
+    off = np.abs(wrap_angle(np.arctan2(actors[:, 1] - xy[1], actors[:, 0] - xy[0]) - yaw))
+    return int(np.sum(want & (off <= cam.half_fov)))
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1))
+def test_a_group_frame_holds_the_most_wanted_actors_then_the_fewest_drones(seed):
+    """Against a fine sweep of [-GROUP_SHIFT, GROUP_SHIFT]: the group turn holds as many
+    wanted actors in the field of view as any turn of the sweep's grid of tries does
+    (at least as many as the centred and the clear frame), and among the turns that do,
+    no fewer drones are in the shot than it leaves; it never turns more than
+    GROUP_SHIFT, and with nothing wanted it is the clear frame's turn."""
+    rng = np.random.default_rng(seed)
+    cam = Camera(fov_deg=90.0, min_range=1.0, max_range=8.0)
+    k, n = int(rng.integers(0, 4)), int(rng.integers(1, 6))
+    xy = rng.uniform(0, 10, (K, 2))
+    target = xy + rng.uniform(-6, 6, (K, 2))
+    others = rng.uniform(0, 10, (k, K, 2))
+    actors = xy[None] + rng.uniform(-8, 8, (n, K, 2))
+    want = rng.random((n, K)) < 0.6
+    look = np.arctan2(target[:, 1] - xy[:, 1], target[:, 0] - xy[:, 0])
+    turn = clear_frame(xy, look, others, cam, actors=actors, want=want)
+    clear = clear_frame(xy, look, others, cam)
+    assert np.all(np.abs(turn) <= GROUP_SHIFT + 1e-12)
+    tries = np.linspace(-GROUP_SHIFT, GROUP_SHIFT, 15)
+    for s in range(K):
+        got = _held(cam, xy[s], look[s] + turn[s], actors[:, s], want[:, s])
+        best = max(_held(cam, xy[s], look[s] + t, actors[:, s], want[:, s]) for t in tries)
+        assert got == best
+        assert got >= _held(cam, xy[s], look[s] + clear[s], actors[:, s], want[:, s])
+        drones = _in_shot(cam, xy[s], look[s] + turn[s], others[:, s])
+        for t in tries:
+            if _held(cam, xy[s], look[s] + t, actors[:, s], want[:, s]) == best:
+                assert drones <= _in_shot(cam, xy[s], look[s] + t, others[:, s])
+    nothing = clear_frame(xy, look, others, cam, actors=actors, want=np.zeros_like(want))
+    assert np.array_equal(nothing, clear)
+
+
 def test_a_clear_frame_lowers_the_drones_in_the_shot_and_films_no_less():
     """Two 10 x 10 scenes planned both ways: with ``frame: clear`` fewer (drone, sample)
     shots hold another drone, and coverage is not lower by more than a point."""
@@ -141,3 +188,28 @@ def test_a_clear_frame_lowers_the_drones_in_the_shot_and_films_no_less():
         got[frame] = np.mean(rows, axis=0)
     assert got["clear"][0] < got["centred"][0]
     assert got["clear"][1] >= got["centred"][1] - 0.01
+
+
+def test_a_group_frame_films_more_with_fewer_drones_than_actors():
+    """Two 4-drone, 12-actor scenes planned with ``frame: clear`` and ``frame: group``:
+    holding the actors nobody films in the frame films at least a point more (measured:
+    +2.6 and +2.0 points on these two)."""
+    got = {}
+    for frame in ("clear", "group"):
+        got[frame] = np.mean(
+            [
+                plan(
+                    random_scene(
+                        4,
+                        12,
+                        0.1,
+                        size=32,
+                        seed=seed,
+                        time=TimeSettings(duration=10.0),
+                        planner=PlannerSettings(frame=frame),
+                    )
+                ).metrics["coverage"]
+                for seed in (2, 3)
+            ]
+        )
+    assert got["group"] >= got["clear"] + 0.01

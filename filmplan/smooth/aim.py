@@ -21,7 +21,10 @@ the assigned actor throughout (the paper's behaviour).
 :func:`clear_frame` then turns the camera, by at most ``FRAME_SHIFT`` from the bearing
 to the actor it films, so that as few other drones as it can manage are in the shot
 (``planner.frame: clear``; Bucker et al.'s mutual visibility): the actor stays in the
-frame, off its centre.
+frame, off its centre. With ``planner.frame: group`` the turn, by at most
+``GROUP_SHIFT``, first holds in the frame as many as it can of the other actors the
+camera could film there and no drone planned so far films (the paper's fewer-drones
+case: one camera on a group), and only then keeps the drones out.
 """
 
 from __future__ import annotations
@@ -33,7 +36,7 @@ import numpy as np
 from filmplan.grid import Grid, wrap_angle
 from filmplan.scene import FOV_TOLERANCE, Camera
 
-__all__ = ["FRAME_SHIFT", "choose_targets", "clear_frame", "filmed", "filmable"]
+__all__ = ["FRAME_SHIFT", "GROUP_SHIFT", "choose_targets", "clear_frame", "filmed", "filmable"]
 
 #: Largest turn [rad] of a camera away from the bearing to its actor to keep other
 #: drones out of the shot: 20 deg of a 45 deg half field of view leaves the actor
@@ -41,9 +44,24 @@ __all__ = ["FRAME_SHIFT", "choose_targets", "clear_frame", "filmed", "filmable"]
 FRAME_SHIFT = math.radians(20.0)
 #: Turns tried, evenly spread over ``[-FRAME_SHIFT, FRAME_SHIFT]``.
 FRAME_TRIES = 9
-_SPREAD = np.linspace(-FRAME_SHIFT, FRAME_SHIFT, FRAME_TRIES)
-#: The turns, smallest first (the counter-clockwise one of two equal turns first).
-_TURNS = _SPREAD[np.argsort(np.abs(_SPREAD) - 1e-9 * _SPREAD, kind="stable")]
+#: Largest turn [rad] with ``frame="group"``: 35 deg of a 45 deg half field of view
+#: leaves the filmed actor 10 deg inside the frame's edge, so a frame holds more of a
+#: group, at the price of less room for the yaw's tracking error (measured against
+#: 20 deg in docs/filming.md).
+GROUP_SHIFT = math.radians(35.0)
+#: Turns tried with ``frame="group"``, evenly spread over ``[-GROUP_SHIFT, GROUP_SHIFT]``.
+GROUP_TRIES = 15
+
+
+def _smallest_first(shift: float, tries: int) -> np.ndarray:
+    """``tries`` turns evenly spread over ``[-shift, shift]``, smallest first (the
+    counter-clockwise one of two equal turns first)."""
+    spread = np.linspace(-shift, shift, tries)
+    return spread[np.argsort(np.abs(spread) - 1e-9 * spread, kind="stable")]
+
+
+_TURNS = _smallest_first(FRAME_SHIFT, FRAME_TRIES)
+_GROUP_TURNS = _smallest_first(GROUP_SHIFT, GROUP_TRIES)
 
 
 def filmable(grid: Grid, camera: Camera, xy: np.ndarray, actors: np.ndarray) -> np.ndarray:
@@ -136,11 +154,23 @@ def choose_targets(
     return out.astype(np.int64)
 
 
-def clear_frame(xy: np.ndarray, look: np.ndarray, others: np.ndarray, camera: Camera) -> np.ndarray:
+def clear_frame(
+    xy: np.ndarray,
+    look: np.ndarray,
+    others: np.ndarray,
+    camera: Camera,
+    *,
+    actors: np.ndarray | None = None,
+    want: np.ndarray | None = None,
+) -> np.ndarray:
     """Per sample, the turn [rad] from the bearing ``look`` (to the filmed actor) that
     leaves the fewest ``others`` in the shot (in range, inside the field of view; sight
     lines are not tested, so a hidden drone counts), the smallest turn among equals (the
     counter-clockwise one on a tie): 0 where no other drone is in the shot anyway.
+
+    With ``actors`` and ``want`` (``frame="group"``) the turn, one of ``GROUP_TRIES``
+    up to ``GROUP_SHIFT``, first holds the most ``want``-ed actors inside the field of
+    view, then the fewest others, then is the smallest.
 
     Parameters
     ----------
@@ -151,21 +181,59 @@ def clear_frame(xy: np.ndarray, look: np.ndarray, others: np.ndarray, camera: Ca
     others : numpy.ndarray
         ``(k, ..., 2)`` the other drones at the same samples [m].
     camera : Camera
+    actors : numpy.ndarray, optional
+        ``(n, ..., 2)`` the actors at the same samples [m].
+    want : numpy.ndarray, optional
+        ``(n, ...)`` bool: the actors worth holding in the frame (the camera could film
+        them from ``xy`` and no one else films them).
 
     >>> cam = Camera()
     >>> xy, look = np.zeros((1, 2)), np.zeros(1)  # the actor straight ahead, along +x
     >>> other = np.array([[[5.0, 4.5]]])  # 42 deg left of the actor: in the shot, until
     >>> round(math.degrees(float(clear_frame(xy, look, other, cam)[0])))  # a 5 deg turn
     -5
+    >>> group = np.array([[[5.0, 0.0]], [[4.0, 5.0]]])  # a second actor 51 deg left
+    >>> want = np.array([[False], [True]])
+    >>> none = np.zeros((0, 1, 2))
+    >>> round(math.degrees(float(clear_frame(xy, look, none, cam, actors=group, want=want)[0])))
+    10
     """
     shape = np.shape(xy)[:-1]
-    if not len(others):
+    group = actors is not None and want is not None and bool(np.any(want))
+    if not len(others) and not group:
         return np.zeros(shape)
-    rel = others - xy[None]
+    turns = _GROUP_TURNS if group else _TURNS
+    score = np.zeros((len(turns),) + shape)
+    if len(others):
+        near = _in_range(xy, others, camera)
+        score += _in_view(xy, look, others, near, turns, camera)  # drones in the shot
+    if group:
+        assert actors is not None and want is not None
+        held = _in_view(xy, look, actors, np.asarray(want, dtype=bool), turns, camera)
+        score -= (len(others) + 1) * held  # an actor held outweighs every drone
+    return turns[np.argmin(score, axis=0)]
+
+
+def _in_range(xy: np.ndarray, points: np.ndarray, camera: Camera) -> np.ndarray:
+    """``(k, ...)`` bool: ``points`` (``(k, ..., 2)``) within the camera's range of ``xy``."""
+    rel = points - xy[None]
     dist = np.hypot(rel[..., 0], rel[..., 1])
-    near = (dist >= camera.min_range) & (dist <= camera.max_range)  # (k, ...)
+    return (dist >= camera.min_range) & (dist <= camera.max_range)
+
+
+def _in_view(
+    xy: np.ndarray,
+    look: np.ndarray,
+    points: np.ndarray,
+    mask: np.ndarray,
+    turns: np.ndarray,
+    camera: Camera,
+) -> np.ndarray:
+    """``(tries, ...)``: how many of ``points`` (``(k, ..., 2)``, counted where ``mask``)
+    are inside the field of view of the camera at ``xy`` yawed ``look`` plus each turn."""
+    rel = points - xy[None]
     bearing = np.arctan2(rel[..., 1], rel[..., 0])
-    off = wrap_angle(bearing[None] - look[None, None] - _TURNS.reshape((-1, 1) + (1,) * len(shape)))
-    inside = near[None] & (np.abs(off) <= camera.half_fov + FOV_TOLERANCE)
-    count = inside.sum(axis=1)  # (tries, ...)
-    return _TURNS[np.argmin(count, axis=0)]
+    pad = (1,) * np.ndim(look)
+    off = wrap_angle(bearing[None] - look[None, None] - turns.reshape((-1, 1) + pad))
+    inside = mask[None] & (np.abs(off) <= camera.half_fov + FOV_TOLERANCE)
+    return inside.sum(axis=1)

@@ -109,6 +109,10 @@ __all__ = [
     "stopping_point",
 ]
 
+#: From a drone's reference (``(..., 2)`` [m]) to the actor it looks at per sample and,
+#: with ``frame="group"``, the ``(n, ...)`` actors worth holding in the frame too.
+Aim = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray | None]]
+
 #: QP samples per piece (both ends included).
 SAMPLES = 3
 #: Sample period of the certification [s].
@@ -454,10 +458,13 @@ class FlightStage:
         ``"assigned"`` (the camera looks at the drone's actor) or ``"needed"`` (at each
         sample at the actor that most needs it, :mod:`filmplan.smooth.aim`).
     frame : str
-        ``"centred"`` (the filmed actor in the middle of the shot) or ``"clear"`` (turned
+        ``"centred"`` (the filmed actor in the middle of the shot), ``"clear"`` (turned
         by up to :data:`~filmplan.smooth.aim.FRAME_SHIFT` to keep the other drones out of
         the shot, :func:`~filmplan.smooth.aim.clear_frame`: those planned before on their
-        new flights, the others on the flights they fly now; needs ``camera``).
+        new flights, the others on the flights they fly now; needs ``camera``) or
+        ``"group"`` (turned by up to :data:`~filmplan.smooth.aim.GROUP_SHIFT` to hold
+        first the most actors nobody films, then as ``"clear"``; with ``yaw="needed"``,
+        as ``"clear"`` otherwise).
     """
 
     grid: Grid
@@ -684,7 +691,7 @@ class FlightStage:
         # Where the drones not planned yet will be, for keeping them out of the shots:
         # on the flights they fly now.
         guess = None
-        if self.frame == "clear" and self.camera is not None:
+        if self.frame in ("clear", "group") and self.camera is not None:
             guess = np.stack(
                 [
                     _tail(f.spline, t0, t1)(ts.ravel())[:, :2].reshape(ts.shape + (2,))
@@ -817,10 +824,12 @@ class FlightStage:
         accepted: dict[int, _Accepted],
         look_at: np.ndarray,
         seen: dict[int, tuple[PiecewisePolynomial, np.ndarray]],
-    ) -> Callable[[np.ndarray], np.ndarray] | None:
+    ) -> Aim | None:
         """With ``yaw="needed"``, the map from a reference of ``drone`` to the actor to
         look at per sample (:func:`filmplan.smooth.aim.choose_targets`), given what the
-        ``accepted`` flights film (``seen`` caches it per drone and flight)."""
+        ``accepted`` flights film (``seen`` caches it per drone and flight), and with
+        ``frame="group"`` the actors worth holding in the frame there too (those it could
+        film and no accepted flight films; ``None`` otherwise)."""
         cam = self.camera
         if self.yaw != "needed" or cam is None or not len(h.actors_s):
             return None
@@ -835,15 +844,16 @@ class FlightStage:
             taken |= seen[j][1]
         assigned = np.isin(np.arange(n), look_at)
         actors = h.actors_s.reshape(n, -1, 2)
+        taken = taken.reshape(n, -1)
         min_run = max(1, round(LOOK_AWAY * SAMPLES / self.dt))
+        own, group = drone.look_at, self.frame == "group"
 
-        def targets(xy: np.ndarray) -> np.ndarray:
+        def targets(xy: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
             flat = xy.reshape(-1, 2)
             can = filmable(self.grid, cam, flat, actors)
-            pick = choose_targets(
-                drone.look_at, can, taken.reshape(n, -1), assigned, flat, actors, min_run=min_run
-            )
-            return pick.reshape(xy.shape[:-1])
+            pick = choose_targets(own, can, taken, assigned, flat, actors, min_run=min_run)
+            want = (can & ~taken).reshape((n,) + xy.shape[:-1]) if group else None
+            return pick.reshape(xy.shape[:-1]), want
 
         return targets
 
@@ -914,7 +924,7 @@ class FlightStage:
         tally: _Tally,
         *,
         fast: bool = False,
-        aim: Callable[[np.ndarray], np.ndarray] | None = None,
+        aim: Aim | None = None,
         shot: np.ndarray | None = None,
     ) -> tuple[Flight | None, list[PiecewisePolynomial]]:
         """The first of the attempts (module notes) that passes both checks, or None;
@@ -957,6 +967,7 @@ class FlightStage:
         for source, pace in attempts:
             if pace not in boxes:
                 track_xy, lo, hi = self.reference(pts, step_t, ts, state, pace)
+                targets, want = (None, None) if aim is None else aim(track_xy)
                 ref = np.concatenate(
                     [
                         track_xy,
@@ -966,9 +977,10 @@ class FlightStage:
                             state,
                             look_at,
                             actors_s,
-                            None if aim is None else aim(track_xy),
+                            targets,
                             others=shot,
                             camera=self.camera,
+                            want=want,
                         )[..., None],
                     ],
                     axis=-1,
@@ -1232,11 +1244,13 @@ class FlightStage:
         *,
         others: np.ndarray | None = None,
         camera: Camera | None = None,
+        want: np.ndarray | None = None,
     ) -> np.ndarray:
         """Yaw towards the filmed (or the nearest) actor, or per sample towards
         ``targets`` (actor indices, ``ref_xy.shape[:-1]``), unwrapped from the current yaw;
         with ``others`` (``(k,) + ref_xy.shape``) and ``camera`` turned to keep them out
-        of the shot (:func:`~filmplan.smooth.aim.clear_frame`)."""
+        of the shot, and with ``want`` (``(n,) + ref_xy.shape``) to hold those actors in
+        it first (:func:`~filmplan.smooth.aim.clear_frame`)."""
         if not len(actors_s):
             return np.full(ref_xy.shape[:-1], state[0, 3])
         if targets is not None:
@@ -1250,8 +1264,10 @@ class FlightStage:
             ]
         look = target - ref_xy
         bearing = np.arctan2(look[..., 1], look[..., 0])
-        if others is not None and camera is not None and len(others):
-            bearing = bearing + clear_frame(ref_xy, bearing, others, camera)
+        if others is not None and camera is not None:
+            bearing = bearing + clear_frame(
+                ref_xy, bearing, others, camera, actors=actors_s, want=want
+            )
         bearing = bearing.ravel()
         return np.unwrap(np.concatenate([[state[0, 3]], bearing]))[1:].reshape(ref_xy.shape[:-1])
 
