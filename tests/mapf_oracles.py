@@ -401,16 +401,19 @@ def joint_feasible(
     return False
 
 
-def check_cbs(d: Draw, brute: int | None, options, seed: int):
+def check_cbs(d: Draw, brute: int | None, options, seed: int, node_limit: int = 2000):
     """CBS with ``options`` on draw ``d`` against its joint-A* optimum ``brute`` (None:
     infeasible): a proven optimum is ``brute`` with valid paths, a lower bound is at
     most ``brute``, and no optimum is claimed for an infeasible draw. Returns the
     result (CBS cannot prove most infeasible draws so: a small node budget runs out
-    there)."""
+    there; ``node_limit`` is the budget of a feasible draw)."""
     from filmplan.mapf.cbs import solve_cbs
 
     r = solve_cbs(
-        d.environment(), time_limit=None, node_limit=300 if brute is None else 2000, options=options
+        d.environment(),
+        time_limit=None,
+        node_limit=300 if brute is None else node_limit,
+        options=options,
     )
     if brute is None:
         assert r.status != "optimal", seed

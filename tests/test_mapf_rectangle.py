@@ -384,6 +384,11 @@ def crossing_draw(seed, moving, max_side=6, agents=(2, 3)):
 
 #: Joint states the oracle may expand on a Hypothesis draw (as test_mapf_corridor's).
 DRAW_BUDGET = 10_000
+#: CBS's node budget on a draw: 298 of 298 feasible random draws take at most 15 nodes;
+#: seed 74822 (moving, 3 x 6, three agents; sum of costs 39) is not solved in 2,000
+#: (lower bound 32), which with the weighted dependency graph's pair searches took
+#: 6.5 s per option set, past the fuzz run's 10 s an example.
+CBS_NODES = 500
 
 
 def _check_draw(seed, moving, budget=DRAW_BUDGET, side=6, agents=3):
@@ -399,8 +404,8 @@ def _check_draw(seed, moving, budget=DRAW_BUDGET, side=6, agents=3):
         )
     except OracleBudget:
         return None
-    on = check_cbs(d, brute, ON, seed)
-    check_cbs(d, brute, OFF, seed)
+    on = check_cbs(d, brute, ON, seed, node_limit=CBS_NODES)
+    check_cbs(d, brute, OFF, seed, node_limit=CBS_NODES)
     return on.stats.rectangle_splits
 
 
@@ -418,6 +423,7 @@ def test_rectangle_reasoning_fires_and_stays_optimal_on_fixed_draws():
 @given(seed=st.integers(0, 2**32 - 1), moving=st.booleans())
 @example(seed=144, moving=False)
 @example(seed=187, moving=True)
+@example(seed=74822, moving=True)  # fuzzing: 13 s at 2,000 nodes (CBS_NODES)
 def test_rectangle_reasoning_matches_brute_force(seed, moving):
     _check_draw(seed, moving)
 
