@@ -46,8 +46,8 @@ FRAME_SHIFT = math.radians(20.0)
 FRAME_TRIES = 9
 #: Largest turn [rad] with ``frame="group"``: 35 deg of a 45 deg half field of view
 #: leaves the filmed actor 10 deg inside the frame's edge, so a frame holds more of a
-#: group, at the price of less room for the yaw's tracking error (measured against
-#: 20 deg in docs/filming.md).
+#: group, at the price of less room for the yaw's tracking error (coverage against the
+#: 20 deg clear frame: docs/filming.md, "Measured").
 GROUP_SHIFT = math.radians(35.0)
 #: Turns tried with ``frame="group"``, evenly spread over ``[-GROUP_SHIFT, GROUP_SHIFT]``.
 GROUP_TRIES = 15
