@@ -15,7 +15,9 @@ The variants are ``planner:`` settings over the defaults (docs/formats/scene.md)
 - ``group frame off`` (``frame: clear``): the frame turned only to keep other drones
   out of the shot, not to hold the actors nobody films;
 - ``frame off`` (``frame: centred``): the actor in the middle of the shot, other drones
-  and other actors or not.
+  and other actors or not;
+- ``reaim off`` (``reaim: planned``): each camera's yaw as chosen while its flight was
+  planned, not chosen again on the flown positions against every other camera.
 
 Usage::
 
@@ -42,6 +44,7 @@ VARIANTS: tuple[tuple[str, dict], ...] = (
     ("hysteresis off", {"switch_penalty": 0.0}),
     ("group frame off", {"frame": "clear"}),
     ("frame off", {"frame": "centred"}),
+    ("reaim off", {"reaim": "planned"}),
 )
 
 

@@ -290,6 +290,12 @@ class PlannerSettings:
         as ``"clear"``; :func:`filmplan.smooth.aim.clear_frame`), ``"clear"`` (turned by
         up to 20 deg to keep other drones out of the shot) or ``"centred"`` (the actor in
         the middle).
+    reaim : str
+        With ``yaw: "needed"``: ``"flown"`` (once every drone has its flight, each
+        camera's yaw is chosen again on the positions it will fly, against what every
+        other camera films, and kept where together they film more;
+        :meth:`filmplan.smooth.stage.FlightStage._reaim`) or ``"planned"`` (the yaw as
+        chosen while each flight was planned, against the drones planned before it).
     """
 
     assignment: str = "ilp"
@@ -304,6 +310,7 @@ class PlannerSettings:
     yaw: str = "needed"
     view_cost: str = "window"
     frame: str = "group"
+    reaim: str = "flown"
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -1105,6 +1112,7 @@ def parse_planner(c: Checker, value: Any) -> PlannerSettings:
         "yaw",
         "view_cost",
         "frame",
+        "reaim",
         "limits",  # read by _parse_limits
     }
     m = c.mapping(value, "planner", keys)
@@ -1115,6 +1123,7 @@ def parse_planner(c: Checker, value: Any) -> PlannerSettings:
         "yaw": ("needed", "assigned"),
         "view_cost": ("window", "intercept", "distance"),
         "frame": ("group", "clear", "centred"),
+        "reaim": ("flown", "planned"),
     }
     for key, allowed in choices.items():
         got = m.get(key, allowed[0])
@@ -1148,6 +1157,7 @@ def parse_planner(c: Checker, value: Any) -> PlannerSettings:
         yaw=m.get("yaw", "needed"),
         view_cost=m.get("view_cost", "window"),
         frame=m.get("frame", "group"),
+        reaim=m.get("reaim", "flown"),
     )
 
 
@@ -1204,6 +1214,7 @@ def scene_to_dict(scene: Scene) -> dict:
             "yaw": p.yaw,
             "view_cost": p.view_cost,
             "frame": p.frame,
+            "reaim": p.reaim,
         },
     }
     if scene.limits != Limits():

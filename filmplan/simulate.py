@@ -517,6 +517,7 @@ class _Loop:
                 camera=scene.camera,
                 yaw=pl.yaw,
                 frame=pl.frame,
+                reaim=pl.reaim,
             )
             # Position, velocity, acceleration of x, y, z, yaw.
             self.states = np.zeros((m, 3, 4))

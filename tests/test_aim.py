@@ -79,9 +79,15 @@ def test_filmed_is_the_coverage_rule(seed):
 
 
 @pytest.mark.parametrize(
-    ("yaw", "frame"), [("needed", "group"), ("needed", "clear"), ("assigned", "centred")]
+    ("yaw", "frame", "reaim"),
+    [
+        ("needed", "group", "flown"),
+        ("needed", "group", "planned"),
+        ("needed", "clear", "flown"),
+        ("assigned", "centred", "flown"),
+    ],
 )
-def test_plans_with_either_aim_keep_every_bound(yaw, frame):
+def test_plans_with_either_aim_keep_every_bound(yaw, frame, reaim):
     scene = random_scene(
         2,
         4,
@@ -89,7 +95,7 @@ def test_plans_with_either_aim_keep_every_bound(yaw, frame):
         size=16,
         seed=2,
         time=TimeSettings(duration=8.0),
-        planner=PlannerSettings(yaw=yaw, frame=frame),
+        planner=PlannerSettings(yaw=yaw, frame=frame, reaim=reaim),
     )
     p = plan(scene)
     m = p.metrics
@@ -213,3 +219,29 @@ def test_a_group_frame_films_more_with_fewer_drones_than_actors():
             ]
         )
     assert got["group"] >= got["clear"] + 0.01
+
+
+def test_aiming_again_on_the_flown_positions_films_more():
+    """Two 10-drone, 10-actor scenes at 15 % obstacles planned with ``reaim: planned``
+    and ``reaim: flown``: choosing each camera's yaw again on its flown positions,
+    against every other camera, films at least a point more (measured: +1.5 and +1.2
+    points on these two, 10 s shots)."""
+    got = {}
+    for how in ("planned", "flown"):
+        got[how] = np.mean(
+            [
+                plan(
+                    random_scene(
+                        10,
+                        10,
+                        0.15,
+                        size=32,
+                        seed=seed,
+                        time=TimeSettings(duration=10.0),
+                        planner=PlannerSettings(reaim=how),
+                    )
+                ).metrics["coverage"]
+                for seed in (1, 2)
+            ]
+        )
+    assert got["flown"] >= got["planned"] + 0.01

@@ -23,6 +23,7 @@ from filmplan.grid import Grid
 from filmplan.scene import load_scene, parse_scene
 from filmplan.simulate import run_online
 from filmplan.smooth import CERT_DT, Aims, Flight, FlightStage, dynamics_ok, hover
+from filmplan.smooth.aim import filmed
 from filmplan.smooth.corridors import NoFreeBox
 from filmplan.smooth.retime import retime
 from filmplan.smooth.stage import CORNER_DEVIATION, REF_ACCEL, REF_SPEED, SAMPLES
@@ -263,6 +264,86 @@ def test_first_window_without_flights_holds_the_start(recorded, monkeypatch):
         assert f.source == "held"
         t = np.linspace(f.spline.t0, f.spline.t1, 11)
         np.testing.assert_allclose(f.spline(t), np.broadcast_to(states[d, 0], (11, 4)))
+
+
+# ------------------------------------------------------------------- re-aiming
+def _committed_union(stage, win, t0, t_next, actors_at):
+    """How many (actor, sample) pairs the window's cameras film together before
+    ``t_next``, by the coverage rule, on a 0.05 s grid."""
+    t = np.arange(t0, t_next - 1e-9, 0.05)
+    actors = np.asarray(actors_at(t))
+    seen = np.zeros(actors.shape[:2], dtype=bool)
+    for f in win.flights:
+        seen |= filmed(stage.grid, stage.camera, f.spline(t)[:, [0, 1, 3]], actors)
+    return int(seen.sum())
+
+
+@pytest.fixture(scope="module")
+def busy():
+    """The windows of a 10-drone, 10-actor scene at 15 % obstacles, 8 s: cameras with
+    actors out of sight and actors nobody films (``reaim`` matters here)."""
+    from filmplan import random_scene
+    from filmplan.scene import TimeSettings
+
+    scene = random_scene(10, 10, 0.15, size=32, seed=1, time=TimeSettings(duration=8.0))
+    ex, calls = _record(scene)
+    return scene, ex, calls
+
+
+def _both_ways(stage, args):
+    return {
+        how: _fresh_copy(
+            stage, camera=stage.camera, yaw=stage.yaw, frame=stage.frame, reaim=how
+        ).window(*args)
+        for how in ("planned", "flown")
+    }
+
+
+def _yaw_changes(calls) -> int:
+    """Each window planned again with ``reaim: planned`` and ``flown``: asserts the same
+    flights to the last bit in x, y, z (so the certificate stands) and the yaw from the
+    same state; returns on how many flights the yaw differs."""
+    changed = 0
+    for stage, args, _ in calls:
+        assert stage.reaim == "flown"
+        wins = _both_ways(stage, args)
+        t0, steps = args[0], args[1]
+        t = np.linspace(t0, t0 + steps * stage.dt, 201)
+        for a, b in zip(wins["planned"].flights, wins["flown"].flights, strict=True):
+            assert a.source == b.source and a.certified == b.certified
+            np.testing.assert_array_equal(a.spline(t)[:, :3], b.spline(t)[:, :3])
+            for k in range(3):
+                np.testing.assert_allclose(
+                    a.spline.derivative(k)(t0)[3], b.spline.derivative(k)(t0)[3], atol=1e-9
+                )
+            changed += not np.array_equal(a.spline(t)[:, 3], b.spline(t)[:, 3])
+    return changed
+
+
+def test_reaiming_changes_only_the_yaw_from_the_same_state(recorded):
+    _yaw_changes(recorded[2])
+
+
+def test_reaiming_changes_the_yaw_of_some_flights_of_a_busy_scene(busy):
+    assert _yaw_changes(busy[2]) >= 3
+
+
+def test_reaiming_films_more_before_the_next_replan(busy):
+    """On the busy scene's windows the re-aimed cameras film together, until the next
+    re-plan, at least as many (actor, sample) pairs as the planned ones on every window
+    and more on some. Counted on a 0.05 s grid, finer than the QP samples the choice is
+    made on: not the rule restated."""
+    scene, _, calls = busy
+    R = scene.time.replan_steps
+    more = 0
+    for stage, args, _ in calls:
+        t0, actors_at = args[0], args[6]
+        t_next = min(t0 + R * stage.dt, scene.time.duration)
+        wins = _both_ways(stage, args)
+        got = {how: _committed_union(stage, w, t0, t_next, actors_at) for how, w in wins.items()}
+        assert got["flown"] >= got["planned"], (t0, got)
+        more += got["flown"] > got["planned"]
+    assert more >= 2, more
 
 
 # A 7 x 3 open field: drone 0 flies east along the middle row, through the cell where

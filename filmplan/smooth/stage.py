@@ -68,6 +68,14 @@ far), when it ranks above the held flight. Either is marked ``certified=False`` 
 it fails the re-check, and the plan's certificate and ``trajectory_sources
 ["uncertified"]`` count it: never silently. At the start every drone rests at its start
 position, facing the actor it films first.
+
+With ``yaw="needed"`` and ``reaim="flown"``, once every drone has its flight the
+cameras are aimed once more (:meth:`FlightStage._reaim`). Each drone's yaw was chosen
+while its flight was planned: on its reference, against the drones planned before it.
+Now, drone by drone, it is chosen again on the positions the flight will fly, against
+what every other camera films, with the shortest looks away of ``REAIM_LOOKS``. The new
+yaw is kept when the cameras together then film more (actor, sample) pairs before the
+next re-plan. Only the yaw changes, so the certificate (in the plane) still holds.
 """
 
 from __future__ import annotations
@@ -119,6 +127,10 @@ SAMPLES = 3
 CERT_DT = 0.05
 #: Shortest look away from the assigned actor [s] (``planner.yaw: needed``).
 LOOK_AWAY = 1.0
+#: Shortest looks away [s] tried, in turn, when the cameras are aimed again on the flown
+#: positions (``planner.reaim: flown``). Without the minimum a camera may glance at an
+#: actor for a moment: worth it once the flown positions show that it films the actor.
+REAIM_LOOKS = (LOOK_AWAY, 0.0)
 #: Shares of the drone's bounds the reference uses. Its corridor boxes must stay within
 #: reach of the QP's bounds (QP_SPEED, QP_ACCEL): a reference at 1.0 and 0.95 ran away
 #: from the drones in dense scenes (10 drones, 10 actors, 15 %, 3 seeds: 54 instead of
@@ -479,8 +491,10 @@ class FlightStage:
     camera: Camera | None = None
     yaw: str = "assigned"
     frame: str = "centred"
+    reaim: str = "planned"
     workspaces: dict[int, TrackingWorkspace] = field(default_factory=dict)
     dash_workspaces: dict[int, TrackingWorkspace] = field(default_factory=dict)
+    reaim_workspaces: dict[int, TrackingWorkspace] = field(default_factory=dict)
     _boxes: dict[frozenset[int], tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
 
     # ----------------------------------------------------------------- geometry
@@ -787,6 +801,8 @@ class FlightStage:
                         queue.append(j)
             else:
                 accepted[d] = _accept(h, flight)
+        if self.reaim == "flown":
+            self._reaim(h, states, aims, accepted, t_next, tally)
         flights = tuple(accepted[d][0] for d in range(m))
         tally.timing["total"] = time.perf_counter() - clock
         return Window(
@@ -824,10 +840,12 @@ class FlightStage:
         accepted: dict[int, _Accepted],
         look_at: np.ndarray,
         seen: dict[int, tuple[PiecewisePolynomial, np.ndarray]],
+        look_away: float = LOOK_AWAY,
     ) -> Aim | None:
         """With ``yaw="needed"``, the map from a reference of ``drone`` to the actor to
-        look at per sample (:func:`filmplan.smooth.aim.choose_targets`), given what the
-        ``accepted`` flights film (``seen`` caches it per drone and flight), and with
+        look at per sample (:func:`filmplan.smooth.aim.choose_targets`, looks away from
+        its own actor at least ``look_away`` [s] long), given what the ``accepted``
+        flights film (``seen`` caches it per drone and flight), and with
         ``frame="group"`` the actors worth holding in the frame there too (those it could
         film and no accepted flight films; ``None`` otherwise)."""
         cam = self.camera
@@ -836,16 +854,12 @@ class FlightStage:
         n = len(h.actors_s)
         taken = np.zeros((n,) + h.ts.shape, dtype=bool)
         for j, (flight, _, _) in accepted.items():
-            if j == drone.index:
-                continue
-            if j not in seen or seen[j][0] is not flight.spline:
-                pose = flight.spline(h.ts.ravel())[:, [0, 1, 3]].reshape(h.ts.shape + (3,))
-                seen[j] = (flight.spline, filmed(self.grid, cam, pose, h.actors_s))
-            taken |= seen[j][1]
+            if j != drone.index:
+                taken |= self._films(h, flight.spline, j, seen)
         assigned = np.isin(np.arange(n), look_at)
         actors = h.actors_s.reshape(n, -1, 2)
         taken = taken.reshape(n, -1)
-        min_run = max(1, round(LOOK_AWAY * SAMPLES / self.dt))
+        min_run = max(1, round(look_away * SAMPLES / self.dt))
         own, group = drone.look_at, self.frame == "group"
 
         def targets(xy: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
@@ -856,6 +870,87 @@ class FlightStage:
             return pick.reshape(xy.shape[:-1]), want
 
         return targets
+
+    def _films(
+        self,
+        h: _Horizon,
+        spline: PiecewisePolynomial,
+        d: int,
+        seen: dict[int, tuple[PiecewisePolynomial, np.ndarray]],
+    ) -> np.ndarray:
+        """``(n, P, S)``: which actors drone ``d`` flying ``spline`` films at the QP's
+        samples, by the coverage rule (:func:`filmplan.smooth.aim.filmed`); ``seen``
+        caches it per drone for the spline last asked about."""
+        if d not in seen or seen[d][0] is not spline:
+            pose = spline(h.ts.ravel())[:, [0, 1, 3]].reshape(h.ts.shape + (3,))
+            assert self.camera is not None
+            seen[d] = (spline, filmed(self.grid, self.camera, pose, h.actors_s))
+        return seen[d][1]
+
+    def _reaim(
+        self,
+        h: _Horizon,
+        states: np.ndarray,
+        aims: Aims,
+        accepted: dict[int, _Accepted],
+        t_next: float,
+        tally: _Tally,
+    ) -> None:
+        """Aim every camera once more on its flown positions (module notes), in place.
+
+        Drone by drone, in index order, and for each shortest look away of
+        ``REAIM_LOOKS``: targets and frame as while planning (:meth:`_aim`,
+        :meth:`_yaw`), now on the flight's own positions, against every other drone's
+        flight. The yaw is the QP's (same bounds, from the same state) tracking that
+        yaw, the flight's position kept. It replaces the yaw when the cameras then film
+        more (actor, sample) pairs at the QP's samples before ``t_next``. Held, dash
+        and escape flights keep theirs."""
+        if self.yaw != "needed" or self.camera is None or not len(h.actors_s):
+            return
+        m, n = len(accepted), len(h.actors_s)
+        committed = h.ts < t_next - 1e-9  # (P, S)
+        seen: dict[int, tuple[PiecewisePolynomial, np.ndarray]] = {}
+        for d in range(m):
+            others = {j: accepted[j] for j in range(m) if j != d}
+            if accepted[d][0].source in ("held", "dash", "escape"):
+                continue
+            taken = np.zeros((n,) + h.ts.shape, dtype=bool)
+            for j, (flight, _, _) in others.items():
+                taken |= self._films(h, flight.spline, j, seen)
+            drone = _Drone.of(d, states[d], aims)
+            shot = np.stack([xy for _, _, xy in others.values()]) if others else None
+            ws = self.reaim_workspaces.setdefault(d, TrackingWorkspace())
+            for look_away in REAIM_LOOKS:
+                flight, cert, xy = accepted[d]
+                aim = self._aim(h, drone, others, aims.look_at, seen, look_away)
+                assert aim is not None
+                targets, want = aim(xy)
+                yaw = self._yaw(
+                    xy,
+                    drone.state,
+                    drone.look_at,
+                    h.actors_s,
+                    targets,
+                    others=shot if self.frame in ("clear", "group") else None,
+                    camera=self.camera,
+                    want=want,
+                )
+                z = flight.spline(h.ts.ravel())[:, 2:3].reshape(h.ts.shape + (1,))
+                ref = np.concatenate([xy, z, yaw[..., None]], axis=-1)
+                fit = self._solve(h.t0, ref, xy - NEAR, xy + NEAR, drone.state, None, ws, tally)
+                old = flight.spline
+                if fit is None or not np.array_equal(fit.breaks, old.breaks):
+                    continue
+                if fit.coeffs.shape != old.coeffs.shape:
+                    continue
+                coeffs = np.array(old.coeffs)
+                coeffs[:, 3] = fit.coeffs[:, 3]
+                spline = PiecewisePolynomial(breaks=old.breaks, coeffs=coeffs)
+                before = (self._films(h, old, d, seen) | taken)[:, committed].sum()
+                mine = self._films(h, spline, d, {})
+                if (mine | taken)[:, committed].sum() > before:
+                    accepted[d] = (replace(flight, spline=spline), cert, xy)
+                    seen[d] = (spline, mine)
 
     def _check(
         self,
