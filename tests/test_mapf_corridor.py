@@ -215,6 +215,13 @@ def test_known_optima_with_corridor_reasoning(name):
 FIRING_SEEDS = (16, 22, 84, 96, 146, 170, 179, 187, 197, 217, 228, 319, 361)
 
 
+#: CBS's node budget on a draw: 214 of 221 feasible random draws (seeds 0-149, static
+#: and moving) take at most 205 nodes and 7 are not solved in 2,000; seed 1787 (static,
+#: 4 agents on 3 columns, sum of costs 62) is one of those, and 2,000 nodes took 9 s,
+#: 12 s on the loaded fuzzing run (past its 10 s an example).
+CBS_NODES = 500
+
+
 def _check_draw(seed, moving, options, budget=200_000, side=6, agents=4):
     """CBS with ``options`` against the joint A* on one draw; its corridor splits, or
     None when the draw is empty or the oracle's budget runs out."""
@@ -227,7 +234,7 @@ def _check_draw(seed, moving, options, budget=200_000, side=6, agents=4):
         )
     except OracleBudget:
         return None
-    return check_cbs(d, brute, options, seed).stats.corridor_splits
+    return check_cbs(d, brute, options, seed, node_limit=CBS_NODES).stats.corridor_splits
 
 
 def test_corridor_reasoning_fires_and_stays_optimal_on_fixed_draws():
@@ -246,6 +253,7 @@ DRAW_BUDGET = 10_000
 @given(seed=st.integers(0, 2**32 - 1), moving=st.booleans())
 @example(seed=79187981, moving=True)  # found by the fuzzing run: 28 s in the oracle
 @example(seed=10757, moving=True)  # likewise, at the budget of 50,000 states
+@example(seed=1787, moving=False)  # found by the fuzzing run: 12 s in CBS's 2,000 nodes
 def test_corridor_reasoning_matches_brute_force(seed, moving):
     _check_draw(seed, moving, ON, budget=DRAW_BUDGET)
 
