@@ -12,6 +12,7 @@ from filmplan.scene import Camera, PlannerSettings, TimeSettings
 from filmplan.smooth.aim import (
     FRAME_SHIFT,
     GROUP_SHIFT,
+    GROUP_TRIES,
     choose_targets,
     clear_frame,
     filmed,
@@ -163,7 +164,7 @@ def test_a_group_frame_holds_the_most_wanted_actors_then_the_fewest_drones(seed)
     turn = clear_frame(xy, look, others, cam, actors=actors, want=want)
     clear = clear_frame(xy, look, others, cam)
     assert np.all(np.abs(turn) <= GROUP_SHIFT + 1e-12)
-    tries = np.linspace(-GROUP_SHIFT, GROUP_SHIFT, 15)
+    tries = np.linspace(-GROUP_SHIFT, GROUP_SHIFT, GROUP_TRIES)
     for s in range(K):
         got = _held(cam, xy[s], look[s] + turn[s], actors[:, s], want[:, s])
         best = max(_held(cam, xy[s], look[s] + t, actors[:, s], want[:, s]) for t in tries)

@@ -36,7 +36,15 @@ import numpy as np
 from filmplan.grid import Grid, wrap_angle
 from filmplan.scene import FOV_TOLERANCE, Camera
 
-__all__ = ["FRAME_SHIFT", "GROUP_SHIFT", "choose_targets", "clear_frame", "filmed", "filmable"]
+__all__ = [
+    "FRAME_SHIFT",
+    "GROUP_SHIFT",
+    "GROUP_TRIES",
+    "choose_targets",
+    "clear_frame",
+    "filmed",
+    "filmable",
+]
 
 #: Largest turn [rad] of a camera away from the bearing to its actor to keep other
 #: drones out of the shot: 20 deg of a 45 deg half field of view leaves the actor
@@ -205,33 +213,32 @@ def clear_frame(
     turns = _GROUP_TURNS if group else _TURNS
     score = np.zeros((len(turns),) + shape)
     if len(others):
-        near = _in_range(xy, others, camera)
-        score += _in_view(xy, look, others, near, turns, camera)  # drones in the shot
+        rel = others - xy[None]
+        score += _in_view(rel, look, _in_range(rel, camera), turns, camera)  # drones in the shot
     if group:
         assert actors is not None and want is not None
-        held = _in_view(xy, look, actors, np.asarray(want, dtype=bool), turns, camera)
+        held = _in_view(actors - xy[None], look, np.asarray(want, dtype=bool), turns, camera)
         score -= (len(others) + 1) * held  # an actor held outweighs every drone
     return turns[np.argmin(score, axis=0)]
 
 
-def _in_range(xy: np.ndarray, points: np.ndarray, camera: Camera) -> np.ndarray:
-    """``(k, ...)`` bool: ``points`` (``(k, ..., 2)``) within the camera's range of ``xy``."""
-    rel = points - xy[None]
+def _in_range(rel: np.ndarray, camera: Camera) -> np.ndarray:
+    """``(k, ...)`` bool: the points at ``rel`` (``(k, ..., 2)``, from the camera [m])
+    within the camera's range."""
     dist = np.hypot(rel[..., 0], rel[..., 1])
     return (dist >= camera.min_range) & (dist <= camera.max_range)
 
 
 def _in_view(
-    xy: np.ndarray,
+    rel: np.ndarray,
     look: np.ndarray,
-    points: np.ndarray,
     mask: np.ndarray,
     turns: np.ndarray,
     camera: Camera,
 ) -> np.ndarray:
-    """``(tries, ...)``: how many of ``points`` (``(k, ..., 2)``, counted where ``mask``)
-    are inside the field of view of the camera at ``xy`` yawed ``look`` plus each turn."""
-    rel = points - xy[None]
+    """``(tries, ...)``: how many of the points at ``rel`` (``(k, ..., 2)``, from the
+    camera [m], counted where ``mask``) are inside the field of view of the camera yawed
+    ``look`` plus each turn."""
     bearing = np.arctan2(rel[..., 1], rel[..., 0])
     pad = (1,) * np.ndim(look)
     off = wrap_angle(bearing[None] - look[None, None] - turns.reshape((-1, 1) + pad))

@@ -911,9 +911,9 @@ class FlightStage:
         committed = h.ts < t_next - 1e-9  # (P, S)
         seen: dict[int, tuple[PiecewisePolynomial, np.ndarray]] = {}
         for d in range(m):
-            others = {j: accepted[j] for j in range(m) if j != d}
             if accepted[d][0].source in ("held", "dash", "escape"):
                 continue
+            others = {j: accepted[j] for j in range(m) if j != d}
             taken = np.zeros((n,) + h.ts.shape, dtype=bool)
             for j, (flight, _, _) in others.items():
                 taken |= self._films(h, flight.spline, j, seen)
@@ -939,9 +939,9 @@ class FlightStage:
                 ref = np.concatenate([xy, z, yaw[..., None]], axis=-1)
                 fit = self._solve(h.t0, ref, xy - NEAR, xy + NEAR, drone.state, None, ws, tally)
                 old = flight.spline
-                if fit is None or not np.array_equal(fit.breaks, old.breaks):
+                if fit is None or fit.coeffs.shape != old.coeffs.shape:
                     continue
-                if fit.coeffs.shape != old.coeffs.shape:
+                if not np.array_equal(fit.breaks, old.breaks):
                     continue
                 coeffs = np.array(old.coeffs)
                 coeffs[:, 3] = fit.coeffs[:, 3]
