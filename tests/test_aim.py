@@ -197,28 +197,33 @@ def test_a_clear_frame_lowers_the_drones_in_the_shot_and_films_no_less():
     assert got["clear"][1] >= got["centred"][1] - 0.01
 
 
+def _mean_coverage(drones, actors, density, seeds, **planner):
+    """Mean coverage of 10 s shots of ``random_scene`` on a 32 x 32 map over ``seeds``,
+    planned with ``planner`` over the defaults."""
+    return np.mean(
+        [
+            plan(
+                random_scene(
+                    drones,
+                    actors,
+                    density,
+                    size=32,
+                    seed=seed,
+                    time=TimeSettings(duration=10.0),
+                    planner=PlannerSettings(**planner),
+                )
+            ).metrics["coverage"]
+            for seed in seeds
+        ]
+    )
+
+
 def test_a_group_frame_films_more_with_fewer_drones_than_actors():
     """Two 4-drone, 12-actor scenes planned with ``frame: clear`` and ``frame: group``:
     holding the actors nobody films in the frame films at least a point more (measured:
-    +2.6 and +2.0 points on these two)."""
-    got = {}
-    for frame in ("clear", "group"):
-        got[frame] = np.mean(
-            [
-                plan(
-                    random_scene(
-                        4,
-                        12,
-                        0.1,
-                        size=32,
-                        seed=seed,
-                        time=TimeSettings(duration=10.0),
-                        planner=PlannerSettings(frame=frame),
-                    )
-                ).metrics["coverage"]
-                for seed in (2, 3)
-            ]
-        )
+    +2.2 and +2.1 points on these two with the cameras re-aimed, +2.6 and +2.0 with
+    ``reaim: planned``)."""
+    got = {frame: _mean_coverage(4, 12, 0.1, (2, 3), frame=frame) for frame in ("clear", "group")}
     assert got["group"] >= got["clear"] + 0.01
 
 
@@ -227,22 +232,5 @@ def test_aiming_again_on_the_flown_positions_films_more():
     and ``reaim: flown``: choosing each camera's yaw again on its flown positions,
     against every other camera, films at least a point more (measured: +1.5 and +1.2
     points on these two, 10 s shots)."""
-    got = {}
-    for how in ("planned", "flown"):
-        got[how] = np.mean(
-            [
-                plan(
-                    random_scene(
-                        10,
-                        10,
-                        0.15,
-                        size=32,
-                        seed=seed,
-                        time=TimeSettings(duration=10.0),
-                        planner=PlannerSettings(reaim=how),
-                    )
-                ).metrics["coverage"]
-                for seed in (1, 2)
-            ]
-        )
+    got = {how: _mean_coverage(10, 10, 0.15, (1, 2), reaim=how) for how in ("planned", "flown")}
     assert got["flown"] >= got["planned"] + 0.01
