@@ -141,11 +141,15 @@ def main() -> None:
         + " | ".join(CAUSES)
         + " | of which behind | of which bad view | collisions | drone in frame "
         "| hand-overs per actor-minute | uncovered around a hand-over, median [s] "
-        "| route lag, median [m] |"
+        "| route lag, median [m] | worst seed: coverage (bound) |"
     )
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for c in CONFIGS:
         rows = [r for (cc, _), r in zip(jobs, results, strict=True) if cc == c]
+        seed, worst = min(
+            ((s, r) for (cc, s), r in zip(jobs, results, strict=True) if cc == c),
+            key=lambda sr: (sr[1]["covered"] / sr[1]["pairs"], sr[0]),
+        )
         pairs = sum(r["pairs"] for r in rows)
         cov, able = sum(r["covered"] for r in rows), sum(r["coverable"] for r in rows)
         lost = able - cov
@@ -159,7 +163,10 @@ def main() -> None:
             f"| {sum(r['early'] for r in rows) / max(lost, 1):.2f} | "
             + " | ".join(share)
             + f" | {behind / max(lost, 1):.2f} | {bad / max(lost, 1):.2f} "
-            f"| {sum(r['collisions'] for r in rows)} " + shot_columns(rows)
+            f"| {sum(r['collisions'] for r in rows)} "
+            + shot_columns(rows)
+            + f" {seed}: {worst['covered'] / worst['pairs']:.3f} "
+            f"({worst['coverable'] / worst['pairs']:.3f}) |"
         )
     text = "\n".join(lines) + "\n"
     print(text)
