@@ -8,7 +8,8 @@ cause: ``too far`` / ``too near`` (horizontal range), ``yaw off`` (field of view
 within 1 m of its viewpoint's point (the actor's position plus the viewpoint's offset),
 ``behind`` otherwise; and by whether that point itself would film the actor (range,
 sight line, free cell): ``bad view`` when it would not. ``first 6 s`` is the share of the
-lost pairs in the shot's first 6 s (the drones' flight from their starts).
+lost pairs in the shot's first 6 s (the drones' flight from their starts). ``worst
+seed`` names the row's seed of least coverage, with its coverage and bound.
 
 Usage::
 
