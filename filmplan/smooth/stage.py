@@ -920,8 +920,11 @@ class FlightStage:
             drone = _Drone.of(d, states[d], aims)
             shot = np.stack([xy for _, _, xy in others.values()]) if others else None
             ws = self.reaim_workspaces.setdefault(d, TrackingWorkspace())
+            # The re-aim keeps x, y, z, so the positions are those of the first flight.
+            xy = accepted[d][2]
+            z = accepted[d][0].spline(h.ts.ravel())[:, 2:3].reshape(h.ts.shape + (1,))
             for look_away in REAIM_LOOKS:
-                flight, cert, xy = accepted[d]
+                flight, cert, _ = accepted[d]
                 aim = self._aim(h, drone, others, aims.look_at, seen, look_away)
                 assert aim is not None
                 targets, want = aim(xy)
@@ -935,7 +938,6 @@ class FlightStage:
                     camera=self.camera,
                     want=want,
                 )
-                z = flight.spline(h.ts.ravel())[:, 2:3].reshape(h.ts.shape + (1,))
                 ref = np.concatenate([xy, z, yaw[..., None]], axis=-1)
                 fit = self._solve(h.t0, ref, xy - NEAR, xy + NEAR, drone.state, None, ws, tally)
                 old = flight.spline
