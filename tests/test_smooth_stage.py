@@ -290,23 +290,36 @@ def busy():
     return scene, ex, calls
 
 
-def _both_ways(stage, args):
-    return {
-        how: _fresh_copy(
-            stage, camera=stage.camera, yaw=stage.yaw, frame=stage.frame, reaim=how
-        ).window(*args)
-        for how in ("planned", "flown")
-    }
+def _both_ways(calls):
+    """Each recorded window planned again with ``reaim: planned`` and ``flown``:
+    ``(stage, args, {how: window})``."""
+    return [
+        (
+            stage,
+            args,
+            {
+                how: _fresh_copy(
+                    stage, camera=stage.camera, yaw=stage.yaw, frame=stage.frame, reaim=how
+                ).window(*args)
+                for how in ("planned", "flown")
+            },
+        )
+        for stage, args, _ in calls
+    ]
 
 
-def _yaw_changes(calls) -> int:
-    """Each window planned again with ``reaim: planned`` and ``flown``: asserts the same
+@pytest.fixture(scope="module")
+def busy_both_ways(busy):
+    return _both_ways(busy[2])
+
+
+def _yaw_changes(replanned) -> int:
+    """Asserts that the windows planned both ways (:func:`_both_ways`) have the same
     flights to the last bit in x, y, z (so the certificate stands) and the yaw from the
     same state; returns on how many flights the yaw differs."""
     changed = 0
-    for stage, args, _ in calls:
+    for stage, args, wins in replanned:
         assert stage.reaim == "flown"
-        wins = _both_ways(stage, args)
         t0, steps = args[0], args[1]
         t = np.linspace(t0, t0 + steps * stage.dt, 201)
         for a, b in zip(wins["planned"].flights, wins["flown"].flights, strict=True):
@@ -321,25 +334,24 @@ def _yaw_changes(calls) -> int:
 
 
 def test_reaiming_changes_only_the_yaw_from_the_same_state(recorded):
-    _yaw_changes(recorded[2])
+    _yaw_changes(_both_ways(recorded[2]))
 
 
-def test_reaiming_changes_the_yaw_of_some_flights_of_a_busy_scene(busy):
-    assert _yaw_changes(busy[2]) >= 3
+def test_reaiming_changes_the_yaw_of_some_flights_of_a_busy_scene(busy_both_ways):
+    assert _yaw_changes(busy_both_ways) >= 3
 
 
-def test_reaiming_films_more_before_the_next_replan(busy):
+def test_reaiming_films_more_before_the_next_replan(busy, busy_both_ways):
     """On the busy scene's windows the re-aimed cameras film together, until the next
     re-plan, at least as many (actor, sample) pairs as the planned ones on every window
     and more on some. Counted on a 0.05 s grid, finer than the QP samples the choice is
     made on: not the rule restated."""
-    scene, _, calls = busy
+    scene = busy[0]
     R = scene.time.replan_steps
     more = 0
-    for stage, args, _ in calls:
+    for stage, args, wins in busy_both_ways:
         t0, actors_at = args[0], args[6]
         t_next = min(t0 + R * stage.dt, scene.time.duration)
-        wins = _both_ways(stage, args)
         got = {how: _committed_union(stage, w, t0, t_next, actors_at) for how, w in wins.items()}
         assert got["flown"] >= got["planned"], (t0, got)
         more += got["flown"] > got["planned"]
