@@ -146,11 +146,9 @@ def main() -> None:
     )
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for c in CONFIGS:
-        rows = [r for (cc, _), r in zip(jobs, results, strict=True) if cc == c]
-        seed, worst = min(
-            ((s, r) for (cc, s), r in zip(jobs, results, strict=True) if cc == c),
-            key=lambda sr: (sr[1]["covered"] / sr[1]["pairs"], sr[0]),
-        )
+        runs = [(s, r) for (cc, s), r in zip(jobs, results, strict=True) if cc == c]
+        rows = [r for _, r in runs]
+        seed, worst = min(runs, key=lambda sr: (sr[1]["covered"] / sr[1]["pairs"], sr[0]))
         pairs = sum(r["pairs"] for r in rows)
         cov, able = sum(r["covered"] for r in rows), sum(r["coverable"] for r in rows)
         lost = able - cov
