@@ -358,6 +358,30 @@ def test_reaiming_films_more_before_the_next_replan(busy, busy_both_ways):
     assert more >= 2, more
 
 
+def test_cameras_that_cannot_film_more_are_not_aimed_again_and_no_flight_changes(
+    busy_both_ways, monkeypatch
+):
+    """The busy scene's windows planned again with every camera aimed again (the skip
+    of :func:`could_film_more` off) give the same flights, to the last bit, as with the
+    skip: a skipped camera would never have been given a new yaw. The skip does happen."""
+    real = stage_mod.could_film_more
+    skipped = []
+
+    def never_skip(*args):
+        skipped.append(not real(*args))
+        return True
+
+    monkeypatch.setattr(stage_mod, "could_film_more", never_skip)
+    for stage, args, wins in busy_both_ways:
+        again = _fresh_copy(
+            stage, camera=stage.camera, yaw=stage.yaw, frame=stage.frame, reaim="flown"
+        ).window(*args)
+        for a, b in zip(wins["flown"].flights, again.flights, strict=True):
+            assert a.source == b.source
+            np.testing.assert_array_equal(a.spline.coeffs, b.spline.coeffs)
+    assert sum(skipped) >= 5, skipped
+
+
 # A 7 x 3 open field: drone 0 flies east along the middle row, through the cell where
 # drone 1 hovers and cannot get a new flight.
 FIELD = Grid.from_rows([".......", ".......", "......."])

@@ -75,7 +75,9 @@ while its flight was planned: on its reference, against the drones planned befor
 Now, drone by drone, it is chosen again on the positions the flight will fly, against
 what every other camera films, with the shortest looks away of ``REAIM_LOOKS``. The new
 yaw is kept when the cameras together then film more (actor, sample) pairs before the
-next re-plan. Only the yaw changes, so the certificate (in the plane) still holds.
+next re-plan. Only the yaw changes, so the certificate (in the plane) still holds. A
+camera that could film no pair nobody films then, whatever its yaw
+(:func:`could_film_more`), cannot make them film more and is not aimed again.
 """
 
 from __future__ import annotations
@@ -434,6 +436,16 @@ _Accepted = tuple["Flight", np.ndarray, np.ndarray]
 def _accept(h: _Horizon, flight: Flight) -> _Accepted:
     """``flight`` with what the drones after it are checked against and keep clear of."""
     return flight, h.cert_samples(flight.spline), h.xy(flight.spline)
+
+
+def could_film_more(
+    grid: Grid, camera: Camera, xy: np.ndarray, actors: np.ndarray, taken: np.ndarray
+) -> bool:
+    """Whether a camera at ``xy`` (``(K, 2)`` [m]) could film, by range and sight line
+    (any yaw), an (actor, sample) pair outside ``taken`` (``(n, K)`` bool, the pairs
+    filmed already); ``actors`` is ``(n, K, 2)``. When it cannot, no yaw of it makes
+    the cameras film more."""
+    return bool((filmable(grid, camera, xy, actors) & ~taken).any())
 
 
 def _stacked_xy(accepted: dict[int, _Accepted], ts: np.ndarray) -> np.ndarray:
@@ -904,7 +916,8 @@ class FlightStage:
         flight. The yaw is the QP's (same bounds, from the same state) tracking that
         yaw, the flight's position kept. It replaces the yaw when the cameras then film
         more (actor, sample) pairs at the QP's samples before ``t_next``. Held, dash
-        and escape flights keep theirs."""
+        and escape flights keep theirs, and so does a camera that could film no pair
+        left out (:func:`could_film_more`)."""
         if self.yaw != "needed" or self.camera is None or not len(h.actors_s):
             return
         m, n = len(accepted), len(h.actors_s)
@@ -922,6 +935,15 @@ class FlightStage:
             ws = self.reaim_workspaces.setdefault(d, TrackingWorkspace())
             # The re-aim keeps x, y, z, so the positions are those of the first flight.
             xy = accepted[d][2]
+            filmed_now = self._films(h, accepted[d][0].spline, d, seen) | taken
+            if not could_film_more(
+                self.grid,
+                self.camera,
+                xy[committed],
+                h.actors_s[:, committed],
+                filmed_now[:, committed],
+            ):
+                continue
             z = accepted[d][0].spline(h.ts.ravel())[:, 2:3].reshape(h.ts.shape + (1,))
             for look_away in REAIM_LOOKS:
                 flight, cert, _ = accepted[d]
