@@ -15,6 +15,7 @@ Usage::
 
     python benchmarks/coverage_losses.py --seeds 20 --out results/quality/coverage_losses.md
     python benchmarks/coverage_losses.py --seeds 20 --planner yaw=assigned  # an ablation
+    python benchmarks/coverage_losses.py --seeds 20 --horizon 6  # another time.horizon
 """
 
 from __future__ import annotations
@@ -33,6 +34,8 @@ from filmplan.grid import wrap_angle
 from filmplan.metrics import coverage_mask
 from filmplan.scene import PlannerSettings, TimeSettings
 
+#: The scene format's planning horizon [s] (``time.horizon``).
+HORIZON = TimeSettings().horizon
 #: (drones, actors, density, map side): Table 1's largest row, the density sweep at 20 %
 #: and three with fewer drones than actors.
 CONFIGS = (
@@ -46,12 +49,15 @@ CAUSES = ("unassigned", "too far", "too near", "yaw off", "occluded")
 
 
 def losses(
-    config: tuple[int, int, float, int], seed: int, duration: float, planner: PlannerSettings
+    config: tuple[int, int, float, int],
+    seed: int,
+    duration: float,
+    planner: PlannerSettings,
+    horizon: float = HORIZON,
 ) -> dict:
     m, n, density, size = config
-    scene = random_scene(
-        m, n, density, size=size, seed=seed, time=TimeSettings(duration=duration), planner=planner
-    )
+    time = TimeSettings(duration=duration, horizon=horizon)
+    scene = random_scene(m, n, density, size=size, seed=seed, time=time, planner=planner)
     p = plan(scene)
     grid, cam = scene.grid, scene.camera
     covered = coverage_mask(grid, cam, p.drones, p.actors)
@@ -128,13 +134,21 @@ def main() -> None:
         metavar="KEY=VALUE",
         help="planner settings other than the defaults (e.g. yaw=assigned)",
     )
+    ap.add_argument("--horizon", type=float, default=HORIZON, help="time.horizon [s]")
     args = ap.parse_args()
     planner = _planner(args.planner)
     jobs = [(c, s) for c in CONFIGS for s in range(args.seeds)]
     with cf.ProcessPoolExecutor(args.workers) as pool:
         configs, seeds = [c for c, _ in jobs], [s for _, s in jobs]
         results = list(
-            pool.map(losses, configs, seeds, [args.duration] * len(jobs), [planner] * len(jobs))
+            pool.map(
+                losses,
+                configs,
+                seeds,
+                [args.duration] * len(jobs),
+                [planner] * len(jobs),
+                [args.horizon] * len(jobs),
+            )
         )
     head = (
         "| drones / actors / density / map | coverage | bound | coverage / bound | lost "
@@ -173,13 +187,16 @@ def main() -> None:
         cmd = "python benchmarks/coverage_losses.py " + " ".join(
             f"--{k} {v}" for k, v in (("seeds", args.seeds), ("duration", args.duration))
         )
+        if args.horizon != HORIZON:
+            cmd += f" --horizon {args.horizon:g}"
         if args.planner:
             cmd += " --planner " + " ".join(args.planner)
         with open(args.out, "w") as f:
             f.write(
                 "# Where coverage is lost\n\n"
                 f"Made by `{cmd} --out {args.out}` ({args.seeds} seeds a row, "
-                f"{args.duration:g} s shots, `random_scene` with seeds 0 to {args.seeds - 1}).\n\n"
+                f"{args.duration:g} s shots, {args.horizon:g} s horizon, `random_scene` with "
+                f"seeds 0 to {args.seeds - 1}).\n\n"
                 + (__doc__ or "").split("\n\n")[1].replace("\n", " ")
                 + "\n\n"
                 + text
