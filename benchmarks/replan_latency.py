@@ -22,6 +22,7 @@ Usage::
 
     python benchmarks/replan_latency.py --against HEAD~1 --seeds 3 \\
         --out results/speed/replan_latency.md --profile results/profiles/replan
+    python benchmarks/replan_latency.py --horizon 6 --seeds 3  # another time.horizon
 """
 
 from __future__ import annotations
@@ -45,18 +46,24 @@ DENSITY = 0.15
 STAGES = ("viewpoints", "assignment", "obstacles", "routes", "trajectory", "qp", "fcl", "total")
 
 
-def _scene(drones: int, actors: int, side: int, seed: int, duration: float):
+def _scene(
+    drones: int, actors: int, side: int, seed: int, duration: float, horizon: float | None = None
+):
+    """The scene of a size and seed; ``horizon`` None: the scene format's default."""
     from filmplan.generate import random_scene
 
     scene = random_scene(drones, actors, DENSITY, size=side, seed=seed)
-    return replace(scene, time=replace(scene.time, duration=duration))
+    time = replace(scene.time, duration=duration)
+    return replace(scene, time=time if horizon is None else replace(time, horizon=horizon))
 
 
 def _key(drones: int, actors: int, side: int) -> str:
     return f"{drones} x {actors} on {side} x {side}"
 
 
-def measure_one(size: tuple[int, int, int], seed: int, duration: float) -> dict:
+def measure_one(
+    size: tuple[int, int, int], seed: int, duration: float, horizon: float | None = None
+) -> dict:
     """``{stage: [seconds per re-plan]}`` of one shot, or ``{"error": why}``."""
     from filmplan.pipeline import plan
 
@@ -65,7 +72,7 @@ def measure_one(size: tuple[int, int, int], seed: int, duration: float) -> dict:
         # A short shot first, untimed: a process's first plan loads (or, once per
         # machine, compiles) the compiled route search; that is not a re-plan's latency.
         plan(_scene(2, 2, 16, 0, 1.0))
-        for rp in plan(_scene(*size, seed, duration)).execution.replans:
+        for rp in plan(_scene(*size, seed, duration, horizon)).execution.replans:
             for stage, seconds in rp.timing.items():
                 times.setdefault(stage, []).append(float(seconds))
     except Exception as exc:  # the reference may not set up or plan a size
@@ -73,10 +80,14 @@ def measure_one(size: tuple[int, int, int], seed: int, duration: float) -> dict:
     return times
 
 
-def _run(tree: Path, size: tuple[int, int, int], seed: int, duration: float, tmp: Path) -> dict:
+def _run(
+    tree: Path, size: tuple[int, int, int], seed: int, args: argparse.Namespace, tmp: Path
+) -> dict:
     """:func:`measure_one` in a subprocess with ``tree`` first on the path."""
     out = tmp / "shot.json"
-    cmd = [sys.executable, __file__, "--json-out", str(out), "--duration", str(duration)]
+    cmd = [sys.executable, __file__, "--json-out", str(out), "--duration", str(args.duration)]
+    if args.horizon is not None:
+        cmd += ["--horizon", str(args.horizon)]
     cmd += ["--sizes", "x".join(map(str, size)), "--seed", str(seed)]
     subprocess.run(cmd, check=True, env=dict(os.environ, PYTHONPATH=str(tree)), cwd=tree)
     return json.loads(out.read_text())
@@ -109,7 +120,7 @@ def measure(args: argparse.Namespace, sizes: list) -> tuple[dict, dict | None]:
                 for seed in range(args.seeds):
                     pairs = [(this, ROOT)] + ([(ref, ref_tree)] if ref is not None else [])
                     for into, tree in pairs:
-                        shot = _run(tree, size, seed, args.duration, Path(tmp))
+                        shot = _run(tree, size, seed, args, Path(tmp))
                         have = into.setdefault(_key(*size), {})
                         if "error" in shot or "error" in have:
                             into[_key(*size)] = shot if "error" in shot else have
@@ -182,6 +193,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=3, help="scenes per size")
     ap.add_argument("--duration", type=float, default=20.0, help="shot length [s]")
+    ap.add_argument("--horizon", type=float, help="time.horizon [s] (default: the format's)")
     ap.add_argument("--against", metavar="REF", help="also measure this commit; give ratios")
     ap.add_argument("--out", help="write the table here (Markdown)")
     ap.add_argument("--profile", metavar="DIR", help="pyinstrument call trees per size here")
@@ -200,7 +212,7 @@ def main() -> None:
     except (ValueError, AssertionError):
         ap.error(f"--sizes takes DRONESxACTORSxSIDE, got {args.sizes}")
     if args.json_out:
-        shot = measure_one(sizes[0], args.seed, args.duration)
+        shot = measure_one(sizes[0], args.seed, args.duration, args.horizon)
         Path(args.json_out).write_text(json.dumps(shot))
         return
     this, ref = measure(args, sizes)
@@ -211,7 +223,9 @@ def main() -> None:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         Path(args.out).write_text(
             f"# Re-plan latency per stage\n\nMade by `{command}` ({DENSITY:.0%} obstacles, "
-            f"{args.seeds} scenes per size, {args.duration:g} s shots).\n\n{text}\n"
+            f"{args.seeds} scenes per size, {args.duration:g} s shots"
+            + ("" if args.horizon is None else f", {args.horizon:g} s horizon")
+            + f").\n\n{text}\n"
         )
     if args.profile:
         profile(Path(args.profile), args.duration, sizes)
