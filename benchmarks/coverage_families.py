@@ -4,7 +4,8 @@ with at least as many drones as actors: the ratio per scene family and per densi
 Scenes: ``random_scene(m, n, density, size=32, seed=s, group=family)`` for the families
 ``crossing``, ``splitting``, ``merging``, densities 0, 10 and 20 %, (m, n) = (6, 6) and
 (8, 6), seeds ``0..S-1`` (20 s shots); every scene is planned with the defaults of the
-day (or ``--planner KEY=VALUE`` over them).
+day (or ``--planner KEY=VALUE`` over them) and the scene format's ``time.horizon``
+(or ``--horizon``).
 
 Usage::
 
@@ -25,14 +26,18 @@ from filmplan import plan, random_scene
 from filmplan.scene import PlannerSettings, TimeSettings
 
 sys.path.insert(0, str(Path(__file__).parent))
-from coverage_losses import _planner  # noqa: E402
+from coverage_losses import HORIZON, _planner  # noqa: E402
 
 FAMILIES = ("crossing", "splitting", "merging")
 DENSITIES = (0.0, 0.1, 0.2)
 SIZES = ((6, 6), (8, 6))
 
 
-def run(job: tuple[str, float, tuple[int, int], int], planner: PlannerSettings) -> dict:
+def run(
+    job: tuple[str, float, tuple[int, int], int],
+    planner: PlannerSettings,
+    horizon: float = HORIZON,
+) -> dict:
     family, density, (m, n), seed = job
     scene = random_scene(
         m,
@@ -41,7 +46,7 @@ def run(job: tuple[str, float, tuple[int, int], int], planner: PlannerSettings) 
         size=32,
         seed=seed,
         group=family,
-        time=TimeSettings(duration=20.0),
+        time=TimeSettings(duration=20.0, horizon=horizon),
         planner=planner,
     )
     metrics = plan(scene).metrics
@@ -69,12 +74,13 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=12)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--planner", nargs="*", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--horizon", type=float, default=HORIZON, help="time.horizon [s]")
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
     planner = _planner(args.planner)
     jobs = list(itertools.product(FAMILIES, DENSITIES, SIZES, range(args.seeds)))
     with cf.ProcessPoolExecutor(args.workers) as pool:
-        results = list(pool.map(run, jobs, [planner] * len(jobs)))
+        results = list(pool.map(run, jobs, [planner] * len(jobs), [args.horizon] * len(jobs)))
     head = (
         "| scenes | runs | coverage (median) | bound (median) | coverage / bound: median "
         "| 10th percentile | worst | collisions |"
@@ -92,6 +98,8 @@ def main() -> None:
     print(text)
     if args.out:
         cmd = f"python benchmarks/coverage_families.py --seeds {args.seeds}"
+        if args.horizon != HORIZON:
+            cmd += f" --horizon {args.horizon:g}"
         if args.planner:
             cmd += " --planner " + " ".join(args.planner)
         Path(args.out).write_text(
