@@ -18,6 +18,7 @@ import argparse
 import concurrent.futures as cf
 import itertools
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -46,9 +47,11 @@ def run(
         size=32,
         seed=seed,
         group=family,
-        time=TimeSettings(duration=20.0, horizon=horizon),
+        time=TimeSettings(duration=20.0),
         planner=planner,
     )
+    # The same scene at another horizon (as in coverage_losses.losses).
+    scene = replace(scene, time=replace(scene.time, horizon=horizon))
     metrics = plan(scene).metrics
     return {
         "coverage": metrics["coverage"],

@@ -56,8 +56,11 @@ def losses(
     horizon: float = HORIZON,
 ) -> dict:
     m, n, density, size = config
-    time = TimeSettings(duration=duration, horizon=horizon)
+    time = TimeSettings(duration=duration)
     scene = random_scene(m, n, density, size=size, seed=seed, time=time, planner=planner)
+    # The same scene at another horizon (generated at the default one: its actors'
+    # spacing is checked over the shot and a horizon beyond it).
+    scene = replace(scene, time=replace(time, horizon=horizon))
     p = plan(scene)
     grid, cam = scene.grid, scene.camera
     covered = coverage_mask(grid, cam, p.drones, p.actors)
