@@ -930,9 +930,6 @@ class FlightStage:
             taken = np.zeros((n,) + h.ts.shape, dtype=bool)
             for j, (flight, _, _) in others.items():
                 taken |= self._films(h, flight.spline, j, seen)
-            drone = _Drone.of(d, states[d], aims)
-            shot = np.stack([xy for _, _, xy in others.values()]) if others else None
-            ws = self.reaim_workspaces.setdefault(d, TrackingWorkspace())
             # The re-aim keeps x, y, z, so the positions are those of the first flight.
             xy = accepted[d][2]
             filmed_now = self._films(h, accepted[d][0].spline, d, seen) | taken
@@ -944,6 +941,9 @@ class FlightStage:
                 filmed_now[:, committed],
             ):
                 continue
+            drone = _Drone.of(d, states[d], aims)
+            shot = np.stack([xy for _, _, xy in others.values()]) if others else None
+            ws = self.reaim_workspaces.setdefault(d, TrackingWorkspace())
             z = accepted[d][0].spline(h.ts.ravel())[:, 2:3].reshape(h.ts.shape + (1,))
             for look_away in REAIM_LOOKS:
                 flight, cert, _ = accepted[d]
