@@ -932,13 +932,10 @@ class FlightStage:
                 taken |= self._films(h, flight.spline, j, seen)
             # The re-aim keeps x, y, z, so the positions are those of the first flight.
             xy = accepted[d][2]
-            filmed_now = self._films(h, accepted[d][0].spline, d, seen) | taken
+            # What the cameras film before the next re-plan, with this one's yaw now.
+            filmed_now = (self._films(h, accepted[d][0].spline, d, seen) | taken)[:, committed]
             if not could_film_more(
-                self.grid,
-                self.camera,
-                xy[committed],
-                h.actors_s[:, committed],
-                filmed_now[:, committed],
+                self.grid, self.camera, xy[committed], h.actors_s[:, committed], filmed_now
             ):
                 continue
             drone = _Drone.of(d, states[d], aims)
@@ -970,11 +967,12 @@ class FlightStage:
                 coeffs = np.array(old.coeffs)
                 coeffs[:, 3] = fit.coeffs[:, 3]
                 spline = PiecewisePolynomial(breaks=old.breaks, coeffs=coeffs)
-                before = (self._films(h, old, d, seen) | taken)[:, committed].sum()
                 mine = self._films(h, spline, d, {})
-                if (mine | taken)[:, committed].sum() > before:
+                now = (mine | taken)[:, committed]
+                if now.sum() > filmed_now.sum():
                     accepted[d] = (replace(flight, spline=spline), cert, xy)
                     seen[d] = (spline, mine)
+                    filmed_now = now
 
     def _check(
         self,
