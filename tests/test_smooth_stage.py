@@ -290,20 +290,18 @@ def busy():
     return scene, ex, calls
 
 
+def _replanned(stage, args, reaim):
+    """A recorded window planned again by a fresh copy of its stage with ``reaim``."""
+    return _fresh_copy(
+        stage, camera=stage.camera, yaw=stage.yaw, frame=stage.frame, reaim=reaim
+    ).window(*args)
+
+
 def _both_ways(calls):
     """Each recorded window planned again with ``reaim: planned`` and ``flown``:
     ``(stage, args, {how: window})``."""
     return [
-        (
-            stage,
-            args,
-            {
-                how: _fresh_copy(
-                    stage, camera=stage.camera, yaw=stage.yaw, frame=stage.frame, reaim=how
-                ).window(*args)
-                for how in ("planned", "flown")
-            },
-        )
+        (stage, args, {how: _replanned(stage, args, how) for how in ("planned", "flown")})
         for stage, args, _ in calls
     ]
 
@@ -373,9 +371,7 @@ def test_cameras_that_cannot_film_more_are_not_aimed_again_and_no_flight_changes
 
     monkeypatch.setattr(stage_mod, "could_film_more", never_skip)
     for stage, args, wins in busy_both_ways:
-        again = _fresh_copy(
-            stage, camera=stage.camera, yaw=stage.yaw, frame=stage.frame, reaim="flown"
-        ).window(*args)
+        again = _replanned(stage, args, "flown")
         for a, b in zip(wins["flown"].flights, again.flights, strict=True):
             assert a.source == b.source
             np.testing.assert_array_equal(a.spline.coeffs, b.spline.coeffs)
