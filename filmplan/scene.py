@@ -269,8 +269,9 @@ class PlannerSettings:
         ``"linear"`` (straight flight between cell centres, the paper's model: not
         dynamically feasible, kept for comparison).
     refine : str
-        When the casadi/Ipopt refinement runs: ``"repair"`` (only for a drone whose QP
-        trajectory fails certification), ``"always"`` or ``"off"``.
+        When the casadi/Ipopt refinement runs: ``"off"`` (never: the default, for
+        measured latency, ``docs/trajectories.md``), ``"repair"`` (only for a drone every
+        QP attempt of which fails) or ``"always"`` (first, for every drone).
     max_yaw_rate : float
         Bound on the camera's yaw rate [rad/s].
     yaw : str
@@ -305,7 +306,7 @@ class PlannerSettings:
     cbs_node_limit: int = 2000
     cbs_time_limit: float = 20.0
     trajectory: str = "smooth"
-    refine: str = "repair"
+    refine: str = "off"
     max_yaw_rate: float = 3.0
     yaw: str = "needed"
     view_cost: str = "window"
@@ -1152,7 +1153,7 @@ def parse_planner(c: Checker, value: Any) -> PlannerSettings:
             m.get("cbs_time_limit", 20.0), "planner.cbs_time_limit", positive=True
         ),
         trajectory=m.get("trajectory", "smooth"),
-        refine=m.get("refine", "repair"),
+        refine=m.get("refine", "off"),
         max_yaw_rate=c.number(m.get("max_yaw_rate", 3.0), "planner.max_yaw_rate", positive=True),
         yaw=m.get("yaw", "needed"),
         view_cost=m.get("view_cost", "window"),

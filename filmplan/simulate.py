@@ -137,12 +137,15 @@ class FlightRecord:
         QP solves made.
     qp_status : dict
         OSQP statuses of those solves, counted.
+    refine_solves : int
+        casadi/Ipopt refinements run (``planner.refine``).
     """
 
     sources: dict[str, int]
     uncertified: int
     qp_solves: int
     qp_status: dict[str, int]
+    refine_solves: int
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -760,6 +763,7 @@ class _Loop:
             uncertified=sum(not f.certified for f in self.flights),
             qp_solves=win.qp_solves,
             qp_status=dict(sorted(win.qp_status.items())),
+            refine_solves=win.refine_solves,
         )
         timing = {
             "trajectory": win.timing["total"],

@@ -204,7 +204,7 @@ def test_actor_speed():
 # ----------------------------------------------------------------- planner: trajectories
 def test_trajectory_keys_default(scene_dict):
     p = parse_scene(scene_dict).planner
-    assert (p.trajectory, p.refine, p.max_yaw_rate) == ("smooth", "repair", 3.0)
+    assert (p.trajectory, p.refine, p.max_yaw_rate) == ("smooth", "off", 3.0)
 
 
 @pytest.mark.parametrize(

@@ -210,6 +210,7 @@ def smooth_route(
         altitude=(lo_z, hi_z),
         max_yaw_rate=math.inf if max_yaw_rate is None else float(max_yaw_rate),
         dt=float(dt),
+        refine="repair",  # offline: no latency to keep, so the last attempt is kept
     )
     pts = np.array([grid.center(v) for v in verts], dtype=float)
     step_t = dt * np.arange(steps)

@@ -21,8 +21,10 @@ drone, in turn, it tries
 3. ``stretched``: the same with slower references (``STRETCH``: time stretch), which
    lets a drone fall in behind a slower one or wait for an actor to pass;
 4. ``refined``: the casadi/Ipopt refinement (:mod:`filmplan.smooth.refine`) with the exact
-   nonconvex separation and the filming objective (``planner.refine: repair``; with
-   ``always`` it runs first for every drone);
+   nonconvex separation and the filming objective, with ``planner.refine: repair``
+   (with ``always`` it runs first for every drone; the default ``off`` skips it: on the
+   measured shots it rarely gives a flight and costs a fifth to a third of the re-plan
+   time, ``docs/trajectories.md``);
 
 and accepts the first that passes both checks (below). A route normally starts in the
 drone's own cell (with its first move committed when the drone cannot stop there, see
@@ -220,6 +222,8 @@ class Window:
         QPs solved (every attempt).
     qp_status : dict
         OSQP statuses counted.
+    refine_solves : int
+        casadi/Ipopt refinements run (``planner.refine``; each an attempt).
     routes : tuple of tuple of int
         The route each flight follows: the CBS route, or the evasive one (``rerouted``).
     """
@@ -228,6 +232,7 @@ class Window:
     timing: dict
     qp_solves: int
     qp_status: dict
+    refine_solves: int
     routes: tuple[tuple[int, ...], ...]
 
 
@@ -417,11 +422,13 @@ class _Drone:
 
 @dataclass(slots=True)
 class _Tally:
-    """What one window's solves cost: seconds per solver, QP statuses, QP solves."""
+    """What one window's solves cost: seconds per solver, QP statuses, QP solves and
+    refinements (Ipopt solves)."""
 
     timing: dict[str, float] = field(default_factory=lambda: {"qp": 0.0, "refine": 0.0, "fcl": 0.0})
     status: dict[str, int] = field(default_factory=dict)
     solves: int = 0
+    refines: int = 0
 
     def qp(self, res_status: str, seconds: float) -> None:
         self.timing["qp"] += seconds
@@ -475,7 +482,8 @@ class FlightStage:
     dt : float
         Step (and piece) duration [s].
     refine : str
-        ``"repair"``, ``"always"`` or ``"off"``.
+        ``"off"`` (the planner's default), ``"repair"`` or ``"always"``
+        (``planner.refine``).
     camera : Camera, optional
         With ``yaw="needed"``: the camera whose range the aim is chosen by.
     yaw : str
@@ -499,7 +507,7 @@ class FlightStage:
     altitude: tuple[float, float]
     max_yaw_rate: float
     dt: float
-    refine: str = "repair"
+    refine: str = "off"
     camera: Camera | None = None
     yaw: str = "assigned"
     frame: str = "centred"
@@ -822,6 +830,7 @@ class FlightStage:
             timing=tally.timing,
             qp_solves=tally.solves,
             qp_status=tally.status,
+            refine_solves=tally.refines,
             routes=tuple(used_routes),
         )
 
@@ -1132,6 +1141,7 @@ class FlightStage:
                     track_weight=TRACK_WEIGHT,
                 )
                 timing["refine"] += time.perf_counter() - c0
+                tally.refines += 1
             else:
                 base = ref[..., :2]
                 hp = None
