@@ -253,6 +253,25 @@ def test_no_new_flight_falls_back_to_the_previous_tail(recorded, monkeypatch):
     assert set(win.qp_status) == {"primal_infeasible"}
 
 
+@pytest.mark.parametrize("refine", ["off", "repair"])
+def test_the_refinement_runs_only_when_asked_and_every_run_is_counted(
+    recorded, monkeypatch, refine
+):
+    """With every QP infeasible, ``repair`` tries the refinement for each drone (on its
+    CBS route, and on an evasive one where there is one); ``off`` never does."""
+    import filmplan.smooth.refine as refine_mod
+
+    _, _, calls = recorded
+    stage, args, _ = calls[1]
+    runs = []
+    monkeypatch.setattr(stage_mod, "track_reference", _infeasible_qp)
+    monkeypatch.setattr(refine_mod, "refine", lambda *a, **k: runs.append(1))
+    win = _fresh_copy(stage, refine=refine).window(*args)
+    assert win.refine_solves == len(runs)
+    assert len(runs) >= (len(win.flights) if refine == "repair" else 0)
+    assert len(runs) == 0 or refine == "repair"
+
+
 def test_first_window_without_flights_holds_the_start(recorded, monkeypatch):
     _, _, calls = recorded
     stage, args, _ = calls[0]
