@@ -33,12 +33,17 @@ import math
 import numpy as np
 
 from filmplan.grid import Grid
-from filmplan.scene import Camera, Drones
+from filmplan.scene import FOV_TOLERANCE, Camera, Drones
 
-__all__ = ["BINS", "coverage_bound", "reach"]
+__all__ = ["BINS", "YAW_BINS", "assignment_bound", "coverage_bound", "reach"]
 
 #: Direction bins of the shadow test (a quarter of a degree each).
 BINS = 1440
+#: Yaw bins of :func:`assignment_bound` (a camera's yaw is known to within one).
+YAW_BINS = 24
+#: Actors a sample's configurations can hold as bits; beyond, the sample is bounded by
+#: its coverable actors.
+_MAX_BITS = 62
 #: Slack [m, rad] by which every test leans towards "coverable" (floating point).
 _EPS = 1e-9
 
@@ -111,11 +116,7 @@ def coverage_bound(
     out = np.zeros((n, T), dtype=bool)
     if n == 0 or T == 0 or len(drones.starts) == 0:
         return out
-    starts = np.asarray(drones.starts, dtype=float)
-    accel = drones.max_accel
-    if linear:
-        starts = (np.floor(starts / grid.cell_size) + 0.5) * grid.cell_size
-        accel = math.inf
+    starts, accel = _starts(grid, drones, linear)
     world = _World(grid, subdivision, starts, camera)
     radius = reach(actors[..., 0], drones.max_speed, accel)
     for a in range(n):
@@ -131,6 +132,150 @@ def coverage_bound(
             out[a, k] = patch >= 0
             witness = world.centre(patch) if patch >= 0 else None
     return out
+
+
+def assignment_bound(
+    grid: Grid,
+    camera: Camera,
+    drones: Drones,
+    actors: np.ndarray,
+    *,
+    subdivision: int = 2,
+    yaw_bins: int = YAW_BINS,
+    linear: bool = False,
+    coverable: np.ndarray | None = None,
+) -> np.ndarray:
+    """``(T,)`` int: per sample, at most how many actors the cameras can film at once,
+    each drone at one point with one yaw (a tighter bound than :func:`coverage_bound`'s
+    count of coverable actors, which lets one drone be everywhere in its reach at once).
+
+    Each drone picks a *configuration*: a free patch within its own reach (the patch's
+    nearest point) and a yaw bin of ``2 pi / yaw_bins``. The configuration may film an
+    actor when the pair's tests of :func:`coverage_bound` hold for the patch (range,
+    not hidden) and some direction from a point of the patch to the actor lies within
+    half the field of view of some yaw of the bin. A real camera at a point ``p`` with
+    yaw ``psi`` films only actors its configuration (``p``'s patch, ``psi``'s bin) may
+    film, so the largest number of actors the drones' configurations together may film,
+    an integer program per sample (scipy's HiGHS; its dual bound, rounded down, is
+    taken), is at least the number the cameras film. It is at most the count of
+    coverable actors, which it is when the drones can film those actors one each (a
+    matching, no program solved) or a sample has more than 62 of them.
+
+    Parameters
+    ----------
+    grid, camera, drones, actors, subdivision, linear
+        As for :func:`coverage_bound` (``camera.fov_deg`` is read too).
+    yaw_bins : int
+        Yaw bins; more, a tighter bound, a slower one.
+    coverable : numpy.ndarray, optional
+        :func:`coverage_bound` of the same arguments, when at hand.
+
+    Returns
+    -------
+    numpy.ndarray
+
+    Examples
+    --------
+    One drone between two actors 8 m apart films one of them at a time; the coverable
+    count says two.
+
+    >>> from filmplan.scene import Camera, Drones
+    >>> g = Grid.from_rows(["." * 12] * 3)
+    >>> d = Drones(ids=("d1",), starts=np.array([[6.0, 1.5]]))
+    >>> actors = np.array([[[0.0, 2.0, 1.5]], [[0.0, 10.0, 1.5]]])
+    >>> coverage_bound(g, Camera(), d, actors).sum(axis=0).tolist()
+    [2]
+    >>> assignment_bound(g, Camera(), d, actors).tolist()
+    [1]
+    """
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import maximum_bipartite_matching
+
+    if yaw_bins < 1:
+        raise ValueError(f"yaw_bins must be >= 1, got {yaw_bins}")
+    actors = np.asarray(actors, dtype=float)
+    if coverable is None:
+        coverable = coverage_bound(
+            grid, camera, drones, actors, subdivision=subdivision, linear=linear
+        )
+    out = coverable.sum(axis=0).astype(np.int64)
+    if not out.size or len(drones.starts) == 0:
+        return out
+    starts, accel = _starts(grid, drones, linear)
+    world = _World(grid, subdivision, starts, camera)
+    flat_lo, flat_hi = world.lo.reshape(-1, 2), world.hi.reshape(-1, 2)
+    from_each = np.stack([_box_distances(flat_lo, flat_hi, s)[0] for s in starts])  # (m, P)
+    radius = reach(actors[:, :, 0].max(axis=0), drones.max_speed, accel)
+    width = 2 * np.pi / yaw_bins
+    bin_mid = width * (np.arange(yaw_bins) + 0.5)
+    bin_half = 0.5 * width + camera.half_fov + FOV_TOLERANCE
+    for k in np.nonzero((out >= 2) & (out <= _MAX_BITS))[0]:
+        act = np.nonzero(coverable[:, k])[0]
+        r = float(radius[k])
+        seen = [world.visible(actors[a, k, 1:3], r) for a in act]
+        # Per drone and actor: some patch in the drone's own reach may film the actor.
+        edge = np.array(
+            [[(from_each[d, s[0]] <= r + _EPS).any() for s in seen] for d in range(len(starts))]
+        )
+        if (maximum_bipartite_matching(csr_matrix(edge.T), perm_type="column") >= 0).sum() == len(
+            act
+        ):
+            continue
+        # Per patch and yaw bin, the actors that configuration may film, as bits.
+        patches = np.unique(np.concatenate([s[0] for s in seen]))
+        bits = np.zeros((len(patches), yaw_bins), dtype=np.int64)
+        for i, (index, mid, half) in enumerate(seen):
+            row = np.searchsorted(patches, index)
+            gap = np.abs((mid[:, None] - bin_mid[None] + np.pi) % (2 * np.pi) - np.pi)
+            bits[row] |= np.where(gap <= half[:, None] + bin_half + _EPS, np.int64(1) << i, 0)
+        options = []
+        for d in range(len(starts)):
+            masks = np.unique(bits[from_each[d, patches] <= r + _EPS])
+            masks = masks[masks != 0]
+            # Keep the configurations no other one contains.
+            inside = (masks[:, None] & masks[None, :]) == masks[:, None]
+            options.append(masks[inside.sum(axis=1) == 1])
+        out[k] = min(out[k], _most_filmed(options, len(act)))
+    return out
+
+
+def _most_filmed(options: list[np.ndarray], n: int) -> int:
+    """An upper bound (the integer program's dual bound, rounded down) on how many of
+    ``n`` actors the drones film, drone ``d`` choosing one of the actor sets (bit masks)
+    ``options[d]`` or none."""
+    from scipy.optimize import Bounds, LinearConstraint, milp
+
+    z = np.concatenate(options) if options else np.zeros(0, dtype=np.int64)
+    owner = np.repeat(np.arange(len(options)), [len(o) for o in options])
+    if not len(z):
+        return 0
+    holds = ((z[None, :] >> np.arange(n)[:, None]) & 1).astype(float)  # (n, Z)
+    # Variables: y (n, actor filmed) then z; y_a <= sum of the chosen sets holding a.
+    A = np.block(
+        [
+            [np.eye(n), -holds],
+            [np.zeros((len(options), n)), (owner[None, :] == np.arange(len(options))[:, None])],
+        ]
+    )
+    ub = np.concatenate([np.zeros(n), np.ones(len(options))])
+    res = milp(
+        c=np.concatenate([-np.ones(n), np.zeros(len(z))]),
+        constraints=LinearConstraint(A, -np.inf, ub),
+        integrality=np.concatenate([np.zeros(n), np.ones(len(z))]),
+        bounds=Bounds(0.0, 1.0),
+    )
+    if res.status != 0 or res.mip_dual_bound is None or not np.isfinite(res.mip_dual_bound):
+        return n
+    return min(n, math.floor(-float(res.mip_dual_bound) + 1e-6))
+
+
+def _starts(grid: Grid, drones: Drones, linear: bool) -> tuple[np.ndarray, float]:
+    """The points reach is measured from and the acceleration bound it is measured with
+    (for linear flight the starts' cell centres and none)."""
+    starts = np.asarray(drones.starts, dtype=float)
+    if linear:
+        return (np.floor(starts / grid.cell_size) + 0.5) * grid.cell_size, math.inf
+    return starts, drones.max_accel
 
 
 class _World:
@@ -171,33 +316,55 @@ class _World:
         lo = np.column_stack([bi + cols.start, bj + rows.start]).astype(float) * self.size
         return lo, lo + self.size
 
-    def search(self, x: np.ndarray, radius: float) -> int:
-        """The index of a free patch in reach, in range of ``x`` and not hidden, or -1."""
+    def candidates(self, x: np.ndarray, radius: float) -> tuple[np.ndarray, ...]:
+        """The free patches within ``radius`` of a start and in range of ``x`` (each test
+        at the patch's nearest or farthest point): their indices, corners and least
+        distances from ``x``."""
         cam = self.camera
         rows, cols = self.window(x)
-        free = ~self.blocked[rows, cols]
-        if not free.any():
-            return -1
-        index = self.index[rows, cols][free].reshape(-1)
+        index = self.index[rows, cols][~self.blocked[rows, cols]].reshape(-1)
         lo, hi = self.lo.reshape(-1, 2)[index], self.hi.reshape(-1, 2)[index]
         near, far = _box_distances(lo, hi, x)
-        cand = np.nonzero(
+        keep = (
             (self.from_start.reshape(-1)[index] <= radius + _EPS)
             & (near <= cam.max_range + _EPS)
             & (far >= cam.min_range - _EPS)
-        )[0]
-        if not len(cand):
+        )
+        return index[keep], lo[keep], hi[keep], near[keep]
+
+    def search(self, x: np.ndarray, radius: float) -> int:
+        """The index of a free patch in reach, in range of ``x`` and not hidden, or -1."""
+        cam = self.camera
+        index, lo, hi, near = self.candidates(x, radius)
+        if not len(index):
             return -1
         # Of the patches that qualify, the one whose centre is likeliest to qualify
         # exactly at the next samples too (in reach, mid-range, away from shadows).
-        centre = 0.5 * (lo[cand] + hi[cand])
+        centre = 0.5 * (lo + hi)
         gap = np.hypot(*(centre - x).T)
         start = np.min(np.linalg.norm(centre[:, None] - self.starts[None], axis=-1), axis=1)
         prefer = -np.abs(gap - 0.5 * (cam.min_range + cam.max_range)) - 100.0 * (start > radius)
-        best = _visible(
-            x, lo[cand], hi[cand], near[cand], *self.blocked_cells(rows, cols), prefer=prefer
-        )
-        return int(index[cand[best]]) if best >= 0 else -1
+        best = _visible(x, lo, hi, near, *self.blocked_cells(*self.window(x)), prefer=prefer)
+        return int(index[best]) if best >= 0 else -1
+
+    def visible(self, x: np.ndarray, radius: float) -> tuple[np.ndarray, ...]:
+        """The candidate patches (:meth:`candidates`) not hidden from ``x``: their indices
+        and, per patch, the middle and half-width [rad] of an interval holding every
+        direction from a point of it to ``x`` (the whole circle for a patch holding
+        ``x``)."""
+        index, lo, hi, near = self.candidates(x, radius)
+        mid, half = np.zeros(len(index)), np.full(len(index), np.pi)
+        away = near > _EPS
+        if away.any():
+            margin = _margins(
+                x, lo[away], hi[away], near[away], *self.blocked_cells(*self.window(x))
+            )
+            start, end = _angles(lo[away], hi[away], x)
+            mid[away], half[away] = 0.5 * (start + end) + np.pi, 0.5 * (end - start)
+            seen = np.ones(len(index), dtype=bool)
+            seen[away] = margin >= -_EPS
+            index, mid, half = index[seen], mid[seen], half[seen]
+        return index, mid, half
 
     def centre(self, patch: int) -> np.ndarray:
         return 0.5 * (self.lo.reshape(-1, 2)[patch] + self.hi.reshape(-1, 2)[patch])
@@ -274,6 +441,23 @@ def _visible(
     """
     if (near <= _EPS).any():
         return int(np.argmax(near <= _EPS))  # it holds the actor: a zero-length sight line
+    margin = _margins(x, lo, hi, near, blocked_lo, blocked_hi)
+    score = np.minimum(margin, 1.0) + (0.0 if prefer is None else prefer)
+    score = np.where(margin >= -_EPS, score, -np.inf)
+    best = int(np.argmax(score))
+    return best if np.isfinite(score[best]) else -1
+
+
+def _margins(
+    x: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    near: np.ndarray,
+    blocked_lo: np.ndarray,
+    blocked_hi: np.ndarray,
+) -> np.ndarray:
+    """Per patch ``[lo, hi]`` (none holding ``x``), the largest shadow distance over the
+    bins it meets less its least distance ``near``: below ``-_EPS``, it is hidden."""
     shadow = np.full(BINS, np.inf)
     width = 2 * np.pi / BINS
     b_near, _ = _box_distances(blocked_lo, blocked_hi, x)
@@ -293,11 +477,7 @@ def _visible(
     length = np.floor((p_end + np.pi) / width).astype(np.int64) - first + 1
     # A patch is hidden when every bin it meets is shadowed nearer than the patch:
     # the largest shadow distance over its bins (a cyclic range maximum) below ``near``.
-    margin = _range_max(shadow, first % BINS, length) - near
-    score = np.minimum(margin, 1.0) + (0.0 if prefer is None else prefer)
-    score = np.where(margin >= -_EPS, score, -np.inf)
-    best = int(np.argmax(score))
-    return best if np.isfinite(score[best]) else -1
+    return _range_max(shadow, first % BINS, length) - near
 
 
 def _shadow_rows(

@@ -9,8 +9,8 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from filmplan import plan, random_scene
-from filmplan.bound import coverage_bound, reach
-from filmplan.grid import Grid
+from filmplan.bound import assignment_bound, coverage_bound, reach
+from filmplan.grid import Grid, wrap_angle
 from filmplan.metrics import coverage_mask
 from filmplan.scene import Camera, Drones, TimeSettings
 
@@ -92,6 +92,87 @@ def test_the_bound_holds_wherever_some_point_could_film(seed, side, density, sub
             assert bound[0, k], f"sample {k} at t={t}, x={x} is coverable but bounded out"
 
 
+def _best_filmed(grid, camera, drones, xs, t, rng, points=150):
+    """A lower estimate of how many of the actors at ``xs`` (``(n, 2)``) the drones can
+    film at once at time ``t``: per drone, sampled free points in its reach with yaws at
+    each actor and at the edges of the field of view around it; the best choice of one
+    (point, yaw) per drone, exhaustively."""
+    s, r = grid.cell_size, float(reach(t, drones.max_speed, drones.max_accel))
+    per_drone = []
+    for start in drones.starts:
+        ang = rng.uniform(0, 2 * np.pi, points)
+        pts = start + np.sqrt(rng.uniform(0, 1, points))[:, None] * r * np.column_stack(
+            [np.cos(ang), np.sin(ang)]
+        )
+        sets = {0}
+        for p in np.concatenate([start[None], pts]):
+            i, j = math.floor(p[0] / s), math.floor(p[1] / s)
+            if not (0 <= i < grid.width and 0 <= j < grid.height) or grid.blocked[j, i]:
+                continue
+            rel = xs - p
+            dist, bearing = np.hypot(*rel.T), np.arctan2(rel[:, 1], rel[:, 0])
+            can = [
+                camera.min_range <= dist[a] <= camera.max_range
+                and grid.line_of_sight(tuple(p), tuple(xs[a]))
+                for a in range(len(xs))
+            ]
+            for b in bearing:
+                for yaw in (b, b + 0.999 * camera.half_fov, b - 0.999 * camera.half_fov):
+                    off = np.abs(wrap_angle(bearing - yaw)) <= camera.half_fov
+                    sets.add(sum(1 << a for a in range(len(xs)) if can[a] and off[a]))
+        per_drone.append(sets)
+    best = {0}
+    for sets in per_drone:
+        best = {b | m for b in best for m in sets}
+    return max(bin(b).count("1") for b in best)
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), side=st.integers(4, 10), density=st.floats(0.0, 0.35))
+@example(seed=3, side=8, density=0.2)
+def test_the_assignment_bound_holds_for_every_choice_of_camera_poses(seed, side, density):
+    """No sampled (point, yaw) per drone films more actors at once than the assignment
+    bound allows, and the bound is at most the count of coverable actors."""
+    rng = np.random.default_rng(seed)
+    grid = Grid.random(side, int(rng.integers(4, 11)), density, rng, cell_size=1.0)
+    free = grid.free_vertices()
+    if len(free) == 0:
+        return
+    lo_r = float(rng.uniform(0.0, 1.5))
+    camera = Camera(
+        min_range=lo_r,
+        max_range=lo_r + float(rng.uniform(1.0, 5.0)),
+        fov_deg=float(rng.uniform(30.0, 120.0)),
+    )
+    cells = rng.choice(free, int(rng.integers(1, 3)))
+    drones = _drones([np.add(grid.cell(int(v)), rng.uniform(0, 1, 2)) for v in cells])
+    # More actors than drones, in a group (several in one frame), at three times.
+    n, times = int(rng.integers(3, 7)), np.sort(rng.uniform(0.0, 3.0, 3))
+    centre = np.asarray(grid.cell(int(rng.choice(free))), dtype=float)
+    near = [v for v in free if np.hypot(*(np.asarray(grid.cell(int(v))) - centre)) <= 3.0]
+    xs = np.stack(
+        [
+            [np.add(grid.cell(int(v)), rng.uniform(0, 1, 2)) for v in rng.choice(near, n)]
+            for _ in times
+        ]
+    )  # (T, n, 2)
+    actors = np.stack([np.column_stack([times, xs[:, a]]) for a in range(n)])
+    bound = assignment_bound(grid, camera, drones, actors, yaw_bins=int(rng.integers(1, 25)))
+    count = coverage_bound(grid, camera, drones, actors).sum(axis=0)
+    assert (bound <= count).all()
+    for k, t in enumerate(times):
+        assert _best_filmed(grid, camera, drones, xs[k], t, rng) <= bound[k], k
+
+
+def test_one_drone_between_two_actors_films_one_at_a_time_but_two_side_by_side():
+    g = Grid.from_rows(["." * 12] * 5)
+    d = _drones([[6.0, 2.5]])
+    apart = np.array([[[0.0, 2.0, 2.5]], [[0.0, 10.0, 2.5]]])
+    together = np.array([[[0.0, 10.0, 2.0]], [[0.0, 10.0, 3.0]]])
+    assert assignment_bound(g, Camera(), d, apart).tolist() == [1]
+    assert assignment_bound(g, Camera(), d, together).tolist() == [2]
+
+
 def test_an_actor_walled_in_is_not_coverable():
     grid = Grid.from_rows(
         [".......", ".@@@@@.", ".@...@.", ".@...@.", ".@...@.", ".@@@@@.", "......."]
@@ -143,5 +224,8 @@ def test_every_covered_pair_of_a_plan_is_coverable(seed):
     covered = coverage_mask(scene.grid, scene.camera, p.drones, p.actors)
     bound = coverage_bound(scene.grid, scene.camera, scene.drones, p.actors)
     assert not (covered & ~bound).any()
+    assert (
+        covered.sum(axis=0) <= assignment_bound(scene.grid, scene.camera, scene.drones, p.actors)
+    ).all()
     assert p.metrics["coverage_bound"] == pytest.approx(float(bound.mean()))
     assert p.metrics["coverage"] <= p.metrics["coverage_bound"]
