@@ -24,6 +24,10 @@ a sufficient condition for "hidden", none a necessary one, so the bound errs upw
 
 The module shares no code with the planner: it reads the map's blocked cells, the drones'
 starts and bounds and the camera's range, and nothing the planner computes.
+
+:func:`assignment_bound` is tighter and slower, for analysis: per sample, each drone is
+at one point with one yaw, so it films only the actors one patch and one yaw bin may
+film (docs/coverage-bound.md).
 """
 
 from __future__ import annotations
@@ -217,9 +221,8 @@ def assignment_bound(
         edge = np.array(
             [[(from_each[d, s[0]] <= r + _EPS).any() for s in seen] for d in range(len(starts))]
         )
-        if (maximum_bipartite_matching(csr_matrix(edge.T), perm_type="column") >= 0).sum() == len(
-            act
-        ):
+        matched = maximum_bipartite_matching(csr_matrix(edge.T), perm_type="column") >= 0
+        if matched.sum() == len(act):
             continue
         # Per patch and yaw bin, the actors that configuration may film, as bits.
         patches = np.unique(np.concatenate([s[0] for s in seen]))
