@@ -5,11 +5,14 @@ Scenes: ``random_scene(m, n, density, size=32, seed=s, group=family)`` for the f
 ``crossing``, ``splitting``, ``merging``, densities 0, 10 and 20 %, (m, n) = (6, 6) and
 (8, 6), seeds ``0..S-1`` (20 s shots); every scene is planned with the defaults of the
 day (or ``--planner KEY=VALUE`` over them) and the scene format's ``time.horizon``
-(or ``--horizon``).
+(or ``--horizon``). With ``--bound assignment`` the bound is
+:func:`filmplan.bound.assignment_bound` (per sample, each drone at one point with one
+yaw) instead of the plan's ``coverage_bound``.
 
 Usage::
 
     python benchmarks/coverage_families.py --seeds 12 --out results/quality/coverage_families.md
+    python benchmarks/coverage_families.py --seeds 12 --bound assignment
 """
 
 from __future__ import annotations
@@ -24,6 +27,8 @@ from pathlib import Path
 import numpy as np
 
 from filmplan import plan, random_scene
+from filmplan.bound import assignment_bound
+from filmplan.metrics import coverage_mask
 from filmplan.scene import PlannerSettings, TimeSettings
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -38,6 +43,7 @@ def run(
     job: tuple[str, float, tuple[int, int], int],
     planner: PlannerSettings,
     horizon: float = HORIZON,
+    bound: str = "coverage",
 ) -> dict:
     family, density, (m, n), seed = job
     scene = random_scene(
@@ -52,11 +58,17 @@ def run(
     )
     # The same scene at another horizon (as in coverage_losses.losses).
     scene = replace(scene, time=replace(scene.time, horizon=horizon))
-    metrics = plan(scene).metrics
+    p = plan(scene)
+    metrics = p.metrics
+    share, ratio = metrics["coverage_bound"], metrics["coverage_ratio"]
+    if bound == "assignment":
+        covered = coverage_mask(scene.grid, scene.camera, p.drones, p.actors)
+        able = int(assignment_bound(scene.grid, scene.camera, scene.drones, p.actors).sum())
+        share, ratio = able / covered.size, (covered.sum() / able if able else None)
     return {
         "coverage": metrics["coverage"],
-        "bound": metrics["coverage_bound"],
-        "ratio": metrics["coverage_ratio"],
+        "bound": share,
+        "ratio": ratio,
         "collisions": metrics["collisions"],
     }
 
@@ -78,12 +90,14 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--planner", nargs="*", default=[], metavar="KEY=VALUE")
     ap.add_argument("--horizon", type=float, default=HORIZON, help="time.horizon [s]")
+    ap.add_argument("--bound", choices=("coverage", "assignment"), default="coverage")
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
     planner = _planner(args.planner)
     jobs = list(itertools.product(FAMILIES, DENSITIES, SIZES, range(args.seeds)))
     with cf.ProcessPoolExecutor(args.workers) as pool:
-        results = list(pool.map(run, jobs, [planner] * len(jobs), [args.horizon] * len(jobs)))
+        n = len(jobs)
+        results = list(pool.map(run, jobs, [planner] * n, [args.horizon] * n, [args.bound] * n))
     head = (
         "| scenes | runs | coverage (median) | bound (median) | coverage / bound: median "
         "| 10th percentile | worst | collisions |"
@@ -105,8 +119,12 @@ def main() -> None:
             cmd += f" --horizon {args.horizon:g}"
         if args.planner:
             cmd += " --planner " + " ".join(args.planner)
+        if args.bound != "coverage":
+            cmd += f" --bound {args.bound}"
         Path(args.out).write_text(
-            "# Coverage against its bound on scenes of groups\n\n"
+            "# Coverage against "
+            + ("its bound" if args.bound == "coverage" else f"the {args.bound} bound")
+            + " on scenes of groups\n\n"
             f"Made by `{cmd} --out {args.out}`.\n\n"
             + (__doc__ or "").split("\n\n")[1].replace("\n", " ")
             + "\n\n"
