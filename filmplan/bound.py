@@ -207,8 +207,7 @@ def assignment_bound(
         return out
     starts, accel = _starts(grid, drones, linear)
     world = _World(grid, subdivision, starts, camera)
-    flat_lo, flat_hi = world.lo.reshape(-1, 2), world.hi.reshape(-1, 2)
-    from_each = np.stack([_box_distances(flat_lo, flat_hi, s)[0] for s in starts])  # (m, P)
+    from_each = world.from_each  # (m, P)
     radius = reach(actors[:, :, 0].max(axis=0), drones.max_speed, accel)
     width = 2 * np.pi / yaw_bins
     bin_mid = width * (np.arange(yaw_bins) + 0.5)
@@ -248,7 +247,7 @@ def _most_filmed(options: list[np.ndarray], n: int) -> int:
     ``options[d]`` or none."""
     from scipy.optimize import Bounds, LinearConstraint, milp
 
-    z = np.concatenate(options) if options else np.zeros(0, dtype=np.int64)
+    z = np.concatenate(options)
     owner = np.repeat(np.arange(len(options)), [len(o) for o in options])
     if not len(z):
         return 0
@@ -301,10 +300,10 @@ class _World:
         self.index = np.arange(self.lo.shape[0] * W * subdivision**2).reshape(H, W, -1)
         self.hi = self.lo + side
         flat_lo, flat_hi = self.lo.reshape(-1, 2), self.hi.reshape(-1, 2)
-        # Per patch, the least distance from any drone's start to it.
-        self.from_start = np.min(
-            [_box_distances(flat_lo, flat_hi, s)[0] for s in starts], axis=0
-        ).reshape(H, W, -1)
+        # Per drone and patch, the least distance from its start to the patch; per patch,
+        # the least over the drones.
+        self.from_each = np.stack([_box_distances(flat_lo, flat_hi, s)[0] for s in starts])
+        self.from_start = self.from_each.min(axis=0).reshape(H, W, -1)
 
     def window(self, x: np.ndarray) -> tuple[slice, slice]:
         """The rows and columns of the cells within ``max_range`` (and a cell) of ``x``."""
