@@ -1126,39 +1126,42 @@ def parse_planner(c: Checker, value: Any) -> PlannerSettings:
         "frame": ("group", "clear", "centred"),
         "reaim": ("flown", "planned"),
     }
+    default = PlannerSettings()
     for key, allowed in choices.items():
-        got = m.get(key, allowed[0])
+        got = m.get(key, getattr(default, key))
         if got not in allowed:
             names = " or ".join(repr(a) for a in allowed)
             raise c.fail(f"planner.{key}", f"must be {names}, got {_show(got)}")
-    method = m.get("assignment", "ilp")
+    method = m.get("assignment", default.assignment)
     return PlannerSettings(
         assignment=method,
         min_yaw_separation_deg=c.number(
-            m.get("min_yaw_separation_deg", 45.0),
+            m.get("min_yaw_separation_deg", default.min_yaw_separation_deg),
             "planner.min_yaw_separation_deg",
             minimum=0.0,
             maximum=180.0,
         ),
         switch_penalty=c.number(
-            m.get("switch_penalty", 3.0), "planner.switch_penalty", minimum=0.0
+            m.get("switch_penalty", default.switch_penalty), "planner.switch_penalty", minimum=0.0
         ),
         quality_weight=c.number(
-            m.get("quality_weight", 10.0), "planner.quality_weight", minimum=0.0
+            m.get("quality_weight", default.quality_weight), "planner.quality_weight", minimum=0.0
         ),
         cbs_node_limit=c.integer(
-            m.get("cbs_node_limit", 2000), "planner.cbs_node_limit", minimum=1
+            m.get("cbs_node_limit", default.cbs_node_limit), "planner.cbs_node_limit", minimum=1
         ),
         cbs_time_limit=c.number(
-            m.get("cbs_time_limit", 20.0), "planner.cbs_time_limit", positive=True
+            m.get("cbs_time_limit", default.cbs_time_limit), "planner.cbs_time_limit", positive=True
         ),
-        trajectory=m.get("trajectory", "smooth"),
-        refine=m.get("refine", "off"),
-        max_yaw_rate=c.number(m.get("max_yaw_rate", 3.0), "planner.max_yaw_rate", positive=True),
-        yaw=m.get("yaw", "needed"),
-        view_cost=m.get("view_cost", "window"),
-        frame=m.get("frame", "group"),
-        reaim=m.get("reaim", "flown"),
+        trajectory=m.get("trajectory", default.trajectory),
+        refine=m.get("refine", default.refine),
+        max_yaw_rate=c.number(
+            m.get("max_yaw_rate", default.max_yaw_rate), "planner.max_yaw_rate", positive=True
+        ),
+        yaw=m.get("yaw", default.yaw),
+        view_cost=m.get("view_cost", default.view_cost),
+        frame=m.get("frame", default.frame),
+        reaim=m.get("reaim", default.reaim),
     )
 
 
