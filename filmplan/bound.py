@@ -13,10 +13,12 @@ be at a point ``p`` of a free cell with
 Every pair the coverage rule (:func:`filmplan.metrics.coverage_mask`) counts is
 coverable, so coverage <= the bound. The bound never says "not coverable" by
 approximation: the plane is cut into square *patches* (``subdivision`` a side per map
-cell) and a patch counts when each condition holds at *some* of its points (its nearest
-or farthest point, each condition on its own); a patch is hidden only when every
-direction from ``x`` into it passes, before reaching it, through the interior of a
-blocked cell, which the sight-line rule of :meth:`filmplan.grid.Grid.line_of_sight`
+cell). Of a patch in reach, only the box around its points in reach is tested (the
+bounding box of its intersection with the starts' discs: the whole patch once reach is
+long), and it counts when each condition holds at *some* point of that box (its nearest
+or farthest point, each condition on its own); it is hidden only when every direction
+from ``x`` into the box passes, before reaching it, through the interior of a blocked
+cell, which the sight-line rule of :meth:`filmplan.grid.Grid.line_of_sight`
 calls blocked. Directions are tested in bins of ``2 pi / BINS``: a bin is in a blocked
 cell's shadow only if it lies strictly inside the angle the cell subtends, and only
 beyond the greatest distance at which a ray of the bin enters the cell. Each of these is
@@ -39,7 +41,7 @@ import numpy as np
 from filmplan.grid import Grid
 from filmplan.scene import FOV_TOLERANCE, Camera, Drones
 
-__all__ = ["BINS", "YAW_BINS", "assignment_bound", "coverage_bound", "reach"]
+__all__ = ["BINS", "YAW_BINS", "assignment_bound", "coverage_bound", "coverable_by", "reach"]
 
 #: Direction bins of the shadow test (a quarter of a degree each).
 BINS = 1440
@@ -135,6 +137,52 @@ def coverage_bound(
             patch = world.search(x, r)
             out[a, k] = patch >= 0
             witness = world.centre(patch) if patch >= 0 else None
+    return out
+
+
+def coverable_by(
+    grid: Grid,
+    camera: Camera,
+    drones: Drones,
+    actors: np.ndarray,
+    *,
+    pairs: np.ndarray | None = None,
+    subdivision: int = 2,
+    linear: bool = False,
+) -> np.ndarray:
+    """``(m, n, T)`` bool: per drone, the (actor, sample) pairs it alone could film by
+    the tests of :func:`coverage_bound` (a patch within *its* reach, in range, not
+    hidden), so a drone that films a pair is marked for it. For analysis: which drones
+    could have filmed a pair no camera films.
+
+    Parameters
+    ----------
+    grid, camera, drones, actors, subdivision, linear
+        As for :func:`coverage_bound`.
+    pairs : numpy.ndarray, optional
+        ``(n, T)`` bool: only these pairs are tested (the others stay False).
+
+    Examples
+    --------
+    >>> from filmplan.scene import Drones
+    >>> g = Grid.from_rows(["." * 20])
+    >>> d = Drones(ids=("near", "far"), starts=np.array([[4.5, 0.5], [19.5, 0.5]]))
+    >>> coverable_by(g, Camera(), d, np.array([[[0.0, 0.5, 0.5]]]))[:, 0, 0].tolist()
+    [True, False]
+    """
+    actors = np.asarray(actors, dtype=float)
+    n, T = actors.shape[:2]
+    out = np.zeros((len(drones.starts), n, T), dtype=bool)
+    if not out.size:
+        return out
+    starts, accel = _starts(grid, drones, linear)
+    world = _World(grid, subdivision, starts, camera)
+    radius = reach(actors[..., 0], drones.max_speed, accel)
+    todo = np.ones((n, T), dtype=bool) if pairs is None else np.asarray(pairs, dtype=bool)
+    for a, k in zip(*np.nonzero(todo), strict=True):
+        r = float(radius[a, k])
+        index = world.visible(actors[a, k, 1:3], r)[0]
+        out[:, a, k] = (world.from_each[:, index] <= r + _EPS).any(axis=1)
     return out
 
 
@@ -301,9 +349,12 @@ class _World:
         self.hi = self.lo + side
         flat_lo, flat_hi = self.lo.reshape(-1, 2), self.hi.reshape(-1, 2)
         # Per drone and patch, the least distance from its start to the patch; per patch,
-        # the least over the drones.
-        self.from_each = np.stack([_box_distances(flat_lo, flat_hi, s)[0] for s in starts])
+        # the least over the drones, and the least over them of the greatest distance (in
+        # reach beyond that, some drone may be anywhere in the patch).
+        near, far = zip(*(_box_distances(flat_lo, flat_hi, s) for s in starts), strict=True)
+        self.from_each = np.stack(near)
         self.from_start = self.from_each.min(axis=0).reshape(H, W, -1)
+        self.whole = np.min(far, axis=0)
 
     def window(self, x: np.ndarray) -> tuple[slice, slice]:
         """The rows and columns of the cells within ``max_range`` (and a cell) of ``x``."""
@@ -319,20 +370,40 @@ class _World:
         return lo, lo + self.size
 
     def candidates(self, x: np.ndarray, radius: float) -> tuple[np.ndarray, ...]:
-        """The free patches within ``radius`` of a start and in range of ``x`` (each test
-        at the patch's nearest or farthest point): their indices, corners and least
-        distances from ``x``."""
+        """The free patches within ``radius`` of a start and in range of ``x``: their
+        indices, the boxes of the points of each a drone may reach (:meth:`in_reach`)
+        and their least distances from ``x`` (each range test at the box's nearest or
+        farthest point)."""
         cam = self.camera
         rows, cols = self.window(x)
         index = self.index[rows, cols][~self.blocked[rows, cols]].reshape(-1)
-        lo, hi = self.lo.reshape(-1, 2)[index], self.hi.reshape(-1, 2)[index]
+        index = index[self.from_start.reshape(-1)[index] <= radius + _EPS]
+        lo, hi = self.in_reach(index, radius)
         near, far = _box_distances(lo, hi, x)
-        keep = (
-            (self.from_start.reshape(-1)[index] <= radius + _EPS)
-            & (near <= cam.max_range + _EPS)
-            & (far >= cam.min_range - _EPS)
-        )
+        keep = (near <= cam.max_range + _EPS) & (far >= cam.min_range - _EPS)
         return index[keep], lo[keep], hi[keep], near[keep]
+
+    def in_reach(self, index: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+        """Per patch, a box holding every point of it within ``radius`` of some start:
+        the smallest box around the patch's intersections with the starts' discs (each
+        the exact bounding box of a convex set), so that early in the shot, while reach
+        is shorter than a patch, a patch is tested only where a drone can be."""
+        lo, hi = self.lo.reshape(-1, 2)[index], self.hi.reshape(-1, 2)[index]
+        r = radius + _EPS
+        part = self.whole[index] > r  # the others lie wholly in some drone's reach
+        if not part.any():
+            return lo, hi
+        p_lo, p_hi, s = lo[part][None], hi[part][None], self.starts[:, None]  # (m, P, 2)
+        gap = np.maximum(np.maximum(p_lo - s, s - p_hi), 0.0)  # per axis
+        # Within the disc, a point's offset along one axis is at most this, given the
+        # least offset along the other that the patch allows.
+        half = np.sqrt(np.maximum(r * r - gap[..., ::-1] ** 2, 0.0))
+        meets = (self.from_each[:, index[part]] <= r)[..., None]
+        box_lo = np.where(meets, np.maximum(p_lo, s - half), np.inf).min(axis=0)
+        box_hi = np.where(meets, np.minimum(p_hi, s + half), -np.inf).max(axis=0)
+        lo, hi = lo.copy(), hi.copy()
+        lo[part], hi[part] = box_lo, np.maximum(box_hi, box_lo)
+        return lo, hi
 
     def search(self, x: np.ndarray, radius: float) -> int:
         """The index of a free patch in reach, in range of ``x`` and not hidden, or -1."""

@@ -9,7 +9,7 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from filmplan import plan, random_scene
-from filmplan.bound import assignment_bound, coverage_bound, reach
+from filmplan.bound import assignment_bound, coverable_by, coverage_bound, reach
 from filmplan.grid import Grid, wrap_angle
 from filmplan.metrics import coverage_mask
 from filmplan.scene import Camera, Drones, TimeSettings
@@ -36,19 +36,28 @@ def test_reach_is_the_farthest_straight_flight_from_rest():
 
 def _oracle(grid, camera, drones, x, t, rng, points=400):
     """Whether one of ``points`` random points (and the centres and corners of every
-    cell's quarters) qualifies by the exact rule: a free cell, in reach of a start, in
-    range of ``x``, a clear sight line by the coverage rule's ``line_of_sight``."""
+    cell's quarters, each start and points on and in its reach's circle) qualifies by the
+    exact rule: a free cell, in reach of a start, in range of ``x``, a clear sight line
+    by the coverage rule's ``line_of_sight``."""
     s = grid.cell_size
     fine = (np.arange(4 * grid.width + 1) / 4) * s
     finey = (np.arange(4 * grid.height + 1) / 4) * s
     gx, gy = np.meshgrid(fine, finey)
+    r = float(reach(t, drones.max_speed, drones.max_accel))
+    ang = rng.uniform(0, 2 * np.pi, (len(drones.starts), points // 4))
+    scale = np.sqrt(rng.uniform(0, 1, ang.shape))
+    scale[:, ::2] = 1.0 - 1e-12  # half of them on the circle, where reach ends
+    disc = drones.starts[:, None] + (r * scale)[..., None] * np.stack(
+        [np.cos(ang), np.sin(ang)], axis=-1
+    )
     pts = np.concatenate(
         [
             np.column_stack([gx.ravel(), gy.ravel()]),
             rng.uniform([0, 0], [grid.width * s, grid.height * s], size=(points, 2)),
+            drones.starts,
+            disc.reshape(-1, 2),
         ]
     )
-    r = float(reach(t, drones.max_speed, drones.max_accel))
     ok = (np.min(np.linalg.norm(pts[:, None] - drones.starts[None], axis=-1), axis=1) <= r) & (
         np.abs(np.linalg.norm(pts - x, axis=1) - 0.5 * (camera.min_range + camera.max_range))
         <= 0.5 * (camera.max_range - camera.min_range)
@@ -188,15 +197,25 @@ def test_an_actor_walled_in_is_not_coverable():
     assert coverage_bound(open_grid, camera, drones, actors).tolist() == [[False, True, True]]
 
 
-def test_reach_limits_the_bound_up_to_one_patch():
+def test_reach_limits_the_bound_exactly_along_a_row():
     # A point in range of the actor (3 m) is 16 m from the drone's start at best; the
-    # bound may say yes from 15.5 m of reach on (the nearest patch's near side), not before.
+    # bound says yes from 16 m of reach on, not before (the patch that far was counted
+    # from 15.5 m on before only the points in reach were tested).
     grid = Grid.from_rows(["." * 20] * 3)
     camera = Camera(min_range=1.0, max_range=3.0)
     drones = _drones([[0.5, 1.5]], max_speed=1.0, max_accel=1.0)
-    ts = [0.0, 15.9, 16.5, 30.0]  # reach 0, 15.4, 16, 29.5 m
+    ts = [0.0, 16.4, 16.5, 30.0]  # reach 0, 15.9, 16, 29.5 m
     actors = np.array([[[t, 19.5, 1.5] for t in ts]])
     assert coverage_bound(grid, camera, drones, actors).tolist() == [[False, False, True, True]]
+
+
+def test_early_in_the_shot_only_the_points_in_reach_are_tested():
+    # At t = 0 the drone is at its start, 8.05 m from the actor (max_range 8): not
+    # coverable, though the start's patch comes to 7.95 m. By 0.3 s (reach 0.135 m) it is.
+    grid = Grid.from_rows(["." * 12] * 3)
+    drones = _drones([[0.4, 1.25]], max_speed=2.0, max_accel=3.0)
+    actors = np.array([[[0.0, 8.45, 1.25], [0.3, 8.45, 1.25]]])
+    assert coverage_bound(grid, Camera(), drones, actors).tolist() == [[False, True]]
 
 
 def test_the_bound_is_one_in_the_open_once_reach_covers_the_annulus():
@@ -229,3 +248,11 @@ def test_every_covered_pair_of_a_plan_is_coverable(seed):
     ).all()
     assert p.metrics["coverage_bound"] == pytest.approx(float(bound.mean()))
     assert p.metrics["coverage"] <= p.metrics["coverage_bound"]
+    # Each drone could film, by itself, every pair it films; together the drones are the
+    # coverage bound's patches, so a pair some drone could film is coverable.
+    by = coverable_by(scene.grid, scene.camera, scene.drones, p.actors)
+    for d in range(len(p.drones)):
+        own = coverage_mask(scene.grid, scene.camera, p.drones[d : d + 1], p.actors)
+        assert not (own & ~by[d]).any()
+    assert not (by.any(axis=0) & ~bound).any()
+    assert (by.sum(axis=0) < len(p.drones)).any()  # it tells the drones apart
