@@ -17,6 +17,14 @@ Per (actor, 10 Hz sample) pair, with the drones where the plan has them:
 round`` below ``bound`` is coverage only other positions could add. Each is split into
 the shot's first 6 s (the drones' flight from their starts) and the rest.
 
+A second table follows the first seconds bucket by bucket, with the assignment bound
+(``bound.assignment_bound``: each drone at one point with one yaw) beside the coverage
+bound. A third says, of the pairs of the first 6 s that are coverable but that no drone
+films even all round, which drones could have filmed them (``bound.coverable_by``, each
+drone alone): some such drone films no actor at all then (*idle*; of those, how often
+it is the drone the actor is assigned to), or every such drone films another actor then
+(*busy*).
+
 Usage::
 
     python benchmarks/coverage_headroom.py --seeds 10 --out results/quality/coverage_headroom.md
@@ -31,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from filmplan import plan, random_scene
-from filmplan.bound import coverage_bound
+from filmplan.bound import assignment_bound, coverable_by, coverage_bound
 from filmplan.grid import wrap_angle
 from filmplan.metrics import coverage_mask
 from filmplan.scene import Scene, TimeSettings
@@ -42,6 +50,11 @@ from coverage_losses import CONFIGS, arguments  # noqa: E402
 
 COLUMNS = ("plan", "one yaw, greedy", "all round", "bound")
 EARLY_S = 6.0
+#: The buckets [s] of the second table, and its columns.
+BUCKETS = ((0.0, 1.0), (1.0, 2.0), (2.0, 4.0), (4.0, 6.0), (6.0, 10.0), (10.0, np.inf))
+BUCKET_COLUMNS = ("plan", "all round", "bound", "assignment bound")
+#: The third table's columns: lost pairs of the first 6 s by who could have filmed them.
+WHO = ("idle", "idle, its own drone", "busy")
 
 
 def greedy_one_yaw(scene: Scene, can: np.ndarray, bearing: np.ndarray) -> np.ndarray:
@@ -93,11 +106,35 @@ def headroom(config: tuple[int, int, float, int], seed: int, duration: float) ->
         "all round": np.asarray(can.any(axis=0)),
         "bound": coverage_bound(grid, cam, scene.drones, p.actors),
     }
-    early = p.actors[0, :, 0] < EARLY_S
+    t = p.actors[0, :, 0]
+    early = t < EARLY_S
+    most = assignment_bound(grid, cam, scene.drones, p.actors, coverable=masks["bound"])
+    buckets = [(lo <= t) & (t < hi) for lo, hi in BUCKETS]
+    per_bucket = [
+        {name: int(masks[name][:, b].sum()) for name in BUCKET_COLUMNS[:3]}
+        | {"assignment bound": int(most[b].sum()), "pairs": int(b.sum()) * n}
+        for b in buckets
+    ]
+    lost = masks["bound"] & ~masks["all round"] & early[None]
+    able = coverable_by(grid, cam, scene.drones, p.actors, pairs=lost)  # (m, n, T)
+    films_none = ~can.any(axis=1)  # (m, T)
+    step = np.minimum(np.rint(t / scene.time.dt).astype(int), p.execution.targets.shape[1] - 1)
+    own = p.execution.targets[:, step][:, None, :] == np.arange(n)[None, :, None]  # (m, n, T)
+    idle = able & films_none[:, None, :]
+    who = {
+        "lost": int(lost.sum()),
+        "idle": int(idle.any(axis=0).sum()),
+        "idle, its own drone": int((idle & own).any(axis=0).sum()),
+        "busy": int((lost & able.any(axis=0) & ~idle.any(axis=0)).sum()),
+    }
     return {
         name: (int(mask[:, early].sum()), int(mask[:, ~early].sum()))
         for name, mask in masks.items()
-    } | {"pairs": (int(early.sum()) * n, int((~early).sum()) * n)}
+    } | {
+        "pairs": (int(early.sum()) * n, int((~early).sum()) * n),
+        "buckets": per_bucket,
+        "who": who,
+    }
 
 
 def main() -> None:
@@ -112,6 +149,43 @@ def main() -> None:
                 [args.duration] * len(jobs),
             )
         )
+
+    def table(second: str, columns: tuple[str, ...], cells) -> list[str]:
+        """A table a row per configuration and ``cells(rows)`` entry: its second column
+        and its values."""
+        out = [
+            f"| drones / actors / density | {second} | " + " | ".join(columns) + " |",
+            "|---|---|" + "---|" * len(columns),
+        ]
+        for config in CONFIGS:
+            rows = [r for (c, _), r in zip(jobs, results, strict=True) if c == config]
+            m, n, density, _ = config
+            for key, values in cells(rows):
+                out.append(
+                    f"| {m} / {n} / {round(100 * density)} % | {key} | "
+                    + " | ".join(f"{v:.3f}" for v in values)
+                    + " |"
+                )
+        return out
+
+    def parts(rows):
+        for part, label in ((0, f"first {EARLY_S:g} s"), (1, "after")):
+            pairs = sum(r["pairs"][part] for r in rows)
+            yield label, [sum(r[name][part] for r in rows) / pairs for name in COLUMNS]
+
+    def buckets(rows):
+        for i, (lo, hi) in enumerate(BUCKETS):
+            pairs = sum(r["buckets"][i]["pairs"] for r in rows)
+            span = f"{lo:g}-{hi:g}" if np.isfinite(hi) else f"{lo:g}-"
+            yield (
+                span,
+                [sum(r["buckets"][i][name] for r in rows) / pairs for name in BUCKET_COLUMNS],
+            )
+
+    def who(rows):
+        lost = sum(r["who"]["lost"] for r in rows)
+        yield str(lost), [sum(r["who"][w] for r in rows) / max(lost, 1) for w in WHO]
+
     lines = [
         "# Coverage headroom: the cameras' yaws against the drones' positions",
         "",
@@ -121,20 +195,21 @@ def main() -> None:
         " coverage at the positions the plan flew, pointed three ways (the module's notes),"
         f" in the shot's first {EARLY_S:g} s and after.",
         "",
-        "| drones / actors / density | part | " + " | ".join(COLUMNS) + " |",
-        "|---|---|" + "---|" * len(COLUMNS),
+        *table("part", COLUMNS, parts),
+        "",
+        "The first seconds, bucket by bucket (the assignment bound: each drone at one point"
+        " with one yaw):",
+        "",
+        *table("seconds", BUCKET_COLUMNS, buckets),
+        "",
+        f"Pairs of the first {EARLY_S:g} s that are coverable but that no drone films even"
+        " all round, by the drones that could have filmed them (each alone, "
+        "`bound.coverable_by`): *idle*, one of them films no actor then (*its own drone*:"
+        " that one is the drone assigned to the actor); *busy*, every one of them films"
+        " another actor then. Shares of those pairs:",
+        "",
+        *table("pairs", WHO, who),
     ]
-    for config in CONFIGS:
-        rows = [r for (c, _), r in zip(jobs, results, strict=True) if c == config]
-        for part, label in ((0, f"first {EARLY_S:g} s"), (1, "after")):
-            pairs = sum(r["pairs"][part] for r in rows)
-            shares = [sum(r[name][part] for r in rows) / pairs for name in COLUMNS]
-            m, n, density, _ = config
-            lines.append(
-                f"| {m} / {n} / {round(100 * density)} % | {label} | "
-                + " | ".join(f"{v:.3f}" for v in shares)
-                + " |"
-            )
     text = "\n".join(lines) + "\n"
     print(text)
     if args.out:

@@ -47,6 +47,7 @@ from filmplan.mapf import (
 from filmplan.obstacles import Blocks, actor_blocks
 from filmplan.scene import Actor, PlannerSettings, Scene
 from filmplan.smooth import Aims, Flight, FlightStage, hover
+from filmplan.smooth.aim import start_yaws
 from filmplan.smooth.stage import BOX_MARGIN, BRAKE, border_cells, stopping_point
 from filmplan.spline import PiecewisePolynomial
 from filmplan.viewpoints import ViewpointSet, make_viewpoints, ring_viewpoints, viewpoint_tracks
@@ -699,12 +700,18 @@ class _Loop:
         )
         look = np.array([-1 if a is None else a for a in assignment.actor])
         if k0 == 0:
-            # Before take-off each drone turns to the actor it films first (the
-            # nearest one without a task) and rests there.
+            # Before take-off each camera turns to what it can film from its start
+            # (``yaw: needed``; with ``assigned``, to its own actor, or the nearest
+            # without a task) and rests there.
             n = len(actors)
-            states[:, 0, 3] = camera_yaw(
-                states[:, 0, :2], look, np.broadcast_to(actor_xy[:, None], (n, m, 2))
-            )
+            if scene.planner.yaw == "needed":
+                states[:, 0, 3] = start_yaws(
+                    scene.grid, scene.camera, states[:, 0, :2], actor_xy, look
+                )
+            else:
+                states[:, 0, 3] = camera_yaw(
+                    states[:, 0, :2], look, np.broadcast_to(actor_xy[:, None], (n, m, 2))
+                )
             self.flights = [
                 Flight(spline=hover(0.0, H * tm.dt, states[d, 0]), source="start") for d in range(m)
             ]

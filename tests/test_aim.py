@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from filmplan import plan, random_scene
@@ -16,6 +16,7 @@ from filmplan.smooth.aim import (
     choose_targets,
     clear_frame,
     filmed,
+    start_yaws,
 )
 
 K = 12
@@ -234,3 +235,54 @@ def test_aiming_again_on_the_flown_positions_films_more():
     points on these two, 10 s shots)."""
     got = {how: _mean_coverage(10, 10, 0.15, (1, 2), reaim=how) for how in ("planned", "flown")}
     assert got["flown"] >= got["planned"] + 0.01
+
+
+def _films(grid, camera, starts, yaws, actors):
+    pose = np.column_stack([starts, yaws])
+    return filmed(
+        grid, camera, pose, np.broadcast_to(actors[:, None], (len(actors), *starts.shape))
+    )
+
+
+def test_before_take_off_a_camera_faces_what_it_can_film_not_its_far_actor():
+    # Drone 0 is assigned the actor 12 m east of it, out of range; the actor 4 m west is
+    # drone 1's, 20 m from it. Facing their own actors, only drone 1 films (actor 1, 4 m
+    # west of it); from the start yaws drone 0 films actor 0 as well.
+    grid = Grid.from_rows(["." * 32] * 3)
+    starts = np.array([[10.0, 1.5], [26.0, 1.5]])
+    actors = np.array([[6.0, 1.5], [22.0, 1.5]])
+    assigned = np.array([1, 0])
+    own = np.arctan2(*(actors[assigned] - starts)[:, ::-1].T)
+    yaws = start_yaws(grid, Camera(), starts, actors, assigned)
+    assert _films(grid, Camera(), starts, own, actors).any(axis=1).tolist() == [False, True]
+    assert _films(grid, Camera(), starts, yaws, actors).any(axis=1).tolist() == [True, True]
+    # Nothing in range: the cameras face their own actors.
+    short = Camera(max_range=3.0)
+    assert np.allclose(start_yaws(grid, short, starts, actors, assigned), own)
+
+
+@settings(max_examples=80, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1))
+@example(seed=124)  # the greedy choice alone filmed fewer here
+@example(seed=387)
+def test_start_yaws_film_no_fewer_actors_than_facing_the_own_ones(seed):
+    rng = np.random.default_rng(seed)
+    grid = Grid.random(12, 12, 0.15, rng, cell_size=1.0)
+    free = grid.free_vertices()
+    m, n = int(rng.integers(1, 5)), int(rng.integers(1, 7))
+
+    def pick(k):
+        cells = np.array([grid.cell(int(v)) for v in rng.choice(free, k)])
+        return cells + rng.uniform(0, 1, (k, 2))
+
+    starts, actors = pick(m), pick(n)
+    assigned = rng.integers(-1, n, m)
+    camera = Camera(max_range=float(rng.uniform(3.0, 10.0)))
+    rel = actors[None] - starts[:, None]
+    nearest = np.argmin(np.hypot(rel[..., 0], rel[..., 1]), axis=1)
+    who = np.where(assigned >= 0, assigned, nearest)
+    own = np.arctan2(rel[np.arange(m), who, 1], rel[np.arange(m), who, 0])
+    yaws = start_yaws(grid, camera, starts, actors, assigned)
+    start = _films(grid, camera, starts, yaws, actors).any(axis=1).sum()
+    facing = _films(grid, camera, starts, own, actors).any(axis=1).sum()
+    assert start >= facing

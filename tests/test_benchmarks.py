@@ -166,3 +166,11 @@ def test_coverage_headroom_points_one_camera_at_the_most_actors():
     for part in (0, 1):
         assert r["plan"][part] <= r["all round"][part] <= r["bound"][part] <= r["pairs"][part]
         assert r["one yaw, greedy"][part] <= r["all round"][part]
+    for b in r["buckets"]:
+        assert b["plan"] <= b["all round"] <= b["bound"] <= b["pairs"]
+        assert b["plan"] <= b["assignment bound"] <= b["bound"]
+    # Some drone could have filmed each lost pair: idle or busy, never neither.
+    who = ch.headroom((2, 3, 0.15, 14), 1, 4.0)["who"]
+    assert who["lost"] > 0
+    assert who["idle"] + who["busy"] == who["lost"]
+    assert who["idle, its own drone"] <= who["idle"]

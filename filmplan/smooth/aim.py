@@ -25,6 +25,10 @@ frame, off its centre. With ``planner.frame: group`` the turn, by at most
 ``GROUP_SHIFT``, first holds in the frame as many as it can of the other actors the
 camera could film there and no drone planned so far films (the paper's fewer-drones
 case: one camera on a group), and only then keeps the drones out.
+
+:func:`start_yaws` is where the cameras look before take-off, where the yaw is free
+(the drones rest at their starts): the frames that together film the most of what the
+starts allow, rather than each camera's own actor, which is often out of range then.
 """
 
 from __future__ import annotations
@@ -44,6 +48,7 @@ __all__ = [
     "clear_frame",
     "filmed",
     "filmable",
+    "start_yaws",
 ]
 
 #: Largest turn [rad] of a camera away from the bearing to its actor to keep other
@@ -91,6 +96,71 @@ def filmed(grid: Grid, camera: Camera, pose: np.ndarray, actors: np.ndarray) -> 
     rel = actors - pose[None, ..., :2]
     off = np.abs(wrap_angle(np.arctan2(rel[..., 1], rel[..., 0]) - pose[None, ..., 2]))
     return filmable(grid, camera, pose[..., :2], actors) & (off <= camera.half_fov + FOV_TOLERANCE)
+
+
+def start_yaws(
+    grid: Grid, camera: Camera, starts: np.ndarray, actors: np.ndarray, assigned: np.ndarray
+) -> np.ndarray:
+    """``(m,)`` [rad]: the yaw each camera holds before take-off, so that the shot's first
+    samples film what the starts allow.
+
+    Greedily, the (drone, frame) that films the most actors no frame chosen before films
+    is fixed first, on the drones' ``starts`` (``(m, 2)``) with the actors at ``actors``
+    (``(n, 2)``); its own actor (``assigned``, -1: none) breaks ties. The frames tried
+    turn by at most :data:`GROUP_SHIFT` off an actor the drone can film (range, sight
+    line), so each stays 10 deg inside the edge. A drone that adds nothing faces its
+    own actor (or the nearest), as before take-off without this; so do all of them in
+    the rare case where that films more actors than the greedy choice.
+
+    Two actors on one side film more than the drone's own alone on the other:
+
+    >>> g = Grid.from_rows(["." * 12] * 3)
+    >>> starts = np.array([[6.0, 1.5]])
+    >>> actors = np.array([[3.0, 1.5], [9.0, 1.5], [9.5, 2.5]])
+    >>> round(math.degrees(float(start_yaws(g, Camera(), starts, actors, np.array([0]))[0])))
+    0
+    """
+    m, n = len(starts), len(actors)
+    rel = actors[None] - starts[:, None]  # (m, n, 2)
+    bearing = np.arctan2(rel[..., 1], rel[..., 0])
+    nearest = np.argmin(np.hypot(rel[..., 0], rel[..., 1]), axis=1) if n else np.zeros(m, int)
+    who = np.where(assigned >= 0, assigned, nearest)
+    facing = bearing[np.arange(m), who] if n else np.zeros(m)
+    out = facing.copy()
+    can = np.stack([filmable(grid, camera, starts[d], actors) for d in range(m)]) if n else None
+    if can is None or not can.any():
+        return facing
+    half = camera.half_fov + FOV_TOLERANCE
+    turns = np.linspace(-GROUP_SHIFT, GROUP_SHIFT, GROUP_TRIES)
+    # Per drone, its frames' yaws and the actors each films.
+    frames: list[tuple[np.ndarray, np.ndarray]] = []
+    for d in range(m):
+        yaws = (bearing[d, can[d]][:, None] + turns[None]).ravel()
+        holds = can[d][None] & (np.abs(wrap_angle(bearing[d][None] - yaws[:, None])) <= half)
+        frames.append((yaws, holds))
+    filmed_now = np.zeros(n, dtype=bool)
+    free = np.ones(m, dtype=bool)
+    while free.any():
+        best: tuple[int, int, int, int] = (0, 0, -1, -1)  # (new actors, own, drone, frame)
+        for d in np.flatnonzero(free).tolist():
+            yaws, holds = frames[d]
+            if not len(yaws):
+                continue
+            new = (holds & ~filmed_now[None]).sum(axis=1)
+            own = holds[:, who[d]].astype(int)
+            turn = np.tile(np.abs(turns), len(yaws) // len(turns))
+            f = int(np.lexsort((turn, -own, -new))[0])
+            if (int(new[f]), int(own[f])) > best[:2]:
+                best = (int(new[f]), int(own[f]), d, f)
+        if best[0] == 0:
+            break
+        d, f = best[2], best[3]
+        out[d] = frames[d][0][f]
+        filmed_now |= frames[d][1][f]
+        free[d] = False
+    # Greedy may (rarely) film fewer than every camera facing its own actor.
+    faced = (can & (np.abs(wrap_angle(bearing - facing[:, None])) <= half)).any(axis=0)
+    return facing if faced.sum() > filmed_now.sum() else out
 
 
 def choose_targets(
