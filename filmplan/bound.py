@@ -181,8 +181,7 @@ def coverable_by(
     todo = np.ones((n, T), dtype=bool) if pairs is None else np.asarray(pairs, dtype=bool)
     for a, k in zip(*np.nonzero(todo), strict=True):
         r = float(radius[a, k])
-        index = world.visible(actors[a, k, 1:3], r)[0]
-        out[:, a, k] = (world.from_each[:, index] <= r + _EPS).any(axis=1)
+        out[:, a, k] = world.able(world.visible(actors[a, k, 1:3], r)[0], r)
     return out
 
 
@@ -265,9 +264,7 @@ def assignment_bound(
         r = float(radius[k])
         seen = [world.visible(actors[a, k, 1:3], r) for a in act]
         # Per drone and actor: some patch in the drone's own reach may film the actor.
-        edge = np.array(
-            [[(from_each[d, s[0]] <= r + _EPS).any() for s in seen] for d in range(len(starts))]
-        )
+        edge = np.array([world.able(s[0], r) for s in seen]).T
         matched = maximum_bipartite_matching(csr_matrix(edge.T), perm_type="column") >= 0
         if matched.sum() == len(act):
             continue
@@ -438,6 +435,11 @@ class _World:
             seen[away] = margin >= -_EPS
             index, mid, half = index[seen], mid[seen], half[seen]
         return index, mid, half
+
+    def able(self, index: np.ndarray, radius: float) -> np.ndarray:
+        """``(m,)`` bool: which drones have one of the patches ``index`` within ``radius``
+        of their own start."""
+        return np.asarray((self.from_each[:, index] <= radius + _EPS).any(axis=1))
 
     def centre(self, patch: int) -> np.ndarray:
         return 0.5 * (self.lo.reshape(-1, 2)[patch] + self.hi.reshape(-1, 2)[patch])

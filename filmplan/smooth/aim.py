@@ -127,28 +127,29 @@ def start_yaws(
     who = np.where(assigned >= 0, assigned, nearest)
     facing = bearing[np.arange(m), who] if n else np.zeros(m)
     out = facing.copy()
-    can = np.stack([filmable(grid, camera, starts[d], actors) for d in range(m)]) if n else None
-    if can is None or not can.any():
+    if not n:
+        return facing
+    can = filmable(grid, camera, starts, np.broadcast_to(actors[:, None], (n, m, 2))).T
+    if not can.any():
         return facing
     half = camera.half_fov + FOV_TOLERANCE
     turns = np.linspace(-GROUP_SHIFT, GROUP_SHIFT, GROUP_TRIES)
-    # Per drone, its frames' yaws and the actors each films.
-    frames: list[tuple[np.ndarray, np.ndarray]] = []
+    # Per drone, its frames' yaws, the actors each films and its turn off its actor.
+    frames: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
     for d in range(m):
         yaws = (bearing[d, can[d]][:, None] + turns[None]).ravel()
         holds = can[d][None] & (np.abs(wrap_angle(bearing[d][None] - yaws[:, None])) <= half)
-        frames.append((yaws, holds))
+        frames.append((yaws, holds, np.tile(np.abs(turns), int(can[d].sum()))))
     filmed_now = np.zeros(n, dtype=bool)
     free = np.ones(m, dtype=bool)
     while free.any():
         best: tuple[int, int, int, int] = (0, 0, -1, -1)  # (new actors, own, drone, frame)
         for d in np.flatnonzero(free).tolist():
-            yaws, holds = frames[d]
+            yaws, holds, turn = frames[d]
             if not len(yaws):
                 continue
             new = (holds & ~filmed_now[None]).sum(axis=1)
             own = holds[:, who[d]].astype(int)
-            turn = np.tile(np.abs(turns), len(yaws) // len(turns))
             f = int(np.lexsort((turn, -own, -new))[0])
             if (int(new[f]), int(own[f])) > best[:2]:
                 best = (int(new[f]), int(own[f]), d, f)
