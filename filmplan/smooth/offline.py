@@ -25,6 +25,7 @@ from filmplan.smooth.corridors import check_route
 from filmplan.smooth.stage import (
     QP_ACCEL,
     QP_SPEED,
+    QP_YAW_RATE,
     SAMPLES,
     TRACK_WEIGHT,
     FlightStage,
@@ -123,7 +124,7 @@ def smooth_route(
     ``track_weight`` plus the jerk integral: it passes *near* them, lagging where the
     schedule is faster than the bounds allow), stays inside the stage's corridor boxes
     and the altitude band, bounds speed and acceleration at its samples (at the
-    stage's shares ``QP_SPEED``, ``QP_ACCEL`` of the bounds) and ends at rest.
+    stage's shares ``QP_SPEED``, ``QP_ACCEL``, ``QP_YAW_RATE`` of the bounds) and ends at rest.
 
     Parameters
     ----------
@@ -233,7 +234,7 @@ def smooth_route(
         hi,
         state,
         bounds=FlightBounds((lo_z, hi_z), max_speed, max_accel, stage.max_yaw_rate).scaled(
-            QP_SPEED, QP_ACCEL
+            QP_SPEED, QP_ACCEL, QP_YAW_RATE
         ),
         track_weight=float(track_weight),
         workspace=ws,

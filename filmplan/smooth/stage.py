@@ -146,6 +146,10 @@ CORNER_DEVIATION = 0.25
 #: acceleration overshot the sampled bound by up to 8.5 % on Table 1 scenes (3 samples a
 #: step), its speed by far less; the dense check then rejects the rest.
 QP_SPEED, QP_ACCEL = 0.995, 0.9
+#: The same for the yaw rate, which nothing checks densely after the QP: with the whole
+#: bound at the samples, the flown yaw rate overshot it by up to 3.7 % between them (18
+#: shots, 2 / 4 and 10 / 10 drones / actors); with this share it stays within it.
+QP_YAW_RATE = 0.95
 #: Share of max_accel assumed for braking when predicting where a drone can stop.
 BRAKE = 0.9
 #: Extra shrink of the corridor beyond the drone radius [m] (between-sample bulge).
@@ -1353,7 +1357,7 @@ class FlightStage:
             lo,
             hi,
             state,
-            bounds=self.bounds.scaled(QP_SPEED, QP_ACCEL),
+            bounds=self.bounds.scaled(QP_SPEED, QP_ACCEL, QP_YAW_RATE),
             halfplanes=hp,
             track_weight=track_weight,
             workspace=ws,

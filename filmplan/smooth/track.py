@@ -180,10 +180,14 @@ class FlightBounds:
     max_accel: float
     max_yaw_rate: float
 
-    def scaled(self, speed: float, accel: float) -> FlightBounds:
-        """The same with the speed and acceleration bounds times ``speed``, ``accel``."""
+    def scaled(self, speed: float, accel: float, yaw_rate: float = 1.0) -> FlightBounds:
+        """The same with the speed, acceleration and yaw-rate bounds times ``speed``,
+        ``accel`` and ``yaw_rate``."""
         return FlightBounds(
-            self.altitude, self.max_speed * speed, self.max_accel * accel, self.max_yaw_rate
+            self.altitude,
+            self.max_speed * speed,
+            self.max_accel * accel,
+            self.max_yaw_rate * yaw_rate,
         )
 
 
