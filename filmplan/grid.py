@@ -539,17 +539,22 @@ class Grid:
         """
         p = np.asarray(p, dtype=float).reshape(-1, 2)
         q = np.asarray(q, dtype=float).reshape(-1, 2)
-        if margin <= 0.0 or len(p) == 0:
-            return self._clear(p, q)
+        clear = self._clear(p, q)
+        if margin <= 0.0 or not clear.any():
+            return clear
+        # The shifted segments only where the segment itself is clear.
+        rows = np.flatnonzero(clear)
+        p, q = p[rows], q[rows]
         d = q - p
         n = np.array([math.hypot(x, y) for x, y in d.tolist()])
         moved = n > 0.0
         n = np.where(moved, n, 1.0)
         off = np.where(moved[:, None], np.column_stack([-d[:, 1] / n, d[:, 0] / n]) * margin, 0.0)
-        clear = self._clear(
-            np.concatenate([p, p + off, p - off]), np.concatenate([q, q + off, q - off])
+        shifted = self._clear(
+            np.concatenate([p + off, p - off]), np.concatenate([q + off, q - off])
         )
-        return np.asarray(clear.reshape(3, len(p)).all(axis=0))
+        clear[rows] = shifted.reshape(2, len(rows)).all(axis=0)
+        return clear
 
     def _clear(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:
         """Whether each segment ``p[b]``-``q[b]`` crosses no blocked cell and stays in
