@@ -17,7 +17,9 @@ The variants are ``planner:`` settings over the defaults (docs/formats/scene.md)
 - ``frame off`` (``frame: centred``): the actor in the middle of the shot, other drones
   and other actors or not;
 - ``reaim off`` (``reaim: planned``): each camera's yaw as chosen while its flight was
-  planned, not chosen again on the flown positions against every other camera.
+  planned, not chosen again on the flown positions against every other camera;
+- ``approach off`` (``approach: direct``): the drone's goal track is its viewpoint's,
+  reached by the shortest route, not the walk that films its actor on its way.
 
 Usage::
 
@@ -45,6 +47,7 @@ VARIANTS: tuple[tuple[str, dict], ...] = (
     ("group frame off", {"frame": "clear"}),
     ("frame off", {"frame": "centred"}),
     ("reaim off", {"reaim": "planned"}),
+    ("approach off", {"approach": "direct"}),
 )
 
 

@@ -297,6 +297,11 @@ class PlannerSettings:
         other camera films, and kept where together they film more;
         :meth:`filmplan.smooth.stage.FlightStage._reaim`) or ``"planned"`` (the yaw as
         chosen while each flight was planned, against the drones planned before it).
+    approach : str
+        How an assigned drone reaches its viewpoint: ``"film"`` (its goal track starts at
+        the drone and is the walk to the viewpoint's track that films its actor at the
+        most steps; :func:`filmplan.approach.approach_tracks`) or ``"direct"`` (the goal
+        track is the viewpoint's track, reached by the shortest route).
     """
 
     assignment: str = "ilp"
@@ -312,6 +317,7 @@ class PlannerSettings:
     view_cost: str = "window"
     frame: str = "group"
     reaim: str = "flown"
+    approach: str = "film"
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -1114,6 +1120,7 @@ def parse_planner(c: Checker, value: Any) -> PlannerSettings:
         "view_cost",
         "frame",
         "reaim",
+        "approach",
         "limits",  # read by _parse_limits
     }
     m = c.mapping(value, "planner", keys)
@@ -1125,6 +1132,7 @@ def parse_planner(c: Checker, value: Any) -> PlannerSettings:
         "view_cost": ("window", "intercept", "distance"),
         "frame": ("group", "clear", "centred"),
         "reaim": ("flown", "planned"),
+        "approach": ("film", "direct"),
     }
     default = PlannerSettings()
     for key, allowed in choices.items():
@@ -1162,6 +1170,7 @@ def parse_planner(c: Checker, value: Any) -> PlannerSettings:
         view_cost=m.get("view_cost", default.view_cost),
         frame=m.get("frame", default.frame),
         reaim=m.get("reaim", default.reaim),
+        approach=m.get("approach", default.approach),
     )
 
 
@@ -1219,6 +1228,7 @@ def scene_to_dict(scene: Scene) -> dict:
             "view_cost": p.view_cost,
             "frame": p.frame,
             "reaim": p.reaim,
+            "approach": p.approach,
         },
     }
     if scene.limits != Limits():

@@ -25,6 +25,7 @@ from functools import partial
 
 import numpy as np
 
+from filmplan.approach import approach_tracks
 from filmplan.assign import (
     Assignment,
     assign_ilp,
@@ -638,10 +639,29 @@ class _Loop:
         tracks: np.ndarray,
         blocked: Blocks,
     ) -> _Routes:
-        """Goal tracks from the assignment along the actors' ``tracks``, then
-        collision-free routes (committed first moves kept, else from the late starts)."""
+        """Goal tracks from the assignment along the actors' ``tracks`` (with ``approach:
+        film``, each assigned drone's from its cell, filming on its way:
+        :func:`~filmplan.approach.approach_tracks`), then collision-free routes
+        (committed first moves kept, else from the late starts)."""
         scene, passable = self.scene, self.passable
         goals, demoted = goal_tracks(scene, assignment, cur, dist, tracks, passable, blocked[0])
+        if scene.planner.approach == "film":
+            # A hovering drone (a one-cell goal) has nothing to film on its way.
+            filming = [
+                a if len(g) > 1 else None for a, g in zip(assignment.actor, goals, strict=True)
+            ]
+            goals, _ = approach_tracks(
+                scene.grid,
+                scene.camera,
+                passable,
+                cur,
+                firsts,
+                goals,
+                filming,
+                tracks,
+                blocked,
+                dist,
+            )
         tables = MoveTables()  # the re-plan's environments share their tables
         environment = partial(
             GridEnvironment,

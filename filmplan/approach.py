@@ -1,0 +1,325 @@
+"""The approach: goal tracks that film on their way to the viewpoint.
+
+The assignment gives a drone a viewpoint, and :func:`filmplan.viewpoints.viewpoint_tracks`
+carries that viewpoint along with its actor over the horizon. Searched as they are,
+routes reach those tracks by the shortest way, and a drone films nothing until it is on
+its track: the ground it crosses is chosen by the search's tie-breaking, and behind an
+obstacle more often than not.
+
+Here each assigned drone's goal track starts at the drone instead. It is the walk, one
+move a step, from the drone's cell to its viewpoint's track by the end of the horizon,
+that films its actor at the most steps, and, among those, leaves the viewpoint's track
+for the fewest steps (:func:`approach_track`). A camera films its actor from a cell when
+the cell's centre is in horizontal range of the actor and has a clear sight line to it
+(the viewpoints' margin, :data:`filmplan.viewpoints.SIGHT_MARGIN`); yaw is taken free.
+The walk keeps out of the cells the actors hold and of the moves they block, and, drone
+by drone (:func:`approach_tracks`), out of the tracks of the drones before it, so the
+route search (Conflict-Based Search on goal tracks, unchanged) mostly finds them
+conflict-free as they are.
+
+The walk is a shortest path in space-time by dynamic programming over the steps: every
+cell a drone can be at, step by step, holds the least cost of a walk to it, and one
+backward pass reads the walk. Only cells a drone can reach by then and still leave in
+time for the track's end are looked at, and their sight lines go in one batch.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Collection, Sequence
+
+import numpy as np
+
+from filmplan.grid import UNREACHABLE, Grid
+from filmplan.obstacles import Blocks
+from filmplan.scene import Camera
+from filmplan.viewpoints import SIGHT_MARGIN
+
+#: Moves in the order their ties are broken: wait, then the grid's E, W, N, S.
+_MOVES = ((0, 0), (1, 0), (-1, 0), (0, 1), (0, -1))
+_NONE = np.iinfo(np.int64).max // 4
+
+
+def moves(grid: Grid) -> np.ndarray:
+    """``(n_vertices, 5)``: for each vertex ``v``, the vertex a move into ``v`` comes from,
+    per move of :data:`_MOVES` (wait first); -1 where that cell is off the map or an
+    obstacle (the move set of every route search on the grid, run backwards: moves are
+    symmetric)."""
+    w, h = grid.width, grid.height
+    jj, ii = np.divmod(np.arange(grid.n_vertices), w)
+    free = ~grid.blocked.ravel()
+    out = np.full((grid.n_vertices, len(_MOVES)), -1, dtype=np.int64)
+    for j, (di, dj) in enumerate(_MOVES):
+        a, b = ii - di, jj - dj
+        inside = (a >= 0) & (a < w) & (b >= 0) & (b < h)
+        u = np.where(inside, b * w + a, 0)
+        out[:, j] = np.where(inside & free & free[u], u, -1)
+    return out
+
+
+def step_moves(
+    into: np.ndarray, passable: np.ndarray, blocks: Blocks, steps: int
+) -> list[np.ndarray]:
+    """Per step ``k = 1 .. steps`` (entry ``k - 1``), ``(n_vertices, 5)`` bool: whether
+    the move of ``into`` arriving at ``v`` at ``k`` is allowed: ``v`` passable and not
+    held by an actor at ``k``, the move not blocked from ``k - 1`` (a blocked edge,
+    either way), and no swap with an actor (leaving a cell an actor enters at ``k`` for
+    one it left). A walk ends at step ``steps`` and stays, so the last entry also keeps
+    out the cells a drone may not stay on from then on (held or a blocked wait at a
+    later step; past their ends, the blocks' last entries hold)."""
+    blocked_v, blocked_e = blocks
+
+    def at(seq: Sequence, k: int) -> frozenset:
+        return seq[min(k, len(seq) - 1)] if seq else frozenset()
+
+    n = into.shape[0]
+    valid = (into >= 0) & passable[:, None] & passable[np.maximum(into, 0)]
+    source = np.maximum(into, 0)
+    out = []
+    for k in range(1, steps + 1):
+        ok = valid.copy()
+        now = np.zeros(n, dtype=bool)
+        now[list(at(blocked_v, k))] = True
+        before = np.zeros(n, dtype=bool)
+        before[list(at(blocked_v, k - 1))] = True
+        ok[now] = False
+        # Swaps: the source is held at k and the target was held at k - 1.
+        ok[:, 1:] &= ~(before[:, None] & now[source[:, 1:]])
+        edges = np.array(sorted(at(blocked_e, k - 1)), dtype=np.int64).reshape(-1, 2)
+        # Blocked both ways, as the route search reads them.
+        for u, v in (edges[:, 0], edges[:, 1]), (edges[:, 1], edges[:, 0]):
+            rows, js = np.nonzero(into[v] == u[:, None])
+            ok[v[rows], js] = False
+        out.append(ok)
+    if out:
+        for k in range(steps + 1, max(len(blocked_v), len(blocked_e) + 1, steps + 1) + 1):
+            stay = sorted(at(blocked_v, k) | {u for u, v in at(blocked_e, k - 1) if u == v})
+            out[-1][stay] = False
+    return out
+
+
+def approach_track(
+    grid: Grid,
+    camera: Camera,
+    into: np.ndarray,
+    allowed: Sequence[np.ndarray],
+    start: int,
+    first: int | None,
+    goal: Sequence[int],
+    actor_track: np.ndarray,
+    reach: np.ndarray,
+    taken_ends: Collection[int] = (),
+    back: np.ndarray | None = None,
+) -> tuple[int, ...] | None:
+    """The walk from ``start`` (step 0) to ``goal``'s cell at the last step that films
+    the actor at the most steps, then leaves ``goal`` for the fewest; None if none exists.
+
+    When the drone cannot be on ``goal``'s last cell at the last step (too far, or the
+    cell taken then), the walk ends on the nearest cell to it (grid distance) it can be
+    at instead; when no cell it can reach is connected to that one, None.
+
+    Parameters
+    ----------
+    grid : Grid
+    camera : Camera
+        Its horizontal range.
+    into : numpy.ndarray
+        :func:`moves` of ``grid``.
+    allowed : sequence of numpy.ndarray
+        Per step ``1 .. H``, the allowed moves (:func:`step_moves`, with the cells and
+        moves of the drones before taken out).
+    start : int
+        The drone's vertex at step 0.
+    first : int or None
+        The vertex at step 1 (a committed first move), or None.
+    goal : sequence of int
+        The goal track, one vertex a step (a shorter one holds its last vertex).
+    actor_track : numpy.ndarray
+        ``(H + 1, 2)`` positions [m] of the actor at steps ``0 .. H``.
+    reach : numpy.ndarray
+        A lower bound on each vertex's distance [steps] from ``start`` (a committed
+        first move counted), to skip the cells the drone cannot be at.
+    taken_ends : collection of int
+        Cells the walk may not end on (the other drones' final goals: the route search
+        needs them distinct).
+    back : numpy.ndarray, optional
+        The grid's distance map of ``goal``'s last cell (computed when not given).
+
+    Returns
+    -------
+    tuple of int or None
+        ``H + 1`` vertices, consecutive ones equal or 4-adjacent, from ``start`` to
+        ``goal``'s cell (or the nearest the drone can reach) at step ``H``.
+    """
+    H = len(allowed)
+    if back is None:
+        back = grid.distance_maps([int(goal[min(H, len(goal) - 1)])])[0]
+    # The walk ends as near the goal track's end as the drone can be by then: ``short``
+    # steps from it (0: on it). Where actors or the drones before keep every such cell
+    # taken at the last step, it ends as near as it can.
+    short = int(back[reach <= H].min(initial=UNREACHABLE))
+    if short >= UNREACHABLE:
+        return None
+    for slack in (short, UNREACHABLE):
+        cells = [np.flatnonzero((reach <= k) & (back <= H - k + slack)) for k in range(1, H + 1)]
+        if first is not None:
+            cells[0] = cells[0][cells[0] == first]
+        cells[-1] = np.setdiff1d(cells[-1], np.fromiter(taken_ends, dtype=np.int64))
+        films = _films(grid, camera, cells, actor_track)
+        walk = _walk(into, allowed, start, goal, cells, films, back)
+        if walk is not None:
+            return walk
+    return None
+
+
+def _walk(
+    into: np.ndarray,
+    allowed: Sequence[np.ndarray],
+    start: int,
+    goal: Sequence[int],
+    cells: Sequence[np.ndarray],
+    films: Sequence[np.ndarray],
+    back: np.ndarray,
+) -> tuple[int, ...] | None:
+    """The least-cost walk of :func:`approach_track` through ``cells`` (per step, the
+    vertices it may be at; ``films``, whether each films), ending on the cell nearest
+    the goal's end (``back``) it can be at; None if it can be at none by the last step."""
+    H, n = len(allowed), into.shape[0]
+    # One step that does not film costs more than leaving the goal track at every step.
+    miss = H + 1
+    cost = np.full(n, _NONE, dtype=np.int64)
+    cost[start] = 0
+    parents = []
+    for k in range(1, H + 1):
+        at = cells[k - 1]
+        src = into[at]
+        came = np.where(allowed[k - 1][at], cost[np.maximum(src, 0)], _NONE)
+        j = np.argmin(came, axis=1)  # ties: the first move of _MOVES
+        best = came[np.arange(len(at)), j]
+        g = int(goal[min(k, len(goal) - 1)])
+        step = np.where(films[k - 1], 0, miss) + (at != g)
+        cost = np.full(n, _NONE, dtype=np.int64)
+        cost[at] = np.where(best < _NONE, best + step, _NONE)
+        parent = np.full(n, -1, dtype=np.int64)
+        parent[at] = src[np.arange(len(at)), j]
+        parents.append(parent)
+    ends = cells[-1][cost[cells[-1]] < _NONE]
+    if not len(ends):
+        return None
+    walk = [int(ends[np.lexsort((cost[ends], back[ends]))[0]])]
+    for parent in reversed(parents):
+        walk.append(int(parent[walk[-1]]))
+    return tuple(reversed(walk))
+
+
+def _films(
+    grid: Grid, camera: Camera, cells: Sequence[np.ndarray], actor_track: np.ndarray
+) -> list[np.ndarray]:
+    """Per step ``k = 1 .. H``, whether a camera on each of ``cells[k - 1]``'s centres
+    films the actor at ``actor_track[k]`` (horizontal range, sight line with the
+    viewpoints' margin), with one batch of sight lines."""
+    centers = grid.centers()
+    p, q, where = [], [], []
+    out = []
+    for k, at in enumerate(cells, 1):
+        c = centers[at]
+        r = np.hypot(c[:, 0] - actor_track[k, 0], c[:, 1] - actor_track[k, 1])
+        inside = (r >= camera.min_range) & (r <= camera.max_range)
+        out.append(np.zeros(len(at), dtype=bool))
+        p.append(c[inside])
+        q.append(np.broadcast_to(actor_track[k], (int(inside.sum()), 2)))
+        where.append(np.flatnonzero(inside))
+    if sum(len(x) for x in p):
+        seen = grid.lines_of_sight(np.concatenate(p), np.concatenate(q), SIGHT_MARGIN)
+        i = 0
+        for row, idx in zip(out, where, strict=True):
+            row[idx] = seen[i : i + len(idx)]
+            i += len(idx)
+    return out
+
+
+def approach_tracks(
+    grid: Grid,
+    camera: Camera,
+    passable: np.ndarray,
+    starts: Sequence[int],
+    firsts: Sequence[int | None] | None,
+    goals: Sequence[Sequence[int]],
+    actors: Sequence[int | None],
+    actor_tracks: np.ndarray,
+    blocks: Blocks,
+    reach: np.ndarray,
+) -> tuple[list[tuple[int, ...]], tuple[bool, ...]]:
+    """Each drone with an actor to approach gets :func:`approach_track` as its goal track,
+    drone by drone, each keeping out of the cells of the tracks before it and of the
+    hovering drones' (from the step each drone can be on them) and of swaps with them,
+    and ending on no other drone's final goal; the others keep theirs.
+
+    Parameters
+    ----------
+    grid, camera, passable
+        The map, the camera and the cells a drone may occupy.
+    starts : sequence of int
+        The drones' vertices at step 0.
+    firsts : sequence of int or None, or None
+        Committed first moves (None: none).
+    goals : sequence of sequence of int
+        The goal tracks from the assignment (:func:`filmplan.simulate.goal_tracks`).
+    actors : sequence of int or None
+        Per drone, the actor it films on its way (None: it keeps its goal track).
+    actor_tracks : numpy.ndarray
+        ``(n, H + 1, 2)`` positions [m] of the actors over the horizon.
+    blocks : Blocks
+        The actors' blocked vertices and moves (:func:`filmplan.obstacles.actor_blocks`).
+    reach : numpy.ndarray
+        ``(m, n_vertices)`` lower bounds on each drone's distance [steps] to each vertex.
+
+    Returns
+    -------
+    goals : list of tuple of int
+    approached : tuple of bool
+        Per drone, whether its goal track is now its approach.
+    """
+    H = actor_tracks.shape[1] - 1
+    into = moves(grid)
+    allowed = step_moves(into, np.asarray(passable, dtype=bool), blocks, H)
+    out = [tuple(int(v) for v in g) for g in goals]
+    for d, g in enumerate(out):
+        if actors[d] is None:
+            _take(into, allowed, g, reach[d])
+    approached = [False] * len(out)
+    backs = grid.distance_maps([g[min(H, len(g) - 1)] for g in out])
+    for d, g in enumerate(out):
+        if actors[d] is not None:
+            walk = approach_track(
+                grid,
+                camera,
+                into,
+                allowed,
+                int(starts[d]),
+                None if firsts is None else firsts[d],
+                g,
+                actor_tracks[actors[d]],
+                reach[d],
+                {int(h[-1]) for e, h in enumerate(out) if e != d},
+                backs[d],
+            )
+            if walk is not None:
+                out[d] = walk
+                approached[d] = True
+            _take(into, allowed, out[d], reach[d])
+    return out, tuple(approached)
+
+
+def _take(
+    into: np.ndarray, allowed: Sequence[np.ndarray], track: Sequence[int], reach: np.ndarray
+) -> None:
+    """Take ``track``'s cells and the swaps with it out of ``allowed``, from the step the
+    drone can be on them (``reach``)."""
+    H = len(allowed)
+    for k in range(1, H + 1):
+        v, u = int(track[min(k, len(track) - 1)]), int(track[min(k - 1, len(track) - 1)])
+        if reach[v] > k:
+            continue
+        allowed[k - 1][v] = False
+        if u != v:
+            allowed[k - 1][u, into[u] == v] = False

@@ -1,0 +1,275 @@
+"""Goal tracks that film on their way (filmplan.approach)."""
+
+import itertools
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from filmplan import plan, random_scene
+from filmplan.approach import approach_track, approach_tracks, moves, step_moves
+from filmplan.grid import UNREACHABLE, Grid
+from filmplan.mapf.validate import validate_paths
+from filmplan.scene import Camera, PlannerSettings, TimeSettings
+from filmplan.viewpoints import SIGHT_MARGIN
+
+
+def _reach(grid, start, first):
+    """Exact step distances from the drone at step 0 (its committed first move counted)."""
+    if first is None:
+        return grid.distance_maps([start])[0]
+    return grid.distance_maps([first])[0] + 1
+
+
+def _films(grid, camera, v, actor):
+    x, y = grid.center(v)
+    r = np.hypot(actor[0] - x, actor[1] - y)
+    return bool(
+        camera.min_range <= r <= camera.max_range
+        and grid.line_of_sight((x, y), tuple(actor), SIGHT_MARGIN)
+    )
+
+
+def _legal(grid, blocks, k, u, v):
+    """The move ``u -> v`` from step ``k - 1`` to ``k``, by the rules stated in
+    :func:`filmplan.approach.step_moves` (written out here move by move)."""
+    bv, be = blocks
+    held = bv[min(k, len(bv) - 1)]
+    held_before = bv[min(k - 1, len(bv) - 1)]
+    edges = be[min(k - 1, len(be) - 1)]
+    return (
+        grid.is_free(*grid.cell(v))
+        and (v == u or v in grid.neighbours(u))
+        and v not in held
+        and (u, v) not in edges
+        and (v, u) not in edges
+        and not (u != v and u in held and v in held_before)
+    )
+
+
+def _best_walk(grid, camera, blocks, start, first, goal, actor_track, H, taken_ends):
+    """Every legal walk of ``H`` steps, by brute force: the least (distance of the end
+    from the goal's end, cost) and the walks that reach it."""
+    back = grid.distance_maps([goal[min(H, len(goal) - 1)]])[0]
+    miss = H + 1
+    best, walks = None, []
+    options = [(v, *grid.neighbours(v)) for v in range(grid.n_vertices)]
+    for tail in itertools.product(range(5), repeat=H):
+        walk, ok = [start], True
+        for k, j in enumerate(tail, 1):
+            here = options[walk[-1]]
+            if j >= len(here):
+                ok = False
+                break
+            v = here[j]
+            if (k == 1 and first is not None and v != first) or not _legal(
+                grid, blocks, k, walk[-1], v
+            ):
+                ok = False
+                break
+            walk.append(v)
+        end = walk[-1] if ok else None
+        later = range(H + 1, max(len(blocks[0]), len(blocks[1]) + 1) + 1)
+        if not ok or end in taken_ends or not all(_legal(grid, blocks, k, end, end) for k in later):
+            continue  # (the walk ends at H and stays on its last cell)
+        cost = sum(
+            miss * (not _films(grid, camera, v, actor_track[k]))
+            + (v != goal[min(k, len(goal) - 1)])
+            for k, v in enumerate(walk[1:], 1)
+        )
+        key = (int(back[walk[-1]]), cost)
+        if best is None or key < best:
+            best, walks = key, [tuple(walk)]
+        elif key == best:
+            walks.append(tuple(walk))
+    return best, walks, back
+
+
+@st.composite
+def _small_cases(draw):
+    w, h = draw(st.integers(3, 5)), draw(st.integers(2, 4))
+    blocked = draw(st.lists(st.booleans(), min_size=w * h, max_size=w * h))
+    rows = [
+        "".join("@" if blocked[j * w + i] and draw(st.booleans()) else "." for i in range(w))
+        for j in range(h)
+    ]
+    grid = Grid.from_rows(rows)
+    free = [int(v) for v in grid.free_vertices()]
+    if not free:
+        rows[0] = "." + rows[0][1:]
+        grid = Grid.from_rows(rows)
+        free = [int(v) for v in grid.free_vertices()]
+    H = draw(st.integers(1, 4))
+    start = draw(st.sampled_from(free))
+    first = draw(st.none() | st.sampled_from((start, *grid.neighbours(start))))
+    goal = draw(st.lists(st.sampled_from(free), min_size=1, max_size=H + 1))
+    actor_track = np.array(
+        draw(
+            st.lists(
+                st.tuples(st.floats(0.0, w), st.floats(0.0, h)), min_size=H + 1, max_size=H + 1
+            )
+        )
+    )
+    camera = Camera(min_range=draw(st.floats(0.0, 1.5)), max_range=draw(st.floats(1.5, 4.0)))
+    cells = st.frozensets(st.sampled_from(free), max_size=3)
+    moves_ = st.frozensets(
+        st.sampled_from([(u, v) for u in free for v in (u, *grid.neighbours(u))]), max_size=3
+    )
+    bv = (frozenset(), *draw(st.lists(cells, min_size=H, max_size=H)), frozenset())
+    be = (*draw(st.lists(moves_, min_size=H + 1, max_size=H + 1)), frozenset())
+    taken_ends = draw(st.frozensets(st.sampled_from(free), max_size=2)) - {goal[-1]}
+    return grid, camera, (bv, be), start, first, tuple(goal), actor_track, H, taken_ends
+
+
+@settings(max_examples=150)
+@given(_small_cases())
+def test_the_walk_is_the_best_legal_walk_by_brute_force(case):
+    grid, camera, blocks, start, first, goal, actor_track, H, taken_ends = case
+    into = moves(grid)
+    allowed = step_moves(into, ~grid.blocked.ravel(), blocks, H)
+    reach = _reach(grid, start, first)
+    got = approach_track(
+        grid, camera, into, allowed, start, first, goal, actor_track, reach, taken_ends
+    )
+    best, walks, back = _best_walk(
+        grid, camera, blocks, start, first, goal, actor_track, H, taken_ends
+    )
+    if best is None or best[0] >= UNREACHABLE:  # no walk, or the goal walled off
+        assert got is None
+        return
+    assert got in walks, (got, best, walks[:3])
+
+
+def test_the_walk_films_on_the_way_where_the_shortest_route_does_not():
+    # The actor stands north of a wall, the drone west of it and its goal east. The
+    # shortest route (10 moves) runs south of the wall, out of sight; with 12 steps to
+    # go the walk takes the north side, 2 moves longer, and films from its first step.
+    grid = Grid.from_rows([".........", ".........", "..@@@@@..", "..@@@@@..", "........."])
+    start, goal = grid.vertex(0, 3), grid.vertex(8, 3)
+    H = 12
+    actor = np.tile([4.5, 0.5], (H + 1, 1))
+    camera = Camera(min_range=0.5, max_range=6.0)
+    into = moves(grid)
+    allowed = step_moves(into, ~grid.blocked.ravel(), ((frozenset(),), (frozenset(),)), H)
+    walk = approach_track(
+        grid, camera, into, allowed, start, None, (goal,), actor, _reach(grid, start, None)
+    )
+    south = [grid.vertex(0, 3), *(grid.vertex(i, 4) for i in range(9)), goal, goal, goal]
+    assert len(walk) == H + 1 and walk[-1] == goal
+    assert [grid.cell(v) for v in walk[1:4]] == [(0, 2), (0, 1), (1, 1)]
+    assert sum(_films(grid, camera, v, actor[k]) for k, v in enumerate(walk) if k) == 11
+    assert sum(_films(grid, camera, v, actor[k]) for k, v in enumerate(south) if k) == 0
+
+
+@st.composite
+def _scenes(draw):
+    w, h = draw(st.integers(4, 7)), draw(st.integers(3, 6))
+    blocked = draw(st.lists(st.booleans(), min_size=w * h, max_size=w * h))
+    rows = [
+        "".join("@" if blocked[j * w + i] and draw(st.booleans()) else "." for i in range(w))
+        for j in range(h)
+    ]
+    grid = Grid.from_rows(rows)
+    free = [int(v) for v in grid.free_vertices()]
+    m = draw(st.integers(1, min(4, len(free))))
+    starts = draw(st.lists(st.sampled_from(free), min_size=m, max_size=m, unique=True))
+    H = draw(st.integers(1, 6))
+    goals = [
+        tuple(draw(st.lists(st.sampled_from(free), min_size=1, max_size=H + 1))) for _ in range(m)
+    ]
+    n = draw(st.integers(1, 3))
+    tracks = np.array(
+        draw(
+            st.lists(
+                st.lists(
+                    st.tuples(st.floats(0.0, w), st.floats(0.0, h)), min_size=H + 1, max_size=H + 1
+                ),
+                min_size=n,
+                max_size=n,
+            )
+        )
+    )
+    actors = [draw(st.none() | st.integers(0, n - 1)) for _ in range(m)]
+    cells = st.frozensets(st.sampled_from(free), max_size=2)
+    bv = (frozenset(), *draw(st.lists(cells, min_size=H, max_size=H)), frozenset())
+    be = (
+        *draw(
+            st.lists(
+                st.frozensets(
+                    st.sampled_from([(u, v) for u in free for v in (u, *grid.neighbours(u))]),
+                    max_size=2,
+                ),
+                min_size=H + 1,
+                max_size=H + 1,
+            )
+        ),
+        frozenset(),
+    )
+    return grid, starts, goals, actors, tracks, (bv, be)
+
+
+@settings(max_examples=150)
+@given(_scenes())
+def test_approach_tracks_are_legal_routes_apart_from_each_other(case):
+    grid, starts, goals, actors, tracks, blocks = case
+    reach = grid.distance_maps(starts)
+    got, approached = approach_tracks(
+        grid,
+        Camera(min_range=0.5, max_range=3.0),
+        ~grid.blocked.ravel(),
+        starts,
+        None,
+        goals,
+        actors,
+        tracks,
+        blocks,
+        reach,
+    )
+    finals = [g[-1] for g in goals]
+    if len(set(finals)) == len(finals):  # as the route search needs them, and gets them
+        assert len({t[-1] for t in got}) == len(got)
+    walks = [d for d, done in enumerate(approached) if done]
+    for d, track in enumerate(got):
+        if d not in walks:
+            assert track == tuple(goals[d])  # kept as it was
+        else:
+            assert actors[d] is not None and len(track) == tracks.shape[1]
+    # The walks, read as routes of their own, break no rule of the route search's
+    # independent checker: each from its drone's cell, legal step by step, and no two
+    # on one cell or swapping.
+    if not walks:
+        return
+    errors = validate_paths(
+        grid,
+        [starts[d] for d in walks],
+        [got[d] for d in walks],
+        [got[d] for d in walks],
+        blocked_vertices=blocks[0],
+        blocked_edges=blocks[1],
+    )
+    assert errors == []
+
+
+def test_a_plan_that_approaches_films_more_than_one_that_flies_direct():
+    """Two 10-drone, 10-actor scenes at 15 % obstacles, 10 s shots, planned with
+    ``approach: direct`` and ``approach: film``: the walks that film on their way film
+    at least 3 points more on the mean (measured: +9.7 and +4.2 points on these two)."""
+    got = {}
+    for how in ("direct", "film"):
+        got[how] = np.mean(
+            [
+                plan(
+                    random_scene(
+                        10,
+                        10,
+                        0.15,
+                        size=32,
+                        seed=seed,
+                        time=TimeSettings(duration=10.0),
+                        planner=PlannerSettings(approach=how),
+                    )
+                ).metrics["coverage"]
+                for seed in (1, 2)
+            ]
+        )
+    assert got["film"] >= got["direct"] + 0.03, got
