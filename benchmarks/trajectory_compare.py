@@ -36,7 +36,8 @@ import scipy.sparse as sp
 from filmplan.generate import random_scene
 from filmplan.metrics import coverage_mask
 from filmplan.pipeline import Plan, plan
-from filmplan.simulate import camera_yaw, sample
+from filmplan.simulate import sample
+from filmplan.smooth.aim import camera_yaw
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 #: The paper's Table 1 rows (drones, actors, density, our map size).

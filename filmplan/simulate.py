@@ -48,7 +48,7 @@ from filmplan.mapf import (
 from filmplan.obstacles import Blocks, actor_blocks
 from filmplan.scene import Actor, PlannerSettings, Scene
 from filmplan.smooth import Aims, Flight, FlightStage, hover
-from filmplan.smooth.aim import start_yaws
+from filmplan.smooth.aim import camera_yaw, start_yaws
 from filmplan.smooth.stage import BOX_MARGIN, BRAKE, border_cells, stopping_point
 from filmplan.spline import PiecewisePolynomial
 from filmplan.viewpoints import ViewpointSet, make_viewpoints, ring_viewpoints, viewpoint_tracks
@@ -59,7 +59,6 @@ __all__ = [
     "RouteRecord",
     "FlightRecord",
     "Execution",
-    "camera_yaw",
     "goal_tracks",
     "run_online",
     "sample",
@@ -913,15 +912,3 @@ def sample(scene: Scene, ex: Execution) -> tuple[np.ndarray, np.ndarray, np.ndar
         yaw = camera_yaw(np.stack([x, y], axis=-1), ex.targets[d, step_of], actors[:, :, 1:3])
         drones[d] = np.column_stack([times, x, y, z, yaw])
     return times, drones, actors
-
-
-def camera_yaw(xy: np.ndarray, targets: np.ndarray, actors: np.ndarray) -> np.ndarray:
-    """The camera facing the filmed actor: ``(T,)`` yaw [rad] from ``(T, 2)`` positions
-    to the actor each films (``targets`` ``(T,)``, -1: none, then the nearest), with the
-    actors at ``(n, T, 2)`` positions; the straight-line model's camera, and every
-    drone's before take-off."""
-    rel = actors - xy[None]
-    nearest = np.argmin(np.hypot(rel[..., 0], rel[..., 1]), axis=0)
-    who = np.where(targets >= 0, targets, nearest)
-    look = rel[who, np.arange(xy.shape[0])]
-    return np.arctan2(look[:, 1], look[:, 0])

@@ -28,7 +28,8 @@ case: one camera on a group), and only then keeps the drones out.
 
 :func:`start_yaws` is where the cameras look before take-off, where the yaw is free
 (the drones rest at their starts): the frames that together film the most of what the
-starts allow, rather than each camera's own actor, which is often out of range then.
+starts allow, rather than each camera's own actor (:func:`own_actor`, faced by
+:func:`camera_yaw`), which is often out of range then.
 """
 
 from __future__ import annotations
@@ -44,10 +45,12 @@ __all__ = [
     "FRAME_SHIFT",
     "GROUP_SHIFT",
     "GROUP_TRIES",
+    "camera_yaw",
     "choose_targets",
     "clear_frame",
     "filmed",
     "filmable",
+    "own_actor",
     "start_yaws",
 ]
 
@@ -98,6 +101,22 @@ def filmed(grid: Grid, camera: Camera, pose: np.ndarray, actors: np.ndarray) -> 
     return filmable(grid, camera, pose[..., :2], actors) & (off <= camera.half_fov + FOV_TOLERANCE)
 
 
+def own_actor(xy: np.ndarray, targets: np.ndarray, actors: np.ndarray) -> np.ndarray:
+    """``(T,)``: the actor a camera at each of ``(T, 2)`` positions films, ``targets``
+    (``(T,)``), or where that is -1 (none), the nearest of the actors at ``(n, T, 2)``."""
+    rel = actors - xy[None]
+    nearest = np.argmin(np.hypot(rel[..., 0], rel[..., 1]), axis=0)
+    return np.where(targets >= 0, targets, nearest)
+
+
+def camera_yaw(xy: np.ndarray, targets: np.ndarray, actors: np.ndarray) -> np.ndarray:
+    """The camera facing the filmed actor: ``(T,)`` yaw [rad] from ``(T, 2)`` positions
+    to the actor each films (:func:`own_actor`), with the actors at ``(n, T, 2)``
+    positions; the straight-line model's camera, and every drone's before take-off."""
+    look = (actors - xy[None])[own_actor(xy, targets, actors), np.arange(xy.shape[0])]
+    return np.arctan2(look[:, 1], look[:, 0])
+
+
 def start_yaws(
     grid: Grid, camera: Camera, starts: np.ndarray, actors: np.ndarray, assigned: np.ndarray
 ) -> np.ndarray:
@@ -121,14 +140,14 @@ def start_yaws(
     0
     """
     m, n = len(starts), len(actors)
+    if not n:
+        return np.zeros(m)
     rel = actors[None] - starts[:, None]  # (m, n, 2)
     bearing = np.arctan2(rel[..., 1], rel[..., 0])
-    nearest = np.argmin(np.hypot(rel[..., 0], rel[..., 1]), axis=1) if n else np.zeros(m, int)
-    who = np.where(assigned >= 0, assigned, nearest)
-    facing = bearing[np.arange(m), who] if n else np.zeros(m)
+    at_starts = np.broadcast_to(actors[:, None], (n, m, 2))
+    who = own_actor(starts, assigned, at_starts)
+    facing = camera_yaw(starts, assigned, at_starts)
     out = facing.copy()
-    if not n:
-        return facing
     can = filmable(grid, camera, starts, np.broadcast_to(actors[:, None], (n, m, 2))).T
     if not can.any():
         return facing
