@@ -3,7 +3,7 @@
 import itertools
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from filmplan import plan, random_scene
@@ -86,19 +86,25 @@ def _best_walk(grid, camera, blocks, start, first, goal, actor_track, H, taken_e
 
 
 @st.composite
-def _small_cases(draw):
-    w, h = draw(st.integers(3, 5)), draw(st.integers(2, 4))
-    blocked = draw(st.lists(st.booleans(), min_size=w * h, max_size=w * h))
+def _grids(draw, widths, heights):
+    """A map with about a quarter of its cells blocked, its first cell always free."""
+    w, h = draw(widths), draw(heights)
+    blocked = draw(st.lists(st.booleans(), min_size=2 * w * h, max_size=2 * w * h))
     rows = [
-        "".join("@" if blocked[j * w + i] and draw(st.booleans()) else "." for i in range(w))
+        "".join(
+            "@" if blocked[2 * (j * w + i)] and blocked[2 * (j * w + i) + 1] else "."
+            for i in range(w)
+        )
         for j in range(h)
     ]
-    grid = Grid.from_rows(rows)
+    return Grid.from_rows(["." + rows[0][1:], *rows[1:]])
+
+
+@st.composite
+def _small_cases(draw):
+    grid = draw(_grids(st.integers(3, 5), st.integers(2, 4)))
+    w, h = grid.width, grid.height
     free = [int(v) for v in grid.free_vertices()]
-    if not free:
-        rows[0] = "." + rows[0][1:]
-        grid = Grid.from_rows(rows)
-        free = [int(v) for v in grid.free_vertices()]
     H = draw(st.integers(1, 4))
     start = draw(st.sampled_from(free))
     first = draw(st.none() | st.sampled_from((start, *grid.neighbours(start))))
@@ -121,8 +127,24 @@ def _small_cases(draw):
     return grid, camera, (bv, be), start, first, tuple(goal), actor_track, H, taken_ends
 
 
+#: A swap with an actor (it walks from cell 1 at step 1 onto the drone's cell 0 at step 2)
+#: would be the shortest way to the goal: the walk detours by the second row instead.
+_SWAP = (
+    Grid.from_rows(["....", "...."]),
+    Camera(min_range=0.0, max_range=8.0),
+    ((frozenset(), frozenset({1}), frozenset({0}), *(frozenset(),) * 5), (frozenset(),)),
+    0,
+    None,
+    (3,),
+    np.tile([2.0, 1.0], (7, 1)),
+    6,
+    frozenset(),
+)
+
+
 @settings(max_examples=150)
 @given(_small_cases())
+@example(_SWAP)
 def test_the_walk_is_the_best_legal_walk_by_brute_force(case):
     grid, camera, blocks, start, first, goal, actor_track, H, taken_ends = case
     into = moves(grid)
@@ -161,15 +183,30 @@ def test_the_walk_films_on_the_way_where_the_shortest_route_does_not():
     assert sum(_films(grid, camera, v, actor[k]) for k, v in enumerate(south) if k) == 0
 
 
+def test_the_walk_ends_where_the_drone_may_stay_after_the_horizon():
+    # The goal's cell is free at the last step, but an actor crosses it just after (its
+    # wait is blocked from step 2 to 3): the walk stops one cell short instead.
+    grid = Grid.from_rows(["...."])
+    H = 2
+    blocks = ((frozenset(),) * 4, (frozenset(), frozenset(), frozenset({(2, 2)}), frozenset()))
+    into = moves(grid)
+    allowed = step_moves(into, ~grid.blocked.ravel(), blocks, H)
+    actor = np.tile([3.5, 0.5], (H + 1, 1))
+    walk = approach_track(
+        grid, Camera(), into, allowed, 0, None, (2,), actor, _reach(grid, 0, None)
+    )
+    assert walk == (0, 1, 1)
+    free = ((frozenset(),) * 4, (frozenset(),) * 4)
+    allowed = step_moves(into, ~grid.blocked.ravel(), free, H)
+    assert approach_track(
+        grid, Camera(), into, allowed, 0, None, (2,), actor, _reach(grid, 0, None)
+    ) == (0, 1, 2)
+
+
 @st.composite
 def _scenes(draw):
-    w, h = draw(st.integers(4, 7)), draw(st.integers(3, 6))
-    blocked = draw(st.lists(st.booleans(), min_size=w * h, max_size=w * h))
-    rows = [
-        "".join("@" if blocked[j * w + i] and draw(st.booleans()) else "." for i in range(w))
-        for j in range(h)
-    ]
-    grid = Grid.from_rows(rows)
+    grid = draw(_grids(st.integers(4, 7), st.integers(3, 6)))
+    w, h = grid.width, grid.height
     free = [int(v) for v in grid.free_vertices()]
     m = draw(st.integers(1, min(4, len(free))))
     starts = draw(st.lists(st.sampled_from(free), min_size=m, max_size=m, unique=True))
