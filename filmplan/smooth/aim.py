@@ -146,9 +146,9 @@ def start_yaws(
     bearing = np.arctan2(rel[..., 1], rel[..., 0])
     at_starts = np.broadcast_to(actors[:, None], (n, m, 2))
     who = own_actor(starts, assigned, at_starts)
-    facing = camera_yaw(starts, assigned, at_starts)
+    facing = bearing[np.arange(m), who]  # camera_yaw's, from the bearings at hand
     out = facing.copy()
-    can = filmable(grid, camera, starts, np.broadcast_to(actors[:, None], (n, m, 2))).T
+    can = filmable(grid, camera, starts, at_starts).T
     if not can.any():
         return facing
     half = camera.half_fov + FOV_TOLERANCE
