@@ -7,10 +7,10 @@ The variants are ``planner:`` settings over the defaults (docs/formats/scene.md)
 - ``all on``: the defaults;
 - ``aim off`` (``yaw: assigned``): each camera on its own actor, never on the actor that
   most needs it;
-- ``window off`` (``view_cost: intercept``): a viewpoint costs the steps until the drone
-  catches it, not the steps of the horizon it would not film from it;
+- ``window on`` (``view_cost: window``): a viewpoint costs the steps of the horizon the
+  drone would not film from it, not only the steps until it catches it;
 - ``catch off`` (``view_cost: distance``): the steps to the viewpoint's cell now (the
-  paper's cost; the window off too);
+  paper's cost);
 - ``hysteresis off`` (``switch_penalty: 0``): nothing holds a drone on its actor;
 - ``group frame off`` (``frame: clear``): the frame turned only to keep other drones
   out of the shot, not to hold the actors nobody films;
@@ -18,8 +18,10 @@ The variants are ``planner:`` settings over the defaults (docs/formats/scene.md)
   and other actors or not;
 - ``reaim off`` (``reaim: planned``): each camera's yaw as chosen while its flight was
   planned, not chosen again on the flown positions against every other camera;
+- ``share off`` (``approach: film``): the walk counts the drone's own actor only, not
+  the actors no other drone films;
 - ``approach off`` (``approach: direct``): the drone's goal track is its viewpoint's,
-  reached by the shortest route, not the walk that films its actor on its way.
+  reached by the shortest route, not the walk that films on its way.
 
 Usage::
 
@@ -41,12 +43,13 @@ from coverage_losses import CONFIGS, arguments, losses, shot_columns  # noqa: E4
 VARIANTS: tuple[tuple[str, dict], ...] = (
     ("all on", {}),
     ("aim off", {"yaw": "assigned"}),
-    ("window off", {"view_cost": "intercept"}),
+    ("window on", {"view_cost": "window"}),
     ("catch off", {"view_cost": "distance"}),
     ("hysteresis off", {"switch_penalty": 0.0}),
     ("group frame off", {"frame": "clear"}),
     ("frame off", {"frame": "centred"}),
     ("reaim off", {"reaim": "planned"}),
+    ("share off", {"approach": "film"}),
     ("approach off", {"approach": "direct"}),
 )
 

@@ -17,6 +17,14 @@ by drone (:func:`approach_tracks`), out of the tracks of the drones before it, s
 route search (Conflict-Based Search on goal tracks, unchanged) mostly finds them
 conflict-free as they are.
 
+With ``share`` (``approach: share``), a second pass walks each drone again around every
+other drone's track: a step at which it does not film its actor counts half where the
+drone films, from there, an actor no other drone films then (each drone's camera is
+counted on one actor a step: its own where it films it, else the first unfilmed one it
+films), so that a drone still on its way, or out of its own actor's sight, films the
+actors nobody else does; one step filming its actor is worth two filming others (the
+assignment's viewpoint may frame several).
+
 The walk is a shortest path in space-time by dynamic programming over the steps: every
 cell a drone can be at, step by step, holds the least cost of a walk to it, and one
 backward pass reads the walk. Only cells a drone can reach by then and still leave in
@@ -109,6 +117,7 @@ def approach_track(
     reach: np.ndarray,
     taken_ends: Collection[int] = (),
     back: np.ndarray | None = None,
+    others: Sequence[np.ndarray] | None = None,
 ) -> tuple[int, ...] | None:
     """The walk from ``start`` (step 0) to ``goal``'s cell at the last step that films
     the actor at the most steps, then leaves ``goal`` for the fewest; None if none exists.
@@ -143,6 +152,10 @@ def approach_track(
         needs them distinct).
     back : numpy.ndarray, optional
         The grid's distance map of ``goal``'s last cell (computed when not given).
+    others : sequence of numpy.ndarray, optional
+        Per step ``1 .. H``, ``(c, 2)`` positions [m] of other actors: a step that does
+        not film the actor counts half where the cell films one of them (so one step
+        filming the actor is worth two filming others).
 
     Returns
     -------
@@ -164,8 +177,17 @@ def approach_track(
         if first is not None:
             cells[0] = cells[0][cells[0] == first]
         cells[-1] = np.setdiff1d(cells[-1], np.fromiter(taken_ends, dtype=np.int64))
-        films = _films(grid, camera, cells, actor_track)
-        walk = _walk(into, allowed, start, goal, cells, films, back)
+        # What a step costs where the cell does not film the own actor: more than leaving
+        # the goal track at every step; with ``others``, half of that where it films one.
+        films = _films(grid, camera, cells, [actor_track[k][None] for k in range(1, H + 1)])
+        misses = [np.where(f, 0, H + 1) for f in films]
+        if others is not None:
+            more = _films(grid, camera, cells, others)
+            misses = [
+                np.where(f, 0, np.where(g, H + 1, 2 * (H + 1)))
+                for f, g in zip(films, more, strict=True)
+            ]
+        walk = _walk(into, allowed, start, goal, cells, misses, back)
         if walk is not None:
             return walk
     return None
@@ -177,15 +199,14 @@ def _walk(
     start: int,
     goal: Sequence[int],
     cells: Sequence[np.ndarray],
-    films: Sequence[np.ndarray],
+    misses: Sequence[np.ndarray],
     back: np.ndarray,
 ) -> tuple[int, ...] | None:
     """The least-cost walk of :func:`approach_track` through ``cells`` (per step, the
-    vertices it may be at; ``films``, whether each films), ending on the cell nearest
-    the goal's end (``back``) it can be at; None if it can be at none by the last step."""
+    vertices it may be at; ``misses``, what being on each costs for what it films, to
+    which a step off the goal track adds 1), ending on the cell nearest the goal's end
+    (``back``) it can be at; None if it can be at none by the last step."""
     H, n = len(allowed), into.shape[0]
-    # One step that does not film costs more than leaving the goal track at every step.
-    miss = H + 1
     cost = np.full(n, _NONE, dtype=np.int64)
     cost[start] = 0
     parents = []
@@ -196,7 +217,7 @@ def _walk(
         j = np.argmin(came, axis=1)  # ties: the first move of _MOVES
         best = came[np.arange(len(at)), j]
         g = int(goal[min(k, len(goal) - 1)])
-        step = np.where(films[k - 1], 0, miss) + (at != g)
+        step = misses[k - 1] + (at != g)
         cost = np.full(n, _NONE, dtype=np.int64)
         cost[at] = np.where(best < _NONE, best + step, _NONE)
         parent = np.full(n, -1, dtype=np.int64)
@@ -212,28 +233,28 @@ def _walk(
 
 
 def _films(
-    grid: Grid, camera: Camera, cells: Sequence[np.ndarray], actor_track: np.ndarray
+    grid: Grid, camera: Camera, cells: Sequence[np.ndarray], targets: Sequence[np.ndarray]
 ) -> list[np.ndarray]:
     """Per step ``k = 1 .. H``, whether a camera on each of ``cells[k - 1]``'s centres
-    films the actor at ``actor_track[k]`` (horizontal range, sight line with the
-    viewpoints' margin), with one batch of sight lines."""
+    films one of the points ``targets[k - 1]`` (``(c, 2)`` [m]: horizontal range, sight
+    line with the viewpoints' margin), with one batch of sight lines."""
     centers = grid.centers()
     p, q, where = [], [], []
     out = []
-    for k, at in enumerate(cells, 1):
+    for at, x in zip(cells, targets, strict=True):
         c = centers[at]
-        r = np.hypot(c[:, 0] - actor_track[k, 0], c[:, 1] - actor_track[k, 1])
-        inside = (r >= camera.min_range) & (r <= camera.max_range)
+        r = np.hypot(c[:, None, 0] - x[None, :, 0], c[:, None, 1] - x[None, :, 1])
+        row, col = np.nonzero((r >= camera.min_range) & (r <= camera.max_range))
         out.append(np.zeros(len(at), dtype=bool))
-        p.append(c[inside])
-        q.append(np.broadcast_to(actor_track[k], (int(inside.sum()), 2)))
-        where.append(np.flatnonzero(inside))
+        p.append(c[row])
+        q.append(x[col])
+        where.append(row)
     if sum(len(x) for x in p):
         seen = grid.lines_of_sight(np.concatenate(p), np.concatenate(q), SIGHT_MARGIN)
         i = 0
-        for row, idx in zip(out, where, strict=True):
-            row[idx] = seen[i : i + len(idx)]
-            i += len(idx)
+        for films, row in zip(out, where, strict=True):
+            films[row[seen[i : i + len(row)]]] = True
+            i += len(row)
     return out
 
 
@@ -248,11 +269,14 @@ def approach_tracks(
     actor_tracks: np.ndarray,
     blocks: Blocks,
     reach: np.ndarray,
+    share: bool = False,
 ) -> tuple[list[tuple[int, ...]], tuple[bool, ...]]:
     """Each drone with an actor to approach gets :func:`approach_track` as its goal track,
     drone by drone, each keeping out of the cells of the tracks before it and of the
     hovering drones' (from the step each drone can be on them) and of swaps with them,
-    and ending on no other drone's final goal; the others keep theirs.
+    and ending on no other drone's final goal; the others keep theirs. With ``share``,
+    each walk is walked again, in drone order, around every other drone's track, also
+    filming the actors no other drone films (module notes).
 
     Parameters
     ----------
@@ -272,6 +296,8 @@ def approach_tracks(
         The actors' blocked vertices and moves (:func:`filmplan.obstacles.actor_blocks`).
     reach : numpy.ndarray
         ``(m, n_vertices)`` lower bounds on each drone's distance [steps] to each vertex.
+    share : bool
+        Walk again to film, on the way, the actors no other drone films.
 
     Returns
     -------
@@ -281,7 +307,8 @@ def approach_tracks(
     """
     H = actor_tracks.shape[1] - 1
     into = moves(grid)
-    allowed = step_moves(into, np.asarray(passable, dtype=bool), blocks, H)
+    base = step_moves(into, np.asarray(passable, dtype=bool), blocks, H)
+    allowed = [a.copy() for a in base] if share else base
     out = [tuple(int(v) for v in g) for g in goals]
     for d, g in enumerate(out):
         if actors[d] is None:
@@ -307,7 +334,113 @@ def approach_tracks(
                 out[d] = walk
                 approached[d] = True
             _take(into, allowed, out[d], reach[d])
+    if share:
+        _share(
+            grid,
+            camera,
+            into,
+            base,
+            starts,
+            firsts,
+            goals,
+            actors,
+            actor_tracks,
+            reach,
+            backs,
+            out,
+            approached,
+        )
     return out, tuple(approached)
+
+
+def _share(
+    grid: Grid,
+    camera: Camera,
+    into: np.ndarray,
+    base: Sequence[np.ndarray],
+    starts: Sequence[int],
+    firsts: Sequence[int | None] | None,
+    goals: Sequence[Sequence[int]],
+    actors: Sequence[int | None],
+    actor_tracks: np.ndarray,
+    reach: np.ndarray,
+    backs: np.ndarray,
+    out: list[tuple[int, ...]],
+    approached: Sequence[bool],
+) -> None:
+    """The second pass of :func:`approach_tracks` (``share``): each walked drone, in
+    order, walked again around every other drone's track in ``out`` (updated in place),
+    a step filming also where it films an actor no other drone films then. A drone that
+    cannot come within range of such an actor (its cells at step ``k`` lie within ``k``
+    cells of its start) keeps its walk."""
+    H, n = actor_tracks.shape[1] - 1, actor_tracks.shape[0]
+    filmed = np.stack(
+        [_filmed(grid, camera, t, actors[d], actor_tracks) for d, t in enumerate(out)]
+    )
+    here = grid.centers()[np.asarray(starts, dtype=np.int64)]
+    steps = np.arange(1, H + 1)
+    for d in range(len(out)):
+        if not approached[d]:
+            continue
+        # (H, n): the actors another drone films at each step, and those it could reach.
+        by_others = np.zeros((H, n), dtype=bool)
+        for e in range(len(out)):
+            if e != d:
+                k = np.flatnonzero(filmed[e, 1:] >= 0)
+                by_others[k, filmed[e, 1 + k]] = True
+        gap = np.hypot(*(actor_tracks[:, 1:] - here[d]).transpose(2, 0, 1)).T  # (H, n)
+        near = gap <= camera.max_range + grid.cell_size * (steps[:, None] + 1)
+        wanted = ~by_others & near
+        wanted[:, actors[d]] = False
+        if not wanted.any():
+            continue
+        ids = [np.flatnonzero(row) for row in wanted]
+        mine = [a.copy() for a in base]
+        for e, track in enumerate(out):
+            if e != d:
+                _take(into, mine, track, reach[e])
+        walk = approach_track(
+            grid,
+            camera,
+            into,
+            mine,
+            int(starts[d]),
+            None if firsts is None else firsts[d],
+            goals[d],
+            actor_tracks[actors[d]],
+            reach[d],
+            {int(t[-1]) for e, t in enumerate(out) if e != d},
+            backs[d],
+            [actor_tracks[i, k] for k, i in enumerate(ids, 1)],
+        )
+        if walk is not None:
+            out[d] = walk
+            filmed[d] = _filmed(grid, camera, walk, actors[d], actor_tracks, ids)
+
+
+def _filmed(
+    grid: Grid,
+    camera: Camera,
+    track: Sequence[int],
+    actor: int | None,
+    actor_tracks: np.ndarray,
+    others: Sequence[np.ndarray] = (),
+) -> np.ndarray:
+    """``(H + 1,)``: per step, the actor a camera on ``track`` is counted on: its own
+    ``actor`` where it films it, else the first of ``others[k - 1]`` (actor indices) it
+    films, else -1 (and -1 at step 0)."""
+    H = actor_tracks.shape[1] - 1
+    out = np.full(H + 1, -1, dtype=np.int64)
+    if actor is None:
+        return out
+    # One cell and one target per (step, candidate), the own actor first.
+    cand = [(k, a) for k in range(1, H + 1) for a in (actor, *(others[k - 1] if others else ()))]
+    cells = [np.array([track[min(k, len(track) - 1)]]) for k, _ in cand]
+    films = _films(grid, camera, cells, [actor_tracks[a, k][None] for k, a in cand])
+    for (k, a), f in zip(reversed(cand), reversed(films), strict=True):
+        if f[0]:
+            out[k] = a  # the last written is the first candidate that films
+    return out
 
 
 def _take(

@@ -300,8 +300,10 @@ class PlannerSettings:
     approach : str
         How an assigned drone reaches its viewpoint: ``"film"`` (its goal track starts at
         the drone and is the walk to the viewpoint's track that films its actor at the
-        most steps; :func:`filmplan.approach.approach_tracks`) or ``"direct"`` (the goal
-        track is the viewpoint's track, reached by the shortest route).
+        most steps; :func:`filmplan.approach.approach_tracks`), ``"share"`` (as ``film``,
+        and where it cannot film its actor the walk counts the actors no other drone
+        films) or ``"direct"`` (the goal track is the viewpoint's track, reached by the
+        shortest route).
     """
 
     assignment: str = "ilp"
@@ -314,10 +316,10 @@ class PlannerSettings:
     refine: str = "off"
     max_yaw_rate: float = 3.0
     yaw: str = "needed"
-    view_cost: str = "window"
+    view_cost: str = "intercept"
     frame: str = "group"
     reaim: str = "flown"
-    approach: str = "film"
+    approach: str = "share"
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -1132,7 +1134,7 @@ def parse_planner(c: Checker, value: Any) -> PlannerSettings:
         "view_cost": ("window", "intercept", "distance"),
         "frame": ("group", "clear", "centred"),
         "reaim": ("flown", "planned"),
-        "approach": ("film", "direct"),
+        "approach": ("share", "film", "direct"),
     }
     default = PlannerSettings()
     for key, allowed in choices.items():

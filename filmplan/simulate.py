@@ -639,12 +639,12 @@ class _Loop:
         blocked: Blocks,
     ) -> _Routes:
         """Goal tracks from the assignment along the actors' ``tracks`` (with ``approach:
-        film``, each assigned drone's from its cell, filming on its way:
+        share`` or ``film``, each assigned drone's from its cell, filming on its way:
         :func:`~filmplan.approach.approach_tracks`), then collision-free routes
         (committed first moves kept, else from the late starts)."""
         scene, passable = self.scene, self.passable
         goals, demoted = goal_tracks(scene, assignment, cur, dist, tracks, passable, blocked[0])
-        if scene.planner.approach == "film":
+        if scene.planner.approach != "direct":
             # A hovering drone (a one-cell goal) has nothing to film on its way.
             filming = [
                 a if len(g) > 1 else None for a, g in zip(assignment.actor, goals, strict=True)
@@ -660,6 +660,7 @@ class _Loop:
                 tracks,
                 blocked,
                 dist,
+                share=scene.planner.approach == "share",
             )
         tables = MoveTables()  # the re-plan's environments share their tables
         environment = partial(

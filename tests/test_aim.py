@@ -222,8 +222,8 @@ def _mean_coverage(drones, actors, density, seeds, **planner):
 def test_a_group_frame_films_more_with_fewer_drones_than_actors():
     """Two 4-drone, 12-actor scenes planned with ``frame: clear`` and ``frame: group``:
     holding the actors nobody films in the frame films at least a point more (measured:
-    +2.2 and +2.1 points on these two with the cameras re-aimed, +2.6 and +2.0 with
-    ``reaim: planned``)."""
+    +4.4 and +3.9 points on these two with stop 31's defaults; +2.2 and +2.1 before,
+    +2.6 and +2.0 with ``reaim: planned``)."""
     got = {frame: _mean_coverage(4, 12, 0.1, (2, 3), frame=frame) for frame in ("clear", "group")}
     assert got["group"] >= got["clear"] + 0.01
 
@@ -231,8 +231,8 @@ def test_a_group_frame_films_more_with_fewer_drones_than_actors():
 def test_aiming_again_on_the_flown_positions_films_more():
     """Two 10-drone, 10-actor scenes at 15 % obstacles planned with ``reaim: planned``
     and ``reaim: flown``: choosing each camera's yaw again on its flown positions,
-    against every other camera, films at least a point more (measured: +1.5 and +1.2
-    points on these two, 10 s shots)."""
+    against every other camera, films at least a point more (measured: +1.3 and +2.5
+    points on these two, 10 s shots, with stop 31's defaults; +1.5 and +1.2 before)."""
     got = {how: _mean_coverage(10, 10, 0.15, (1, 2), reaim=how) for how in ("planned", "flown")}
     assert got["flown"] >= got["planned"] + 0.01
 

@@ -47,11 +47,19 @@ def _legal(grid, blocks, k, u, v):
     )
 
 
-def _best_walk(grid, camera, blocks, start, first, goal, actor_track, H, taken_ends):
+def _best_walk(grid, camera, blocks, start, first, goal, actor_track, H, taken_ends, others):
     """Every legal walk of ``H`` steps, by brute force: the least (distance of the end
-    from the goal's end, cost) and the walks that reach it."""
+    from the goal's end, cost) and the walks that reach it. A step not filming the actor
+    costs ``H + 1``, with ``others`` twice that unless it films one of them."""
+
+    def miss(v, k):
+        if _films(grid, camera, v, actor_track[k]):
+            return 0
+        if others is None:
+            return H + 1
+        return (H + 1) * (1 + (not any(_films(grid, camera, v, x) for x in others[k - 1])))
+
     back = grid.distance_maps([goal[min(H, len(goal) - 1)]])[0]
-    miss = H + 1
     best, walks = None, []
     options = [(v, *grid.neighbours(v)) for v in range(grid.n_vertices)]
     for tail in itertools.product(range(5), repeat=H):
@@ -73,9 +81,7 @@ def _best_walk(grid, camera, blocks, start, first, goal, actor_track, H, taken_e
         if not ok or end in taken_ends or not all(_legal(grid, blocks, k, end, end) for k in later):
             continue  # (the walk ends at H and stays on its last cell)
         cost = sum(
-            miss * (not _films(grid, camera, v, actor_track[k]))
-            + (v != goal[min(k, len(goal) - 1)])
-            for k, v in enumerate(walk[1:], 1)
+            miss(v, k) + (v != goal[min(k, len(goal) - 1)]) for k, v in enumerate(walk[1:], 1)
         )
         key = (int(back[walk[-1]]), cost)
         if best is None or key < best:
@@ -124,7 +130,14 @@ def _small_cases(draw):
     bv = (frozenset(), *draw(st.lists(cells, min_size=H, max_size=H)), frozenset())
     be = (*draw(st.lists(moves_, min_size=H + 1, max_size=H + 1)), frozenset())
     taken_ends = draw(st.frozensets(st.sampled_from(free), max_size=2)) - {goal[-1]}
-    return grid, camera, (bv, be), start, first, tuple(goal), actor_track, H, taken_ends
+    point = st.tuples(st.floats(0.0, w), st.floats(0.0, h))
+    others = draw(
+        st.none()
+        | st.lists(st.lists(point, max_size=2), min_size=H, max_size=H).map(
+            lambda steps: [np.array(x, dtype=float).reshape(-1, 2) for x in steps]
+        )
+    )
+    return grid, camera, (bv, be), start, first, tuple(goal), actor_track, H, taken_ends, others
 
 
 #: A swap with an actor (it walks from cell 1 at step 1 onto the drone's cell 0 at step 2)
@@ -139,6 +152,7 @@ _SWAP = (
     np.tile([2.0, 1.0], (7, 1)),
     6,
     frozenset(),
+    None,
 )
 
 
@@ -146,15 +160,16 @@ _SWAP = (
 @given(_small_cases())
 @example(_SWAP)
 def test_the_walk_is_the_best_legal_walk_by_brute_force(case):
-    grid, camera, blocks, start, first, goal, actor_track, H, taken_ends = case
+    grid, camera, blocks, start, first, goal, actor_track, H, taken_ends, others = case
     into = moves(grid)
     allowed = step_moves(into, ~grid.blocked.ravel(), blocks, H)
     reach = _reach(grid, start, first)
     got = approach_track(
-        grid, camera, into, allowed, start, first, goal, actor_track, reach, taken_ends
-    )
+        grid, camera, into, allowed, start, first, goal, actor_track, reach, taken_ends,
+        others=others,
+    )  # fmt: skip
     best, walks, back = _best_walk(
-        grid, camera, blocks, start, first, goal, actor_track, H, taken_ends
+        grid, camera, blocks, start, first, goal, actor_track, H, taken_ends, others
     )
     if best is None or best[0] >= UNREACHABLE:  # no walk, or the goal walled off
         assert got is None
@@ -246,8 +261,8 @@ def _scenes(draw):
 
 
 @settings(max_examples=150)
-@given(_scenes())
-def test_approach_tracks_are_legal_routes_apart_from_each_other(case):
+@given(_scenes(), st.booleans())
+def test_approach_tracks_are_legal_routes_apart_from_each_other(case, share):
     grid, starts, goals, actors, tracks, blocks = case
     reach = grid.distance_maps(starts)
     got, approached = approach_tracks(
@@ -261,6 +276,7 @@ def test_approach_tracks_are_legal_routes_apart_from_each_other(case):
         tracks,
         blocks,
         reach,
+        share,
     )
     finals = [g[-1] for g in goals]
     if len(set(finals)) == len(finals):  # as the route search needs them, and gets them
@@ -289,10 +305,11 @@ def test_approach_tracks_are_legal_routes_apart_from_each_other(case):
 
 def test_a_plan_that_approaches_films_more_than_one_that_flies_direct():
     """Two 10-drone, 10-actor scenes at 15 % obstacles, 10 s shots, planned with
-    ``approach: direct`` and ``approach: film``: the walks that film on their way film
-    at least 3 points more on the mean (measured: +9.7 and +4.2 points on these two)."""
+    ``approach: direct``, ``film`` and ``share``: the walks that film on their way film
+    at least 3 points more on the mean (measured: +8.0 and +4.9 points on these two),
+    and sharing the actors nobody films at least one more (+1.7 and +5.4)."""
     got = {}
-    for how in ("direct", "film"):
+    for how in ("direct", "film", "share"):
         got[how] = np.mean(
             [
                 plan(
@@ -310,3 +327,71 @@ def test_a_plan_that_approaches_films_more_than_one_that_flies_direct():
             ]
         )
     assert got["film"] >= got["direct"] + 0.03, got
+    assert got["share"] >= got["film"] + 0.01, got
+
+
+#: The actor stands north of a wall, a drone west of it and its goal east (the shortest
+#: route, 10 moves, runs south of the wall, out of sight of the north).
+_WALL = Grid.from_rows([".........", ".........", "..@@@@@..", "..@@@@@..", "........."])
+
+
+def test_a_walk_given_other_actors_films_them_where_it_cannot_film_its_own():
+    grid, H = _WALL, 12
+    start, goal = grid.vertex(0, 3), grid.vertex(8, 3)
+    far = np.tile([40.0, 0.0], (H + 1, 1))  # its own actor, never in range
+    north = np.array([4.5, 0.5])
+    camera = Camera(min_range=0.5, max_range=3.0)
+    into = moves(grid)
+    allowed = step_moves(into, ~grid.blocked.ravel(), ((frozenset(),), (frozenset(),)), H)
+    reach = _reach(grid, start, None)
+    alone = approach_track(grid, camera, into, allowed, start, None, (goal,), far, reach)
+    shared = approach_track(
+        grid, camera, into, allowed, start, None, (goal,), far, reach, others=[north[None]] * H
+    )
+    # Alone nothing films: the walk is a shortest route (it leaves the goal fewest).
+    assert sum(v != goal for v in alone[1:]) == grid.distance_maps([goal])[0][start] - 1
+    assert not any(_films(grid, camera, v, north) for v in alone)
+    # Given the other actor, it takes the north side and films it from its fourth step
+    # (no cell within 3 m of it is nearer) until it turns south to its goal.
+    films = [_films(grid, camera, v, north) for v in shared[1:]]
+    assert shared[-1] == goal
+    assert films[:3] == [False] * 3 and sum(films) >= 4, films
+
+
+def test_shared_walks_film_the_actor_its_own_drone_cannot_film_yet():
+    # Drone 0's own actor is never in range; actor 1, north of the wall, is drone 1's,
+    # which starts south-east and films it only once round the wall, from step 5. With
+    # ``share``, drone 0 takes the north side and films actor 1 at step 4, before it.
+    grid, H = _WALL, 16
+    starts = [grid.vertex(0, 3), grid.vertex(8, 4)]
+    goals = [(grid.vertex(8, 3),), (grid.vertex(5, 1),)]
+    tracks = np.stack([np.tile([40.0, 0.0], (H + 1, 1)), np.tile([4.5, 0.5], (H + 1, 1))])
+    camera = Camera(min_range=0.5, max_range=3.0)
+    nothing = ((frozenset(),), (frozenset(),))
+    got = {}
+    for share in (False, True):
+        got[share], walked = approach_tracks(
+            grid, camera, ~grid.blocked.ravel(), starts, None, goals, [0, 1], tracks,
+            nothing, grid.distance_maps(starts), share,
+        )  # fmt: skip
+        assert walked == (True, True)
+    films = {
+        share: [[_films(grid, camera, v, tracks[1, k]) for k, v in enumerate(w)] for w in t]
+        for share, t in got.items()
+    }
+    assert not any(films[False][0])  # alone, drone 0 films nothing on its way
+    extra = [k for k in range(1, H + 1) if films[True][0][k] and not films[True][1][k]]
+    assert extra == [4], films[True]
+    assert got[True][0][-1] == goals[0][0] and got[True][1][-1] == goals[1][0]
+    errors = validate_paths(grid, starts, got[True], got[True])
+    assert errors == []
+    # Drone 1 starting beside its actor films it from the first step: nobody needs
+    # drone 0 there, and its walk stays the shortest.
+    starts[1] = grid.vertex(4, 1)
+    for share in (False, True):
+        got[share], _ = approach_tracks(
+            grid, camera, ~grid.blocked.ravel(), starts, None, goals, [0, 1], tracks,
+            nothing, grid.distance_maps(starts), share,
+        )  # fmt: skip
+    assert all(_films(grid, camera, v, tracks[1, k]) for k, v in enumerate(got[True][1]))
+    assert got[True][0] == got[False][0]

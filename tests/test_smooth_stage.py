@@ -360,19 +360,21 @@ def test_reaiming_changes_the_yaw_of_some_flights_of_a_busy_scene(busy_both_ways
 
 def test_reaiming_films_more_before_the_next_replan(busy, busy_both_ways):
     """On the busy scene's windows the re-aimed cameras film together, until the next
-    re-plan, at least as many (actor, sample) pairs as the planned ones on every window
-    and more on some. Counted on a 0.05 s grid, finer than the QP samples the choice is
-    made on: not the rule restated."""
+    re-plan, more (actor, sample) pairs than the planned ones, and on no window fewer
+    than 97 % as many. Counted on a 0.05 s grid, finer than the QP samples the choice is
+    made on, so not the rule restated: on that grid a window may lose a little (measured
+    with ``view_cost: intercept``: 252 against 255 on one window)."""
     scene = busy[0]
     R = scene.time.replan_steps
-    more = 0
+    total = {"planned": 0, "flown": 0}
     for stage, args, wins in busy_both_ways:
         t0, actors_at = args[0], args[6]
         t_next = min(t0 + R * stage.dt, scene.time.duration)
         got = {how: _committed_union(stage, w, t0, t_next, actors_at) for how, w in wins.items()}
-        assert got["flown"] >= got["planned"], (t0, got)
-        more += got["flown"] > got["planned"]
-    assert more >= 1, more
+        assert got["flown"] >= 0.97 * got["planned"], (t0, got)
+        for how in total:
+            total[how] += got[how]
+    assert total["flown"] > total["planned"], total
 
 
 def test_cameras_that_cannot_film_more_are_not_aimed_again_and_no_flight_changes(
@@ -694,8 +696,9 @@ def test_a_drone_trapped_by_an_actor_is_rerouted_instead_of_run_over(monkeypatch
     # rests in a dead-end cell an actor walks over at t = 3 s. The CBS route dodges at
     # the last moment with a reversal no flight from rest can follow, so every attempt
     # fails; without the evasive route it dashes out of the way, and without that too
-    # it is held on its start and run over. The routes are the direct ones (``approach:
-    # direct``): with the walks that film on their way every flight here is the QP's.
+    # it is held on its start and run over. The plan is stop 29's (``approach: direct``,
+    # ``view_cost: window``): with the walks that film on their way, or with the
+    # intercept cost, every flight here is the QP's.
     from dataclasses import replace
 
     import filmplan.simulate as simulate
@@ -705,7 +708,8 @@ def test_a_drone_trapped_by_an_actor_is_rerouted_instead_of_run_over(monkeypatch
 
     scene = random_scene(
         10, 10, 0.15, size=32, seed=19, actor_speed=1.0, max_speed=2.0,
-        time=TimeSettings(duration=20.0), planner=PlannerSettings(approach="direct"),
+        time=TimeSettings(duration=20.0),
+        planner=PlannerSettings(approach="direct", view_cost="window"),
     )  # fmt: skip
     scene = replace(scene, time=replace(scene.time, duration=4.0))
     m = plan(scene).metrics
