@@ -370,9 +370,9 @@ def _share(
 ) -> None:
     """The second pass of :func:`approach_tracks` (``share``): each walked drone, in
     order, walked again around every other drone's track in ``out`` (updated in place),
-    a step filming also where it films an actor no other drone films then. A drone that
-    cannot come within range of such an actor (its cells at step ``k`` lie within ``k``
-    cells of its start) keeps its walk."""
+    a step that does not film its own actor counting half where it films an actor no
+    other drone films then. A drone that cannot come within range of such an actor (its
+    cells at step ``k`` lie within ``k`` cells of its start) keeps its walk."""
     H, n = actor_tracks.shape[1] - 1, actor_tracks.shape[0]
     filmed = np.stack(
         [_filmed(grid, camera, t, actors[d], actor_tracks) for d, t in enumerate(out)]
