@@ -180,8 +180,9 @@ def approach_track(
         # What a step costs where the cell does not film the own actor: more than leaving
         # the goal track at every step; with ``others``, half of that where it films one.
         films = _films(grid, camera, cells, [actor_track[k][None] for k in range(1, H + 1)])
-        misses = [np.where(f, 0, H + 1) for f in films]
-        if others is not None:
+        if others is None:
+            misses = [np.where(f, 0, H + 1) for f in films]
+        else:
             more = _films(grid, camera, cells, others)
             misses = [
                 np.where(f, 0, np.where(g, H + 1, 2 * (H + 1)))
@@ -315,65 +316,40 @@ def approach_tracks(
             _take(into, allowed, g, reach[d])
     approached = [False] * len(out)
     backs = grid.distance_maps([g[min(H, len(g) - 1)] for g in out])
-    for d, g in enumerate(out):
-        if actors[d] is not None:
-            walk = approach_track(
-                grid,
-                camera,
-                into,
-                allowed,
-                int(starts[d]),
-                None if firsts is None else firsts[d],
-                g,
-                actor_tracks[actors[d]],
-                reach[d],
-                {int(h[-1]) for e, h in enumerate(out) if e != d},
-                backs[d],
-            )
-            if walk is not None:
-                out[d] = walk
-                approached[d] = True
-            _take(into, allowed, out[d], reach[d])
-    if share:
-        _share(
+
+    def walk(
+        d: int, allowed: Sequence[np.ndarray], others: Sequence[np.ndarray] | None = None
+    ) -> tuple[int, ...] | None:
+        """Drone ``d``'s walk through ``allowed``, ending on no other drone's end."""
+        return approach_track(
             grid,
             camera,
             into,
-            base,
-            starts,
-            firsts,
-            goals,
-            actors,
-            actor_tracks,
-            reach,
-            backs,
-            out,
-            approached,
+            allowed,
+            int(starts[d]),
+            None if firsts is None else firsts[d],
+            goals[d],
+            actor_tracks[actors[d]],
+            reach[d],
+            {int(h[-1]) for e, h in enumerate(out) if e != d},
+            backs[d],
+            others,
         )
-    return out, tuple(approached)
 
-
-def _share(
-    grid: Grid,
-    camera: Camera,
-    into: np.ndarray,
-    base: Sequence[np.ndarray],
-    starts: Sequence[int],
-    firsts: Sequence[int | None] | None,
-    goals: Sequence[Sequence[int]],
-    actors: Sequence[int | None],
-    actor_tracks: np.ndarray,
-    reach: np.ndarray,
-    backs: np.ndarray,
-    out: list[tuple[int, ...]],
-    approached: Sequence[bool],
-) -> None:
-    """The second pass of :func:`approach_tracks` (``share``): each walked drone, in
-    order, walked again around every other drone's track in ``out`` (updated in place),
-    a step that does not film its own actor counting half where it films an actor no
-    other drone films then. A drone that cannot come within range of such an actor (its
-    cells at step ``k`` lie within ``k`` cells of its start) keeps its walk."""
-    H, n = actor_tracks.shape[1] - 1, actor_tracks.shape[0]
+    for d in range(len(out)):
+        if actors[d] is not None:
+            got = walk(d, allowed)
+            if got is not None:
+                out[d] = got
+                approached[d] = True
+            _take(into, allowed, out[d], reach[d])
+    if not share:
+        return out, tuple(approached)
+    # Second pass: each walked drone, in order, walked again around every other drone's
+    # track, a step that does not film its own actor counting half where it films an
+    # actor no other drone films then. A drone that cannot come within range of such an
+    # actor (its cells at step k lie within k cells of its start) keeps its walk.
+    n = actor_tracks.shape[0]
     filmed = np.stack(
         [_filmed(grid, camera, t, actors[d], actor_tracks) for d, t in enumerate(out)]
     )
@@ -399,23 +375,11 @@ def _share(
         for e, track in enumerate(out):
             if e != d:
                 _take(into, mine, track, reach[e])
-        walk = approach_track(
-            grid,
-            camera,
-            into,
-            mine,
-            int(starts[d]),
-            None if firsts is None else firsts[d],
-            goals[d],
-            actor_tracks[actors[d]],
-            reach[d],
-            {int(t[-1]) for e, t in enumerate(out) if e != d},
-            backs[d],
-            [actor_tracks[i, k] for k, i in enumerate(ids, 1)],
-        )
-        if walk is not None:
-            out[d] = walk
-            filmed[d] = _filmed(grid, camera, walk, actors[d], actor_tracks, ids)
+        got = walk(d, mine, [actor_tracks[i, k] for k, i in enumerate(ids, 1)])
+        if got is not None:
+            out[d] = got
+            filmed[d] = _filmed(grid, camera, got, actors[d], actor_tracks, ids)
+    return out, tuple(approached)
 
 
 def _filmed(
@@ -437,9 +401,9 @@ def _filmed(
     cand = [(k, a) for k in range(1, H + 1) for a in (actor, *(others[k - 1] if others else ()))]
     cells = [np.array([track[min(k, len(track) - 1)]]) for k, _ in cand]
     films = _films(grid, camera, cells, [actor_tracks[a, k][None] for k, a in cand])
-    for (k, a), f in zip(reversed(cand), reversed(films), strict=True):
-        if f[0]:
-            out[k] = a  # the last written is the first candidate that films
+    for (k, a), f in zip(cand, films, strict=True):
+        if f[0] and out[k] < 0:
+            out[k] = a
     return out
 
 
