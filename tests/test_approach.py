@@ -368,13 +368,19 @@ def test_shared_walks_film_the_actor_its_own_drone_cannot_film_yet():
     tracks = np.stack([np.tile([40.0, 0.0], (H + 1, 1)), np.tile([4.5, 0.5], (H + 1, 1))])
     camera = Camera(min_range=0.5, max_range=3.0)
     nothing = ((frozenset(),), (frozenset(),))
-    got = {}
-    for share in (False, True):
-        got[share], walked = approach_tracks(
-            grid, camera, ~grid.blocked.ravel(), starts, None, goals, [0, 1], tracks,
-            nothing, grid.distance_maps(starts), share,
-        )  # fmt: skip
-        assert walked == (True, True)
+
+    def both_ways():
+        """``{share: tracks}``; every drone walks both ways."""
+        out = {}
+        for share in (False, True):
+            out[share], walked = approach_tracks(
+                grid, camera, ~grid.blocked.ravel(), starts, None, goals, [0, 1], tracks,
+                nothing, grid.distance_maps(starts), share,
+            )  # fmt: skip
+            assert walked == (True, True)
+        return out
+
+    got = both_ways()
     films = {
         share: [[_films(grid, camera, v, tracks[1, k]) for k, v in enumerate(w)] for w in t]
         for share, t in got.items()
@@ -388,10 +394,6 @@ def test_shared_walks_film_the_actor_its_own_drone_cannot_film_yet():
     # Drone 1 starting beside its actor films it from the first step: nobody needs
     # drone 0 there, and its walk stays the shortest.
     starts[1] = grid.vertex(4, 1)
-    for share in (False, True):
-        got[share], _ = approach_tracks(
-            grid, camera, ~grid.blocked.ravel(), starts, None, goals, [0, 1], tracks,
-            nothing, grid.distance_maps(starts), share,
-        )  # fmt: skip
+    got = both_ways()
     assert all(_films(grid, camera, v, tracks[1, k]) for k, v in enumerate(got[True][1]))
     assert got[True][0] == got[False][0]
