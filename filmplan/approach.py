@@ -118,6 +118,7 @@ def approach_track(
     taken_ends: Collection[int] = (),
     back: np.ndarray | None = None,
     others: Sequence[np.ndarray] | None = None,
+    known: Sights | None = None,
 ) -> tuple[int, ...] | None:
     """The walk from ``start`` (step 0) to ``goal``'s cell at the last step that films
     the actor at the most steps, then leaves ``goal`` for the fewest; None if none exists.
@@ -156,6 +157,8 @@ def approach_track(
         Per step ``1 .. H``, ``(c, 2)`` positions [m] of other actors: a step that does
         not film the actor counts half where the cell films one of them (so one step
         filming the actor is worth two filming others).
+    known : dict, optional
+        The sight lines found so far (:data:`Sights`), read and added to.
 
     Returns
     -------
@@ -179,11 +182,12 @@ def approach_track(
         cells[-1] = np.setdiff1d(cells[-1], np.fromiter(taken_ends, dtype=np.int64))
         # What a step costs where the cell does not film the own actor: more than leaving
         # the goal track at every step; with ``others``, half of that where it films one.
-        films = _films(grid, camera, cells, [actor_track[k][None] for k in range(1, H + 1)])
+        own = [actor_track[k][None] for k in range(1, H + 1)]
+        films = _films(grid, camera, cells, own, known)
         if others is None:
             misses = [np.where(f, 0, H + 1) for f in films]
         else:
-            more = _films(grid, camera, cells, others)
+            more = _films(grid, camera, cells, others, known)
             misses = [
                 np.where(f, 0, np.where(g, H + 1, 2 * (H + 1)))
                 for f, g in zip(films, more, strict=True)
@@ -233,30 +237,53 @@ def _walk(
     return tuple(reversed(walk))
 
 
+#: What :func:`_films` has found, per target point: ``(x, y) -> (n_vertices,)`` int8,
+#: whether the centre of each cell films the point (1), does not (0) or is not known yet
+#: (-1). A point's sight lines do not depend on which drone asks, nor when.
+Sights = dict[tuple[float, float], np.ndarray]
+
+
 def _films(
-    grid: Grid, camera: Camera, cells: Sequence[np.ndarray], targets: Sequence[np.ndarray]
+    grid: Grid,
+    camera: Camera,
+    cells: Sequence[np.ndarray],
+    targets: Sequence[np.ndarray],
+    known: Sights | None = None,
 ) -> list[np.ndarray]:
     """Per step ``k = 1 .. H``, whether a camera on each of ``cells[k - 1]``'s centres
     films one of the points ``targets[k - 1]`` (``(c, 2)`` [m]: horizontal range, sight
-    line with the viewpoints' margin), with one batch of sight lines."""
+    line with the viewpoints' margin), with one batch of the sight lines ``known`` does
+    not hold yet (which then holds them too)."""
+    known = {} if known is None else known
+    for pts in targets:
+        for x, y in pts.tolist():
+            if (x, y) not in known:
+                known[x, y] = np.full(grid.n_vertices, -1, dtype=np.int8)
+    rows = [[known[x, y] for x, y in pts.tolist()] for pts in targets]
     centers = grid.centers()
-    p, q, where = [], [], []
-    out = []
-    for at, x in zip(cells, targets, strict=True):
-        c = centers[at]
-        r = np.hypot(c[:, None, 0] - x[None, :, 0], c[:, None, 1] - x[None, :, 1])
-        row, col = np.nonzero((r >= camera.min_range) & (r <= camera.max_range))
-        out.append(np.zeros(len(at), dtype=bool))
-        p.append(c[row])
-        q.append(x[col])
-        where.append(row)
+    p, q, slots = [], [], []
+    for at, pts, row in zip(cells, targets, rows, strict=True):
+        for x, seen in zip(pts, row, strict=True):
+            new = at[seen[at] < 0]
+            if not len(new):
+                continue
+            c = centers[new]
+            r = np.hypot(c[:, 0] - x[0], c[:, 1] - x[1])
+            near = (r >= camera.min_range) & (r <= camera.max_range)
+            seen[new[~near]] = 0
+            p.append(c[near])
+            q.append(np.broadcast_to(x, (int(near.sum()), 2)))
+            slots.append((seen, new[near]))
     if sum(len(x) for x in p):
-        seen = grid.lines_of_sight(np.concatenate(p), np.concatenate(q), SIGHT_MARGIN)
+        clear = grid.lines_of_sight(np.concatenate(p), np.concatenate(q), SIGHT_MARGIN)
         i = 0
-        for films, row in zip(out, where, strict=True):
-            films[row[seen[i : i + len(row)]]] = True
-            i += len(row)
-    return out
+        for seen, new in slots:
+            seen[new] = clear[i : i + len(new)]
+            i += len(new)
+    return [
+        np.any([seen[at] > 0 for seen in row], axis=0) if row else np.zeros(len(at), dtype=bool)
+        for at, row in zip(cells, rows, strict=True)
+    ]
 
 
 def approach_tracks(
@@ -316,6 +343,7 @@ def approach_tracks(
             _take(into, allowed, g, reach[d])
     approached = [False] * len(out)
     backs = grid.distance_maps([g[min(H, len(g) - 1)] for g in out])
+    known: Sights = {}  # every walk and count of this re-plan shares the sight lines
 
     def walk(
         d: int, allowed: Sequence[np.ndarray], others: Sequence[np.ndarray] | None = None
@@ -334,6 +362,7 @@ def approach_tracks(
             {int(h[-1]) for e, h in enumerate(out) if e != d},
             backs[d],
             others,
+            known,
         )
 
     for d in range(len(out)):
@@ -351,7 +380,7 @@ def approach_tracks(
     # actor (its cells at step k lie within k cells of its start) keeps its walk.
     n = actor_tracks.shape[0]
     filmed = np.stack(
-        [_filmed(grid, camera, t, actors[d], actor_tracks) for d, t in enumerate(out)]
+        [_filmed(grid, camera, t, actors[d], actor_tracks, known=known) for d, t in enumerate(out)]
     )
     here = grid.centers()[np.asarray(starts, dtype=np.int64)]
     steps = np.arange(1, H + 1)
@@ -378,7 +407,7 @@ def approach_tracks(
         got = walk(d, mine, [actor_tracks[i, k] for k, i in enumerate(ids, 1)])
         if got is not None:
             out[d] = got
-            filmed[d] = _filmed(grid, camera, got, actors[d], actor_tracks, ids)
+            filmed[d] = _filmed(grid, camera, got, actors[d], actor_tracks, ids, known)
     return out, tuple(approached)
 
 
@@ -389,6 +418,7 @@ def _filmed(
     actor: int | None,
     actor_tracks: np.ndarray,
     others: Sequence[np.ndarray] = (),
+    known: Sights | None = None,
 ) -> np.ndarray:
     """``(H + 1,)``: per step, the actor a camera on ``track`` is counted on: its own
     ``actor`` where it films it, else the first of ``others[k - 1]`` (actor indices) it
@@ -400,7 +430,7 @@ def _filmed(
     # One cell and one target per (step, candidate), the own actor first.
     cand = [(k, a) for k in range(1, H + 1) for a in (actor, *(others[k - 1] if others else ()))]
     cells = [np.array([track[min(k, len(track) - 1)]]) for k, _ in cand]
-    films = _films(grid, camera, cells, [actor_tracks[a, k][None] for k, a in cand])
+    films = _films(grid, camera, cells, [actor_tracks[a, k][None] for k, a in cand], known)
     for (k, a), f in zip(cand, films, strict=True):
         if f[0] and out[k] < 0:
             out[k] = a
