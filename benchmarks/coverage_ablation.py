@@ -71,7 +71,7 @@ def main() -> None:
     head = (
         "| drones / actors / density | variant | coverage | coverage / bound | collisions "
         "| drone in the shot | hand-overs per actor-minute "
-        "| uncovered around a hand-over, median [s] | route lag, median [m] |"
+        "| uncovered around a hand-over, median [s] (hand-overs) | route lag, median [m] |"
     )
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for c in CONFIGS:

@@ -9,7 +9,9 @@ within 1 m of its viewpoint's point (the actor's position plus the viewpoint's o
 ``behind`` otherwise; and by whether that point itself would film the actor (range,
 sight line, free cell): ``bad view`` when it would not. ``first 6 s`` is the share of the
 lost pairs in the shot's first 6 s (the drones' flight from their starts). ``worst
-seed`` names the row's seed of least coverage, with its coverage and bound.
+seed`` names the row's seed of least coverage, with its coverage and bound. The
+hand-over and route-lag medians are over all of a row's hand-overs (their number in
+brackets) and route-lag samples, not over its runs' medians.
 
 Usage::
 
@@ -31,7 +33,7 @@ import numpy as np
 from filmplan import plan, random_scene
 from filmplan.bound import coverage_bound
 from filmplan.grid import wrap_angle
-from filmplan.metrics import coverage_mask
+from filmplan.metrics import coverage_mask, handovers, route_lag
 from filmplan.scene import PlannerSettings, TimeSettings
 
 #: The scene format's planning horizon [s] (``time.horizon``).
@@ -67,6 +69,8 @@ def losses(
     coverable = coverage_bound(grid, cam, scene.drones, p.actors)
     replans = p.execution.replans
     times = np.array([rp.t for rp in replans])
+    films = np.array([[-1 if a is None else a for a in rp.assignment.actor] for rp in replans])
+    _, gaps = handovers(films, times, covered, p.actors[0, :, 0])
     count: Counter[str] = Counter()
     early = 0
     for a, k in np.argwhere(coverable & ~covered):
@@ -107,8 +111,8 @@ def losses(
         "in_frame": p.metrics["drones_in_frame"],
         "handovers": p.metrics["handovers"]["count"],
         "actor_minutes": n * duration / 60.0,
-        "handover_gap": p.metrics["handovers"]["median_uncovered_s"],
-        "route_lag": p.metrics["route_lag"]["median"],
+        "handover_gaps": gaps,
+        "route_lag": route_lag(grid, p.execution.routes, scene.time.dt, p.drones).tolist(),
         "pairs": covered.size,
         "covered": int(covered.sum()),
         "coverable": int(coverable.sum()),
@@ -158,7 +162,7 @@ def main() -> None:
         "(share of coverable) | first 6 s | "
         + " | ".join(CAUSES)
         + " | of which behind | of which bad view | collisions | drone in frame "
-        "| hand-overs per actor-minute | uncovered around a hand-over, median [s] "
+        "| hand-overs per actor-minute | uncovered around a hand-over, median [s] (hand-overs) "
         "| route lag, median [m] | worst seed: coverage (bound) |"
     )
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
@@ -208,20 +212,18 @@ def main() -> None:
 
 def shot_columns(rows: list[dict]) -> str:
     """The table's last columns for a row's runs: drone in the shot, hand-overs per
-    actor-minute, the median uncovered time around a hand-over and the route lag."""
+    actor-minute, the median uncovered time around a hand-over (over all the row's
+    hand-overs, their number in brackets) and the median route lag (over all its
+    samples)."""
     minutes = sum(r["actor_minutes"] for r in rows)
+    gaps = [g for r in rows for g in r["handover_gaps"]]
+    lags = [x for r in rows for x in r["route_lag"]]
     return (
         f"| {np.mean([r['in_frame'] for r in rows]):.3f} "
         f"| {sum(r['handovers'] for r in rows) / minutes:.2f} "
-        f"| {_median([r['handover_gap'] for r in rows])} "
-        f"| {_median([r['route_lag'] for r in rows])} |"
+        + (f"| {np.median(gaps):.2f} ({len(gaps)}) " if gaps else "| – ")
+        + (f"| {np.median(lags):.2f} |" if lags else "| – |")
     )
-
-
-def _median(values: list[float | None]) -> str:
-    """Median of the runs' medians (runs without hand-overs left out)."""
-    v = [x for x in values if x is not None]
-    return f"{np.median(v):.2f}" if v else "–"
 
 
 def _planner(items: list[str]) -> PlannerSettings:
