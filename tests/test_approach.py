@@ -397,3 +397,30 @@ def test_shared_walks_film_the_actor_its_own_drone_cannot_film_yet():
     got = both_ways()
     assert all(_films(grid, camera, v, tracks[1, k]) for k, v in enumerate(got[True][1]))
     assert got[True][0] == got[False][0]
+
+
+@settings(max_examples=100)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 4))
+def test_sight_lines_kept_across_calls_are_the_ones_computed_afresh(seed, calls):
+    """``_films`` with one table of sight lines shared by several calls (targets repeated
+    across and within calls, cells overlapping) answers what the coverage oracle does,
+    cell by cell, and what a call with no table does."""
+    from filmplan.approach import _films as films
+
+    rng = np.random.default_rng(seed)
+    grid = Grid.random(12, 10, 0.2, rng)
+    camera = Camera(fov_deg=90.0, min_range=1.0, max_range=4.0)
+    free = np.flatnonzero(~grid.blocked.ravel())
+    points = rng.uniform((0.0, 0.0), (12.0, 10.0), (4, 2)).round(1)
+    known: dict = {}
+    for _ in range(calls):
+        steps = int(rng.integers(1, 4))
+        cells = [np.unique(rng.choice(free, int(rng.integers(0, 12)))) for _ in range(steps)]
+        targets = [points[rng.choice(4, int(rng.integers(0, 3)))] for _ in range(steps)]
+        got = films(grid, camera, cells, targets, known)
+        assert [g.tolist() for g in got] == [
+            g.tolist() for g in films(grid, camera, cells, targets)
+        ]
+        for at, pts, g in zip(cells, targets, got, strict=True):
+            want = [any(_films(grid, camera, int(v), p) for p in pts) for v in at]
+            assert g.tolist() == want
