@@ -29,7 +29,7 @@ import numpy as np
 from filmplan import plan, random_scene
 from filmplan.bound import assignment_bound
 from filmplan.metrics import coverage_mask
-from filmplan.scene import PlannerSettings, TimeSettings
+from filmplan.scene import PlannerSettings, Scene, TimeSettings
 
 sys.path.insert(0, str(Path(__file__).parent))
 from coverage_losses import HORIZON, _planner  # noqa: E402
@@ -39,23 +39,22 @@ DENSITIES = (0.0, 0.1, 0.2)
 SIZES = ((6, 6), (8, 6))
 
 
+def scene_of(
+    job: tuple[str, float, tuple[int, int], int], planner: PlannerSettings | None = None
+) -> Scene:
+    """The scene of a job ``(family, density, (m, n), seed)``: a 20 s shot on 32 x 32."""
+    family, density, (m, n), seed = job
+    time = TimeSettings(duration=20.0)
+    return random_scene(m, n, density, size=32, seed=seed, group=family, time=time, planner=planner)
+
+
 def run(
     job: tuple[str, float, tuple[int, int], int],
     planner: PlannerSettings,
     horizon: float = HORIZON,
     bound: str = "coverage",
 ) -> dict:
-    family, density, (m, n), seed = job
-    scene = random_scene(
-        m,
-        n,
-        density,
-        size=32,
-        seed=seed,
-        group=family,
-        time=TimeSettings(duration=20.0),
-        planner=planner,
-    )
+    scene = scene_of(job, planner)
     # The same scene at another horizon (as in coverage_losses.losses).
     scene = replace(scene, time=replace(scene.time, horizon=horizon))
     p = plan(scene)

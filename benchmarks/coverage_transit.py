@@ -41,14 +41,13 @@ from pathlib import Path
 
 import numpy as np
 
-from filmplan import plan, random_scene
+from filmplan import plan
 from filmplan.bound import coverage_bound
 from filmplan.metrics import coverage_mask
-from filmplan.scene import TimeSettings
 from filmplan.smooth.aim import filmable
 
 sys.path.insert(0, str(Path(__file__).parent))
-from coverage_families import DENSITIES, FAMILIES, SIZES  # noqa: E402
+from coverage_families import DENSITIES, FAMILIES, SIZES, scene_of  # noqa: E402
 
 BUCKETS = ((0.0, 2.0), (2.0, 4.0), (4.0, 6.0), (6.0, 10.0), (10.0, np.inf))
 COLUMNS = ("plan", "all round", "route cells", "grid reach", "bound")
@@ -57,10 +56,8 @@ COLUMNS = ("plan", "all round", "route cells", "grid reach", "bound")
 def run(job: tuple[str, float, tuple[int, int], int]) -> np.ndarray:
     """``(len(BUCKETS), len(COLUMNS) + 1)``: per bucket the pairs counted in each column,
     and all pairs."""
-    family, density, (m, n), seed = job
-    scene = random_scene(
-        m, n, density, size=32, seed=seed, group=family, time=TimeSettings(duration=20.0)
-    )
+    scene = scene_of(job)
+    m, n = job[2]
     p = plan(scene)
     grid, cam, dt = scene.grid, scene.camera, scene.time.dt
     t = p.actors[0, :, 0]
@@ -79,10 +76,15 @@ def run(job: tuple[str, float, tuple[int, int], int]) -> np.ndarray:
         if len(there):
             where = np.broadcast_to(actors[:, s, None, :], (n, len(there), 2))
             reach[:, s] = filmable(grid, cam, there, where).any(axis=1)
+
+    def all_round(xy: np.ndarray) -> np.ndarray:
+        """``(n, S)``: some drone at ``xy`` (``(m, S, 2)``) films the actor all round."""
+        return np.any([filmable(grid, cam, xy[d], actors) for d in range(m)], axis=0)
+
     masks: dict[str, np.ndarray] = {
         "plan": coverage_mask(grid, cam, p.drones, p.actors)[:, at_steps],
-        "all round": np.any([filmable(grid, cam, flown[d], actors) for d in range(m)], axis=0),
-        "route cells": np.any([filmable(grid, cam, cells[d], actors) for d in range(m)], axis=0),
+        "all round": all_round(flown),
+        "route cells": all_round(cells),
         "grid reach": reach,
         "bound": coverage_bound(grid, cam, scene.drones, p.actors)[:, at_steps],
     }
