@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, BinaryIO
 
+import numba as nb
 import numpy as np
 
 from filmplan.errors import SceneError
@@ -146,6 +147,7 @@ class Grid:
     _neighbours: tuple[tuple[int, ...], ...] = field(init=False, repr=False, compare=False)
     #: ``blocked`` flattened row by row (``j * width + i``), for the sight-line loop.
     _blocked_flat: tuple[bool, ...] = field(init=False, repr=False, compare=False)
+    _blocked_array: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         blocked = np.array(self.blocked, dtype=bool, copy=True)
@@ -158,6 +160,7 @@ class Grid:
         object.__setattr__(self, "cell_size", float(self.cell_size))
         object.__setattr__(self, "_neighbours", self._build_neighbours())
         object.__setattr__(self, "_blocked_flat", tuple(blocked.ravel().tolist()))
+        object.__setattr__(self, "_blocked_array", np.ascontiguousarray(blocked.ravel()))
 
     # ----------------------------------------------------------------- construction
     @classmethod
@@ -529,7 +532,9 @@ class Grid:
     def lines_of_sight(self, p: np.ndarray, q: np.ndarray, margin: float = 0.0) -> np.ndarray:
         """:meth:`line_of_sight` of many segments at once: ``p``, ``q`` are ``(B, 2)``
         [m], the result ``(B,)`` bool, element by element what :meth:`line_of_sight`
-        returns (the same traversal with the same floating-point operations, on arrays).
+        returns (the same traversal with the same floating-point operations, compiled by
+        numba; the route stage makes many small batches, whose cost on numpy arrays was
+        mostly per call).
 
         Examples
         --------
@@ -558,27 +563,55 @@ class Grid:
 
     def _clear(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:
         """Whether each segment ``p[b]``-``q[b]`` crosses no blocked cell and stays in
-        the map: :meth:`_walk` on arrays (the cut parameters of each row padded with
-        its end, which adds no cell)."""
-        s = self.cell_size
-        px, py = p[:, 0], p[:, 1]
-        dx, dy = q[:, 0] - px, q[:, 1] - py
-        cuts = [np.zeros((len(p), 1)), np.ones((len(p), 1))]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            for a, d in ((px, dx), (py, dy)):
-                lo, hi = np.minimum(a / s, (a + d) / s), np.maximum(a / s, (a + d) / s)
-                first = np.floor(lo) + 1.0
-                count = np.where(d != 0.0, np.maximum(np.ceil(hi) - first, 0.0), 0.0)
-                k = first[:, None] + np.arange(int(count.max(initial=0.0)))
-                t = (k * s - a[:, None]) / d[:, None]
-                cuts.append(np.where(np.arange(k.shape[1]) < count[:, None], t, 1.0))
-        ts = np.sort(np.concatenate(cuts, axis=1), axis=1)
-        tt = np.concatenate([ts, 0.5 * (ts[:, :-1] + ts[:, 1:])], axis=1)
-        cells = []
+        the map: :meth:`_walk` per row, compiled (:func:`_clear_rows`)."""
+        if not len(p):
+            return np.zeros(0, dtype=bool)
+        return _clear_rows(
+            np.ascontiguousarray(p, dtype=np.float64),
+            np.ascontiguousarray(q, dtype=np.float64),
+            self._blocked_array,
+            self.width,
+            self.height,
+            float(self.cell_size),
+        )
+
+
+@nb.njit(cache=True)
+def _clear_rows(
+    p: np.ndarray, q: np.ndarray, blocked: np.ndarray, width: int, height: int, s: float
+) -> np.ndarray:  # pragma: no cover - compiled; tests hold it equal to Grid._walk
+    """:meth:`Grid._walk` on each segment ``p[b]``-``q[b]``, with the same floating-point
+    operations, stopping at the first blocked cell or cell outside the map."""
+    B = p.shape[0]
+    out = np.ones(B, dtype=np.bool_)
+    ts = np.empty(16)
+    for b in range(B):
+        px, py = p[b, 0], p[b, 1]
+        dx, dy = q[b, 0] - px, q[b, 1] - py
+        need = 2
         for a, d in ((px, dx), (py, dy)):
-            x = a[:, None] + tt * d[:, None]
-            r = np.round(x / s)
-            x = np.where((d != 0.0)[:, None] & (np.abs(x / s - r) < 1e-9), r * s, x)
-            cells.append(np.floor(x / s))
-        flat, inside = self.cell_vertices(*cells)
-        return np.asarray(np.all(inside & ~self.blocked.ravel()[flat], axis=1))
+            if d != 0.0:
+                lo, hi = min(a / s, (a + d) / s), max(a / s, (a + d) / s)
+                need += max(math.ceil(hi) - (math.floor(lo) + 1), 0)
+        if need > ts.shape[0]:
+            ts = np.empty(2 * need)
+        ts[0], ts[1], n = 0.0, 1.0, 2
+        for a, d in ((px, dx), (py, dy)):
+            if d != 0.0:
+                lo, hi = min(a / s, (a + d) / s), max(a / s, (a + d) / s)
+                for k in range(math.floor(lo) + 1, math.ceil(hi)):
+                    ts[n] = (k * s - a) / d
+                    n += 1
+        cuts = np.sort(ts[:n])
+        for m in range(2 * n - 1):
+            t = cuts[m // 2] if m % 2 == 0 else 0.5 * (cuts[m // 2] + cuts[m // 2 + 1])
+            x, y = px + t * dx, py + t * dy
+            if dx != 0.0 and abs(x / s - np.rint(x / s)) < 1e-9:
+                x = np.rint(x / s) * s
+            if dy != 0.0 and abs(y / s - np.rint(y / s)) < 1e-9:
+                y = np.rint(y / s) * s
+            i, j = math.floor(x / s), math.floor(y / s)
+            if not (0 <= i < width and 0 <= j < height) or blocked[j * width + i]:
+                out[b] = False
+                break
+    return out
