@@ -157,8 +157,8 @@ def approach_track(
         Per step ``1 .. H``, ``(c, 2)`` positions [m] of other actors: a step that does
         not film the actor counts half where the cell films one of them (so one step
         filming the actor is worth two filming others).
-    known : dict, optional
-        The sight lines found so far (:data:`Sights`), read and added to.
+    known : Sights, optional
+        The sight lines found so far, read and added to.
 
     Returns
     -------
@@ -237,10 +237,39 @@ def _walk(
     return tuple(reversed(walk))
 
 
-#: What :func:`_films` has found, per target point: ``(x, y) -> (n_vertices,)`` int8,
-#: whether the centre of each cell films the point (1), does not (0) or is not known yet
-#: (-1). A point's sight lines do not depend on which drone asks, nor when.
-Sights = dict[tuple[float, float], np.ndarray]
+class Sights:
+    """What :func:`_films` has found, per target point: row ``index[x, y]`` of ``table``
+    ``(rows, n_vertices)`` int8 says whether the centre of each cell films the point (1),
+    does not (0) or is not known yet (-1). A point's sight lines do not depend on which
+    drone asks, nor when, so one re-plan's walks and counts share one (mutable)."""
+
+    def __init__(self, n_vertices: int):
+        self.index: dict[tuple[float, float], int] = {}
+        self.points = np.zeros((0, 2))
+        self.table = np.full((0, n_vertices), -1, dtype=np.int8)
+
+    def rows(self, points: np.ndarray) -> np.ndarray:
+        """The rows of ``points`` ``(c, 2)`` [m], adding the new ones (all unknown)."""
+        out = np.empty(len(points), dtype=np.int64)
+        fresh: list[list[float]] = []
+        for i, xy in enumerate(points.tolist()):
+            key = (xy[0], xy[1])
+            row = self.index.get(key)
+            if row is None:
+                row = self.index[key] = len(self.index)
+                fresh.append(xy)
+            out[i] = row
+        if fresh:
+            used = len(self.index) - len(fresh)
+            if len(self.index) > len(self.table):  # grow by doubling
+                size = max(2 * len(self.table), len(self.index), 8)
+                table = np.full((size, self.table.shape[1]), -1, dtype=np.int8)
+                table[: len(self.table)] = self.table
+                points = np.zeros((size, 2))
+                points[:used] = self.points[:used]
+                self.table, self.points = table, points
+            self.points[used : used + len(fresh)] = fresh
+        return out
 
 
 def _films(
@@ -254,36 +283,33 @@ def _films(
     films one of the points ``targets[k - 1]`` (``(c, 2)`` [m]: horizontal range, sight
     line with the viewpoints' margin), with one batch of the sight lines ``known`` does
     not hold yet (which then holds them too)."""
-    known = {} if known is None else known
-    for pts in targets:
-        for x, y in pts.tolist():
-            if (x, y) not in known:
-                known[x, y] = np.full(grid.n_vertices, -1, dtype=np.int8)
-    rows = [[known[x, y] for x, y in pts.tolist()] for pts in targets]
-    centers = grid.centers()
-    p, q, slots = [], [], []
-    for at, pts, row in zip(cells, targets, rows, strict=True):
-        for x, seen in zip(pts, row, strict=True):
-            new = at[seen[at] < 0]
-            if not len(new):
-                continue
-            c = centers[new]
-            r = np.hypot(c[:, 0] - x[0], c[:, 1] - x[1])
-            near = (r >= camera.min_range) & (r <= camera.max_range)
-            seen[new[~near]] = 0
-            p.append(c[near])
-            q.append(np.broadcast_to(x, (int(near.sum()), 2)))
-            slots.append((seen, new[near]))
-    if sum(len(x) for x in p):
-        clear = grid.lines_of_sight(np.concatenate(p), np.concatenate(q), SIGHT_MARGIN)
-        i = 0
-        for seen, new in slots:
-            seen[new] = clear[i : i + len(new)]
-            i += len(new)
-    return [
-        np.any([seen[at] > 0 for seen in row], axis=0) if row else np.zeros(len(at), dtype=bool)
-        for at, row in zip(cells, rows, strict=True)
-    ]
+    known = Sights(grid.n_vertices) if known is None else known
+    lens = np.array([len(at) for at in cells], dtype=np.int64)
+    counts = np.array([len(pts) for pts in targets], dtype=np.int64)
+    at = np.concatenate([np.asarray(c, dtype=np.int64) for c in cells]) if lens.sum() else None
+    if at is None or not counts.sum():
+        return [np.zeros(n, dtype=bool) for n in lens]
+    rows = known.rows(np.concatenate([np.asarray(t, dtype=float).reshape(-1, 2) for t in targets]))
+    # Every (cell, point) pair of a step: cell position ``pos`` with point ``point``.
+    per = counts[np.repeat(np.arange(len(cells)), lens)]  # points per cell position
+    pos = np.repeat(np.arange(len(at)), per)
+    first = np.repeat((np.cumsum(counts) - counts)[np.repeat(np.arange(len(cells)), lens)], per)
+    point = first + np.arange(len(pos)) - np.repeat(np.cumsum(per) - per, per)
+    row, v = rows[point], at[pos]
+    unknown = known.table[row, v] < 0
+    if unknown.any():
+        n = known.table.shape[1]
+        key = np.unique(row[unknown] * n + v[unknown])
+        r, u = np.divmod(key, n)
+        c, x = grid.centers()[u], known.points[r]
+        gap = np.hypot(c[:, 0] - x[:, 0], c[:, 1] - x[:, 1])
+        near = (gap >= camera.min_range) & (gap <= camera.max_range)
+        seen = np.zeros(len(key), dtype=np.int8)
+        if near.any():
+            seen[near] = grid.lines_of_sight(c[near], x[near], SIGHT_MARGIN)
+        known.table[r, u] = seen
+    hit = np.bincount(pos, weights=known.table[row, v] > 0, minlength=len(at)) > 0
+    return np.split(hit, np.cumsum(lens)[:-1])
 
 
 def approach_tracks(
@@ -343,7 +369,7 @@ def approach_tracks(
             _take(into, allowed, g, reach[d])
     approached = [False] * len(out)
     backs = grid.distance_maps([g[min(H, len(g) - 1)] for g in out])
-    known: Sights = {}  # every walk and count of this re-plan shares the sight lines
+    known = Sights(grid.n_vertices)  # every walk and count of this re-plan shares them
 
     def walk(
         d: int, allowed: Sequence[np.ndarray], others: Sequence[np.ndarray] | None = None

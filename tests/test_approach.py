@@ -405,6 +405,7 @@ def test_sight_lines_kept_across_calls_are_the_ones_computed_afresh(seed, calls)
     """``_films`` with one table of sight lines shared by several calls (targets repeated
     across and within calls, cells overlapping) answers what the coverage oracle does,
     cell by cell, and what a call with no table does."""
+    from filmplan.approach import Sights
     from filmplan.approach import _films as films
 
     rng = np.random.default_rng(seed)
@@ -412,7 +413,7 @@ def test_sight_lines_kept_across_calls_are_the_ones_computed_afresh(seed, calls)
     camera = Camera(fov_deg=90.0, min_range=1.0, max_range=4.0)
     free = np.flatnonzero(~grid.blocked.ravel())
     points = rng.uniform((0.0, 0.0), (12.0, 10.0), (4, 2)).round(1)
-    known: dict = {}
+    known = Sights(grid.n_vertices)
     for _ in range(calls):
         steps = int(rng.integers(1, 4))
         cells = [np.unique(rng.choice(free, int(rng.integers(0, 12)))) for _ in range(steps)]
