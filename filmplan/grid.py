@@ -8,14 +8,14 @@ integer *vertex* ``v = j * width + i``.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections import deque
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, BinaryIO
 
-import numba as nb
 import numpy as np
 
 from filmplan.errors import SceneError
@@ -147,6 +147,7 @@ class Grid:
     _neighbours: tuple[tuple[int, ...], ...] = field(init=False, repr=False, compare=False)
     #: ``blocked`` flattened row by row (``j * width + i``), for the sight-line loop.
     _blocked_flat: tuple[bool, ...] = field(init=False, repr=False, compare=False)
+    #: The same as an array, for the compiled one (:func:`_clear_rows`).
     _blocked_array: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -566,7 +567,7 @@ class Grid:
         the map: :meth:`_walk` per row, compiled (:func:`_clear_rows`)."""
         if not len(p):
             return np.zeros(0, dtype=bool)
-        return _clear_rows(
+        return _compiled_clear_rows()(
             np.ascontiguousarray(p, dtype=np.float64),
             np.ascontiguousarray(q, dtype=np.float64),
             self._blocked_array,
@@ -576,7 +577,15 @@ class Grid:
         )
 
 
-@nb.njit(cache=True)
+@functools.cache
+def _compiled_clear_rows() -> Callable[..., np.ndarray]:
+    """:func:`_clear_rows` compiled by numba and cached on disk, numba imported on first
+    use (the commands that walk no sight line do not wait for it)."""
+    import numba
+
+    return numba.njit(cache=True)(_clear_rows)
+
+
 def _clear_rows(
     p: np.ndarray, q: np.ndarray, blocked: np.ndarray, width: int, height: int, s: float
 ) -> np.ndarray:  # pragma: no cover - compiled; tests hold it equal to Grid._walk
@@ -588,6 +597,16 @@ def _clear_rows(
     for b in range(B):
         px, py = p[b, 0], p[b, 1]
         dx, dy = q[b, 0] - px, q[b, 1] - py
+        # An end more than a cell off the map (or not finite) is a cell outside it, where
+        # the walk starts or ends; past this, every cell index is small.
+        ends = (px, py, q[b, 0], q[b, 1])
+        limits = ((width + 1) * s, (height + 1) * s, (width + 1) * s, (height + 1) * s)
+        off = False
+        for e in range(4):
+            off = off or not (-s <= ends[e] <= limits[e])
+        if off:
+            out[b] = False
+            continue
         need = 2
         for a, d in ((px, dx), (py, dy)):
             if d != 0.0:

@@ -116,6 +116,18 @@ def test_lines_of_sight_equals_line_of_sight_one_by_one(cell_size, margin):
     assert 20 < got.sum() < 1480  # both outcomes, many times
 
 
+def test_lines_of_sight_far_off_the_map_or_not_finite_is_blocked():
+    # The compiled walk turns coordinates into cell indices; ends far away or not finite
+    # are answered (blocked) before that, as line_of_sight answers the far ones.
+    g = Grid.from_rows(["....", "...."])
+    p = np.array([[0.5, 0.5]] * 5 + [[1e300, 1.0]])
+    q = np.array(
+        [[1e12, 0.5], [np.nan, 0.5], [np.inf, 1.0], [-np.inf, 1.0], [3.5, 1.5], [1e300, 1.5]]
+    )
+    assert g.lines_of_sight(p, q).tolist() == [False] * 4 + [True, False]
+    assert g.line_of_sight((0.5, 0.5), (-3.0, 0.5)) is False
+
+
 def test_lines_of_sight_of_no_segment():
     g = Grid.from_rows(["..."])
     assert g.lines_of_sight(np.zeros((0, 2)), np.zeros((0, 2)), 0.2).shape == (0,)
