@@ -21,6 +21,7 @@ import argparse
 import concurrent.futures as cf
 import itertools
 import sys
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
@@ -72,6 +73,16 @@ def run(
     }
 
 
+def grouped(jobs: list[tuple], results: list[dict], row: Callable[[str, list], str]) -> list[str]:
+    """Table rows ``row(label, results)``: all the jobs, then per family, then per density."""
+    pairs = list(zip(jobs, results, strict=True))
+    return [
+        row("all", results),
+        *(row(f, [r for j, r in pairs if j[0] == f]) for f in FAMILIES),
+        *(row(f"density {d:.0%}", [r for j, r in pairs if j[1] == d]) for d in DENSITIES),
+    ]
+
+
 def _row(label: str, rows: list[dict]) -> str:
     r = np.array([x["ratio"] for x in rows if x["ratio"] is not None])
     cov = np.array([x["coverage"] for x in rows])
@@ -101,15 +112,7 @@ def main() -> None:
         "| scenes | runs | coverage (median) | bound (median) | coverage / bound: median "
         "| 10th percentile | worst | collisions |"
     )
-    lines = [head, "|---|---|---|---|---|---|---|---|", _row("all", results)]
-    for family in FAMILIES:
-        lines.append(
-            _row(family, [r for j, r in zip(jobs, results, strict=True) if j[0] == family])
-        )
-    for d in DENSITIES:
-        lines.append(
-            _row(f"density {d:.0%}", [r for j, r in zip(jobs, results, strict=True) if j[1] == d])
-        )
+    lines = [head, "|---|---|---|---|---|---|---|---|", *grouped(jobs, results, _row)]
     text = "\n".join(lines) + "\n"
     print(text)
     if args.out:

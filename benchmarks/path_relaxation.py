@@ -52,7 +52,7 @@ from filmplan.metrics import coverage_mask
 from filmplan.scene import FOV_TOLERANCE, Camera, Drones
 
 sys.path.insert(0, str(Path(__file__).parent))
-from coverage_families import DENSITIES, FAMILIES, SIZES, scene_of  # noqa: E402
+from coverage_families import DENSITIES, FAMILIES, SIZES, grouped, scene_of  # noqa: E402
 from coverage_losses import HORIZON, _planner  # noqa: E402
 
 #: Slack [m, rad] by which every test leans towards "may film" (as the bound's).
@@ -248,7 +248,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=4)
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--subdivision", type=int, default=1)
+    ap.add_argument("--subdivision", type=int, default=2)
     ap.add_argument("--block", type=float, default=1.0, help="seconds between block times")
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
@@ -260,16 +260,8 @@ def main() -> None:
         "| scenes | runs | coverage / bound (median) | coverage / greedy (median) "
         "| greedy / bound: median | least |",
         "|---|---|---|---|---|---|",
-        _row("all", results),
+        *grouped(jobs, results, _row),
     ]
-    for family in FAMILIES:
-        lines.append(
-            _row(family, [r for j, r in zip(jobs, results, strict=True) if j[0] == family])
-        )
-    for d in DENSITIES:
-        lines.append(
-            _row(f"density {d:.0%}", [r for j, r in zip(jobs, results, strict=True) if j[1] == d])
-        )
     text = "\n".join(lines) + "\n"
     print(text)
     if args.out:

@@ -291,9 +291,10 @@ def _films(
         return [np.zeros(n, dtype=bool) for n in lens]
     rows = known.rows(np.concatenate([np.asarray(t, dtype=float).reshape(-1, 2) for t in targets]))
     # Every (cell, point) pair of a step: cell position ``pos`` with point ``point``.
-    per = counts[np.repeat(np.arange(len(cells)), lens)]  # points per cell position
+    step = np.repeat(np.arange(len(cells)), lens)  # per cell position
+    per = counts[step]  # its step's points
     pos = np.repeat(np.arange(len(at)), per)
-    first = np.repeat((np.cumsum(counts) - counts)[np.repeat(np.arange(len(cells)), lens)], per)
+    first = np.repeat((np.cumsum(counts) - counts)[step], per)
     point = first + np.arange(len(pos)) - np.repeat(np.cumsum(per) - per, per)
     row, v = rows[point], at[pos]
     unknown = known.table[row, v] < 0
