@@ -593,27 +593,24 @@ def _clear_rows(
     operations, stopping at the first blocked cell or cell outside the map."""
     B = p.shape[0]
     out = np.ones(B, dtype=np.bool_)
-    ts = np.empty(16)
+    x_max, y_max = (width + 1) * s, (height + 1) * s
+    # With both ends within a cell of the map, a segment crosses at most the width + 3
+    # and height + 3 grid lines from one cell off it to one cell off the other side (one
+    # more at each end for rounding): the cut parameters, with 0 and 1, fit here.
+    ts = np.empty(width + height + 8)
     for b in range(B):
         px, py = p[b, 0], p[b, 1]
         dx, dy = q[b, 0] - px, q[b, 1] - py
         # An end more than a cell off the map (or not finite) is a cell outside it, where
         # the walk starts or ends; past this, every cell index is small.
-        ends = (px, py, q[b, 0], q[b, 1])
-        limits = ((width + 1) * s, (height + 1) * s, (width + 1) * s, (height + 1) * s)
-        off = False
-        for e in range(4):
-            off = off or not (-s <= ends[e] <= limits[e])
-        if off:
+        if not (
+            -s <= px <= x_max
+            and -s <= q[b, 0] <= x_max
+            and -s <= py <= y_max
+            and -s <= q[b, 1] <= y_max
+        ):
             out[b] = False
             continue
-        need = 2
-        for a, d in ((px, dx), (py, dy)):
-            if d != 0.0:
-                lo, hi = min(a / s, (a + d) / s), max(a / s, (a + d) / s)
-                need += max(math.ceil(hi) - (math.floor(lo) + 1), 0)
-        if need > ts.shape[0]:
-            ts = np.empty(2 * need)
         ts[0], ts[1], n = 0.0, 1.0, 2
         for a, d in ((px, dx), (py, dy)):
             if d != 0.0:
