@@ -23,7 +23,11 @@ drone films, from there, an actor no other drone films then (each drone's camera
 counted on one actor a step: its own where it films it, else the first unfilmed one it
 films), so that a drone still on its way, or out of its own actor's sight, films the
 actors nobody else does; one step filming its actor is worth two filming others (the
-assignment's viewpoint may frame several).
+assignment's viewpoint may frame several). That walk may also end up to
+:data:`LAG_STEPS` steps farther from its viewpoint's track than the nearest it can be,
+each step behind costing half a step filming another actor: a drone on its way lingers
+where it films what nobody else does, and gives a step of its way for every two it
+films (docs/filming.md, "Sharing walks that may fall behind").
 
 The walk is a shortest path in space-time by dynamic programming over the steps: every
 cell a drone can be at, step by step, holds the least cost of a walk to it, and one
@@ -45,6 +49,8 @@ from filmplan.viewpoints import SIGHT_MARGIN
 #: Moves in the order their ties are broken: wait, then the grid's E, W, N, S.
 _MOVES = ((0, 0), (1, 0), (-1, 0), (0, 1), (0, -1))
 _NONE = np.iinfo(np.int64).max // 4
+#: Steps by which a sharing walk may end farther from its goal than it could.
+LAG_STEPS = 8
 
 
 def moves(grid: Grid) -> np.ndarray:
@@ -119,6 +125,7 @@ def approach_track(
     back: np.ndarray | None = None,
     others: Sequence[np.ndarray] | None = None,
     known: Sights | None = None,
+    lag: int = 0,
 ) -> tuple[int, ...] | None:
     """The walk from ``start`` (step 0) to ``goal``'s cell at the last step that films
     the actor at the most steps, then leaves ``goal`` for the fewest; None if none exists.
@@ -159,6 +166,10 @@ def approach_track(
         filming the actor is worth two filming others).
     known : Sights, optional
         The sight lines found so far, read and added to.
+    lag : int
+        Steps by which the walk may end farther from ``goal``'s last cell than the
+        nearest cell it can be at, each costing half a step filming one of ``others``
+        (``(H + 1) // 2``); with none such a walk, or none at all, as with 0.
 
     Returns
     -------
@@ -175,7 +186,7 @@ def approach_track(
     short = int(back[reach <= H].min(initial=UNREACHABLE))
     if short >= UNREACHABLE:
         return None
-    for slack in (short, UNREACHABLE):
+    for slack in (short + lag, UNREACHABLE):
         cells = [np.flatnonzero((reach <= k) & (back <= H - k + slack)) for k in range(1, H + 1)]
         if first is not None:
             cells[0] = cells[0][cells[0] == first]
@@ -192,7 +203,8 @@ def approach_track(
                 np.where(f, 0, np.where(g, H + 1, 2 * (H + 1)))
                 for f, g in zip(films, more, strict=True)
             ]
-        walk = _walk(into, allowed, start, goal, cells, misses, back)
+        behind = (short, (H + 1) // 2) if lag and slack < UNREACHABLE else None
+        walk = _walk(into, allowed, start, goal, cells, misses, back, behind)
         if walk is not None:
             return walk
     return None
@@ -206,11 +218,14 @@ def _walk(
     cells: Sequence[np.ndarray],
     misses: Sequence[np.ndarray],
     back: np.ndarray,
+    behind: tuple[int, int] | None = None,
 ) -> tuple[int, ...] | None:
     """The least-cost walk of :func:`approach_track` through ``cells`` (per step, the
     vertices it may be at; ``misses``, what being on each costs for what it films, to
     which a step off the goal track adds 1), ending on the cell nearest the goal's end
-    (``back``) it can be at; None if it can be at none by the last step."""
+    (``back``) it can be at; None if it can be at none by the last step. With ``behind``
+    ``(nearest, price)``, it ends where its cost plus ``price`` per step of ``back``
+    beyond ``nearest`` is least instead (the nearer end on ties)."""
     H, n = len(allowed), into.shape[0]
     cost = np.full(n, _NONE, dtype=np.int64)
     cost[start] = 0
@@ -231,7 +246,11 @@ def _walk(
     ends = cells[-1][cost[cells[-1]] < _NONE]
     if not len(ends):
         return None
-    walk = [int(ends[np.lexsort((cost[ends], back[ends]))[0]])]
+    if behind is None:
+        walk = [int(ends[np.lexsort((cost[ends], back[ends]))[0]])]
+    else:
+        total = cost[ends] + behind[1] * np.maximum(back[ends] - behind[0], 0)
+        walk = [int(ends[np.lexsort((back[ends], total))[0]])]
     for parent in reversed(parents):
         walk.append(int(parent[walk[-1]]))
     return tuple(reversed(walk))
@@ -390,6 +409,7 @@ def approach_tracks(
             backs[d],
             others,
             known,
+            0 if others is None else LAG_STEPS,
         )
 
     for d in range(len(out)):

@@ -302,7 +302,7 @@ class PlannerSettings:
         the drone and is the walk to the viewpoint's track that films its actor at the
         most steps; :func:`filmplan.approach.approach_tracks`), ``"share"`` (as ``film``,
         and where it cannot film its actor the walk counts the actors no other drone
-        films) or ``"direct"`` (the goal track is the viewpoint's track, reached by the
+        films, falling behind its way for them where it pays) or ``"direct"`` (the goal track is the viewpoint's track, reached by the
         shortest route).
     """
 

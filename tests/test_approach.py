@@ -47,10 +47,13 @@ def _legal(grid, blocks, k, u, v):
     )
 
 
-def _best_walk(grid, camera, blocks, start, first, goal, actor_track, H, taken_ends, others):
+def _best_walk(grid, camera, blocks, start, first, goal, actor_track, H, taken_ends, others, lag=0):
     """Every legal walk of ``H`` steps, by brute force: the least (distance of the end
     from the goal's end, cost) and the walks that reach it. A step not filming the actor
-    costs ``H + 1``, with ``others`` twice that unless it films one of them."""
+    costs ``H + 1``, with ``others`` twice that unless it films one of them. With ``lag``,
+    among the walks ending at most ``lag`` farther from the goal's end than the nearest
+    cell within ``H`` steps, the least (cost + ``(H + 1) // 2`` per step farther, distance)
+    where there is one."""
 
     def miss(v, k):
         if _films(grid, camera, v, actor_track[k]):
@@ -60,7 +63,8 @@ def _best_walk(grid, camera, blocks, start, first, goal, actor_track, H, taken_e
         return (H + 1) * (1 + (not any(_films(grid, camera, v, x) for x in others[k - 1])))
 
     back = grid.distance_maps([goal[min(H, len(goal) - 1)]])[0]
-    best, walks = None, []
+    short = int(back[_reach(grid, start, first) <= H].min())
+    rated = []  # (walk, distance of its end, cost)
     options = [(v, *grid.neighbours(v)) for v in range(grid.n_vertices)]
     for tail in itertools.product(range(5), repeat=H):
         walk, ok = [start], True
@@ -83,12 +87,14 @@ def _best_walk(grid, camera, blocks, start, first, goal, actor_track, H, taken_e
         cost = sum(
             miss(v, k) + (v != goal[min(k, len(goal) - 1)]) for k, v in enumerate(walk[1:], 1)
         )
-        key = (int(back[walk[-1]]), cost)
-        if best is None or key < best:
-            best, walks = key, [tuple(walk)]
-        elif key == best:
-            walks.append(tuple(walk))
-    return best, walks, back
+        rated.append((tuple(walk), int(back[walk[-1]]), cost))
+    near = [(w, d, c) for w, d, c in rated if d <= short + lag] if lag else []
+    if near:
+        keys = [(c + (H + 1) // 2 * (d - short), d) for _, d, c in near]
+    else:
+        near, keys = rated, [(d, c) for _, d, c in rated]
+    best = min(keys, default=None)
+    return best, [w for (w, _, _), key in zip(near, keys, strict=True) if key == best], back
 
 
 @st.composite
@@ -155,23 +161,55 @@ _SWAP = (
     None,
 )
 
+_OPEN = ((frozenset(),) * 6, (frozenset(),) * 6)
+#: Found by fuzzing against a walk that priced a step behind at a third of a step filming
+#: (1), not half (2): the walk ending a step behind the goal costs 11 against the goal's
+#: 13, so at 2 they tie and the nearer end wins; at 1 the walk behind did.
+_PRICE = (
+    Grid.from_rows([".....", ".....", ".....", "....."]),
+    Camera(min_range=0.0, max_range=2.0),
+    (_OPEN[0][:5], _OPEN[1][:5]),
+    0,
+    None,
+    (2,),
+    np.array([[0.0, 0.0], [0.0, 0.0], [1.0, 3.0], [0.0, 0.0]]),
+    3,
+    frozenset(),
+    None,
+)
+#: Found by fuzzing against a walk that could end ``lag + 1`` steps behind.
+_LAG = (
+    Grid.from_rows(["....", "...@"]),
+    Camera(min_range=0.0, max_range=2.0),
+    _OPEN,
+    2,
+    3,
+    (4,),
+    np.array([[0.0, 0.0], [0.0, 0.0], [0.0, 0.0], [3.5, 0.0], [0.0, 0.0]]),
+    4,
+    frozenset(),
+    None,
+)
+
 
 @settings(max_examples=150)
-@given(_small_cases())
-@example(_SWAP)
-def test_the_walk_is_the_best_legal_walk_by_brute_force(case):
+@given(_small_cases(), st.sampled_from((0, 1, 3)))
+@example(_SWAP, 0)
+@example(_PRICE, 1)
+@example(_LAG, 1)
+def test_the_walk_is_the_best_legal_walk_by_brute_force(case, lag):
     grid, camera, blocks, start, first, goal, actor_track, H, taken_ends, others = case
     into = moves(grid)
     allowed = step_moves(into, ~grid.blocked.ravel(), blocks, H)
     reach = _reach(grid, start, first)
     got = approach_track(
         grid, camera, into, allowed, start, first, goal, actor_track, reach, taken_ends,
-        others=others,
+        others=others, lag=lag,
     )  # fmt: skip
     best, walks, back = _best_walk(
-        grid, camera, blocks, start, first, goal, actor_track, H, taken_ends, others
+        grid, camera, blocks, start, first, goal, actor_track, H, taken_ends, others, lag
     )
-    if best is None or best[0] >= UNREACHABLE:  # no walk, or the goal walled off
+    if best is None or max(best) >= UNREACHABLE:  # no walk, or the goal walled off
         assert got is None
         return
     assert got in walks, (got, best, walks[:3])
