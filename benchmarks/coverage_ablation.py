@@ -18,6 +18,8 @@ The variants are ``planner:`` settings over the defaults (docs/formats/scene.md)
   and other actors or not;
 - ``reaim off`` (``reaim: planned``): each camera's yaw as chosen while its flight was
   planned, not chosen again on the flown positions against every other camera;
+- ``lag off`` (``share_lag: 0``): the second, sharing walk ends as near its viewpoint's
+  track as the drone can be, never behind it to film the actors no other drone films;
 - ``share off`` (``approach: film``): the walk counts the drone's own actor only, not
   the actors no other drone films;
 - ``approach off`` (``approach: direct``): the drone's goal track is its viewpoint's,
@@ -49,6 +51,7 @@ VARIANTS: tuple[tuple[str, dict], ...] = (
     ("group frame off", {"frame": "clear"}),
     ("frame off", {"frame": "centred"}),
     ("reaim off", {"reaim": "planned"}),
+    ("lag off", {"share_lag": 0}),
     ("share off", {"approach": "film"}),
     ("approach off", {"approach": "direct"}),
 )

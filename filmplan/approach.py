@@ -23,11 +23,11 @@ drone films, from there, an actor no other drone films then (each drone's camera
 counted on one actor a step: its own where it films it, else the first unfilmed one it
 films), so that a drone still on its way, or out of its own actor's sight, films the
 actors nobody else does; one step filming its actor is worth two filming others (the
-assignment's viewpoint may frame several). That walk may also end up to
-:data:`LAG_STEPS` steps farther from its viewpoint's track than the nearest it can be,
+assignment's viewpoint may frame several). That walk may also end up to ``lag`` steps
+(``planner.share_lag``) farther from its viewpoint's track than the nearest it can be,
 each step behind costing half a step filming another actor: a drone on its way lingers
-where it films what nobody else does, and gives a step of its way for every two it
-films (docs/filming.md, "Sharing walks that may fall behind").
+where it films what nobody else does, two steps behind for each step filming an actor
+no other drone films (docs/filming.md, "Sharing walks that may fall behind").
 
 The walk is a shortest path in space-time by dynamic programming over the steps: every
 cell a drone can be at, step by step, holds the least cost of a walk to it, and one
@@ -49,8 +49,6 @@ from filmplan.viewpoints import SIGHT_MARGIN
 #: Moves in the order their ties are broken: wait, then the grid's E, W, N, S.
 _MOVES = ((0, 0), (1, 0), (-1, 0), (0, 1), (0, -1))
 _NONE = np.iinfo(np.int64).max // 4
-#: Steps by which a sharing walk may end farther from its goal than it could.
-LAG_STEPS = 8
 
 
 def moves(grid: Grid) -> np.ndarray:
@@ -186,7 +184,8 @@ def approach_track(
     short = int(back[reach <= H].min(initial=UNREACHABLE))
     if short >= UNREACHABLE:
         return None
-    for slack in (short + lag, UNREACHABLE):
+    # No end the drone can be at is more than 2 H steps farther than the nearest.
+    for slack in (short + min(lag, 2 * H), UNREACHABLE):
         cells = [np.flatnonzero((reach <= k) & (back <= H - k + slack)) for k in range(1, H + 1)]
         if first is not None:
             cells[0] = cells[0][cells[0] == first]
@@ -344,6 +343,7 @@ def approach_tracks(
     blocks: Blocks,
     reach: np.ndarray,
     share: bool = False,
+    lag: int = 0,
 ) -> tuple[list[tuple[int, ...]], tuple[bool, ...]]:
     """Each drone with an actor to approach gets :func:`approach_track` as its goal track,
     drone by drone, each keeping out of the cells of the tracks before it and of the
@@ -372,6 +372,9 @@ def approach_tracks(
         ``(m, n_vertices)`` lower bounds on each drone's distance [steps] to each vertex.
     share : bool
         Walk again to film, on the way, the actors no other drone films.
+    lag : int
+        With ``share``, the steps by which each second walk may end farther from its
+        goal than it could (:func:`approach_track`'s ``lag``).
 
     Returns
     -------
@@ -409,7 +412,7 @@ def approach_tracks(
             backs[d],
             others,
             known,
-            0 if others is None else LAG_STEPS,
+            0 if others is None else lag,
         )
 
     for d in range(len(out)):

@@ -302,8 +302,14 @@ class PlannerSettings:
         the drone and is the walk to the viewpoint's track that films its actor at the
         most steps; :func:`filmplan.approach.approach_tracks`), ``"share"`` (as ``film``,
         and where it cannot film its actor the walk counts the actors no other drone
-        films, falling behind its way for them where it pays) or ``"direct"`` (the goal track is the viewpoint's track, reached by the
-        shortest route).
+        films, falling behind its way for them where it pays: ``share_lag``) or
+        ``"direct"`` (the goal track is the viewpoint's track, reached by the shortest
+        route).
+    share_lag : int
+        With ``approach: "share"``, the steps by which a drone's second walk may end
+        farther from its viewpoint's track than the nearest it can be, each step behind
+        costing half a step filming another actor (0: it may not;
+        :func:`filmplan.approach.approach_track`).
     """
 
     assignment: str = "ilp"
@@ -320,6 +326,7 @@ class PlannerSettings:
     frame: str = "group"
     reaim: str = "flown"
     approach: str = "share"
+    share_lag: int = 8
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -1123,6 +1130,7 @@ def parse_planner(c: Checker, value: Any) -> PlannerSettings:
         "frame",
         "reaim",
         "approach",
+        "share_lag",
         "limits",  # read by _parse_limits
     }
     m = c.mapping(value, "planner", keys)
@@ -1173,6 +1181,7 @@ def parse_planner(c: Checker, value: Any) -> PlannerSettings:
         frame=m.get("frame", default.frame),
         reaim=m.get("reaim", default.reaim),
         approach=m.get("approach", default.approach),
+        share_lag=c.integer(m.get("share_lag", default.share_lag), "planner.share_lag", minimum=0),
     )
 
 
@@ -1231,6 +1240,7 @@ def scene_to_dict(scene: Scene) -> dict:
             "frame": p.frame,
             "reaim": p.reaim,
             "approach": p.approach,
+            "share_lag": p.share_lag,
         },
     }
     if scene.limits != Limits():

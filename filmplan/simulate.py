@@ -661,6 +661,7 @@ class _Loop:
                 blocked,
                 dist,
                 share=scene.planner.approach == "share",
+                lag=scene.planner.share_lag,
             )
         tables = MoveTables()  # the re-plan's environments share their tables
         environment = partial(

@@ -164,6 +164,14 @@ def _expect(scene_dict, message, **where):
             lambda d: d.update(planner={"assignment": "magic"}),
             r"^scene.yaml: planner.assignment must be 'ilp' or 'ring-greedy', got 'magic'",
         ),
+        (
+            lambda d: d.update(planner={"share_lag": -1}),
+            r"^scene.yaml: planner.share_lag must be at least 0, got -1",
+        ),
+        (
+            lambda d: d.update(planner={"share_lag": 2.5}),
+            r"^scene.yaml: planner.share_lag must be an integer, got 2.5",
+        ),
     ],
 )
 def test_rules_are_checked_with_one_line_messages(scene_dict, edit, message):
