@@ -167,7 +167,8 @@ def approach_track(
     lag : int
         Steps by which the walk may end farther from ``goal``'s last cell than the
         nearest cell it can be at, each costing half a step filming one of ``others``
-        (``(H + 1) // 2``); with none such a walk, or none at all, as with 0.
+        (``(H + 1) // 2``). Where no walk ends that near, the walk is the one ``lag`` 0
+        gives.
 
     Returns
     -------
