@@ -32,12 +32,18 @@ no other drone films (docs/filming.md, "Sharing walks that may fall behind").
 The walk is a shortest path in space-time by dynamic programming over the steps: every
 cell a drone can be at, step by step, holds the least cost of a walk to it, and one
 backward pass reads the walk. Only cells a drone can reach by then and still leave in
-time for the track's end are looked at, and their sight lines go in one batch.
+time for the track's end are looked at, and their sight lines go in one batch. The
+programme's steps, and the pairing of each step's cells with its points, are loops
+compiled by numba (:func:`_forward`, :func:`_pending`, :func:`_filming`): in numpy they
+were many small array operations whose cost was mostly per call. The sight lines found
+are kept for the next re-plan (:class:`Sights`), whose actors' tracks overlap this one's.
 """
 
 from __future__ import annotations
 
-from collections.abc import Collection, Sequence
+import functools
+from collections.abc import Callable, Collection, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -68,11 +74,9 @@ def moves(grid: Grid) -> np.ndarray:
     return out
 
 
-def step_moves(
-    into: np.ndarray, passable: np.ndarray, blocks: Blocks, steps: int
-) -> list[np.ndarray]:
-    """Per step ``k = 1 .. steps`` (entry ``k - 1``), ``(n_vertices, 5)`` bool: whether
-    the move of ``into`` arriving at ``v`` at ``k`` is allowed: ``v`` passable and not
+def step_moves(into: np.ndarray, passable: np.ndarray, blocks: Blocks, steps: int) -> np.ndarray:
+    """``(steps, n_vertices, 5)`` bool: per step ``k = 1 .. steps`` (entry ``k - 1``),
+    whether the move of ``into`` arriving at ``v`` at ``k`` is allowed: ``v`` passable and not
     held by an actor at ``k``, the move not blocked from ``k - 1`` (a blocked edge,
     either way), and no swap with an actor (leaving a cell an actor enters at ``k`` for
     one it left). A walk ends at step ``steps`` and stays, so the last entry also keeps
@@ -106,14 +110,14 @@ def step_moves(
         for k in range(steps + 1, max(len(blocked_v), len(blocked_e) + 1, steps + 1) + 1):
             stay = sorted(at(blocked_v, k) | {u for u, v in at(blocked_e, k - 1) if u == v})
             out[-1][stay] = False
-    return out
+    return np.stack(out) if out else np.zeros((0, *into.shape), dtype=bool)
 
 
 def approach_track(
     grid: Grid,
     camera: Camera,
     into: np.ndarray,
-    allowed: Sequence[np.ndarray],
+    allowed: np.ndarray,
     start: int,
     first: int | None,
     goal: Sequence[int],
@@ -139,9 +143,9 @@ def approach_track(
         Its horizontal range.
     into : numpy.ndarray
         :func:`moves` of ``grid``.
-    allowed : sequence of numpy.ndarray
-        Per step ``1 .. H``, the allowed moves (:func:`step_moves`, with the cells and
-        moves of the drones before taken out).
+    allowed : numpy.ndarray
+        ``(H, n_vertices, 5)``: per step ``1 .. H``, the allowed moves
+        (:func:`step_moves`, with the cells and moves of the drones before taken out).
     start : int
         The drone's vertex at step 0.
     first : int or None
@@ -212,7 +216,7 @@ def approach_track(
 
 def _walk(
     into: np.ndarray,
-    allowed: Sequence[np.ndarray],
+    allowed: np.ndarray,
     start: int,
     goal: Sequence[int],
     cells: Sequence[np.ndarray],
@@ -226,23 +230,17 @@ def _walk(
     (``back``) it can be at; None if it can be at none by the last step. With ``behind``
     ``(nearest, price)``, it ends where its cost plus ``price`` per step of ``back``
     beyond ``nearest`` is least instead (the nearer end on ties)."""
-    H, n = len(allowed), into.shape[0]
-    cost = np.full(n, _NONE, dtype=np.int64)
-    cost[start] = 0
-    parents = []
-    for k in range(1, H + 1):
-        at = cells[k - 1]
-        src = into[at]
-        came = np.where(allowed[k - 1][at], cost[np.maximum(src, 0)], _NONE)
-        j = np.argmin(came, axis=1)  # ties: the first move of _MOVES
-        best = came[np.arange(len(at)), j]
-        g = int(goal[min(k, len(goal) - 1)])
-        step = misses[k - 1] + (at != g)
-        cost = np.full(n, _NONE, dtype=np.int64)
-        cost[at] = np.where(best < _NONE, best + step, _NONE)
-        parent = np.full(n, -1, dtype=np.int64)
-        parent[at] = src[np.arange(len(at)), j]
-        parents.append(parent)
+    H = len(allowed)
+    lens = np.array([len(at) for at in cells], dtype=np.int64)
+    cost, parents = _compiled_forward()(
+        into,
+        np.asarray(allowed, dtype=np.bool_),
+        start,
+        np.concatenate([np.asarray(at, dtype=np.int64) for at in cells]),
+        np.concatenate([[0], np.cumsum(lens)]),
+        np.concatenate([np.asarray(c, dtype=np.int64) for c in misses]),
+        np.array([goal[min(k, len(goal) - 1)] for k in range(1, H + 1)], dtype=np.int64),
+    )
     ends = cells[-1][cost[cells[-1]] < _NONE]
     if not len(ends):
         return None
@@ -251,32 +249,89 @@ def _walk(
     else:
         total = cost[ends] + behind[1] * np.maximum(back[ends] - behind[0], 0)
         walk = [int(ends[np.lexsort((back[ends], total))[0]])]
-    for parent in reversed(parents):
+    for parent in parents[::-1]:
         walk.append(int(parent[walk[-1]]))
     return tuple(reversed(walk))
+
+
+@functools.cache
+def _compiled_forward() -> Callable[..., tuple[np.ndarray, np.ndarray]]:
+    """:func:`_forward` compiled by numba and cached on disk (a walk's steps are many
+    small array operations, whose cost in numpy was mostly per call)."""
+    import numba
+
+    return numba.njit(cache=True)(_forward)
+
+
+def _forward(
+    into: np.ndarray,
+    allowed: np.ndarray,
+    start: int,
+    cells: np.ndarray,
+    bounds: np.ndarray,
+    misses: np.ndarray,
+    goal: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled; the walk tests check it
+    """:func:`_walk`'s dynamic programme: per step ``k = 1 .. H``, each cell
+    ``cells[bounds[k - 1]:bounds[k]]`` takes the least cost of the cells a move of
+    ``allowed[k - 1]`` arrives from (ties: the first move of :data:`_MOVES`) plus its
+    ``misses`` entry and 1 off ``goal[k - 1]``. Returns the last step's costs
+    ``(n_vertices,)`` (``_NONE``: not reachable) and ``(H, n_vertices)`` parents."""
+    H, n = allowed.shape[0], into.shape[0]
+    cost = np.full(n, _NONE, dtype=np.int64)
+    cost[start] = 0
+    parents = np.full((H, n), -1, dtype=np.int64)
+    for k in range(H):
+        fresh = np.full(n, _NONE, dtype=np.int64)
+        for i in range(bounds[k], bounds[k + 1]):
+            v = cells[i]
+            best, parent = _NONE, into[v, 0]
+            for j in range(into.shape[1]):
+                if allowed[k, v, j]:
+                    u = into[v, j]
+                    c = cost[max(u, 0)]
+                    if c < best:
+                        best, parent = c, u
+            if best < _NONE:
+                fresh[v] = best + misses[i] + (1 if v != goal[k] else 0)
+            parents[k, v] = parent
+        cost = fresh
+    return cost, parents
 
 
 class Sights:
     """What :func:`_films` has found, per target point: row ``index[x, y]`` of ``table``
     ``(rows, n_vertices)`` int8 says whether the centre of each cell films the point (1),
     does not (0) or is not known yet (-1). A point's sight lines do not depend on which
-    drone asks, nor when, so one re-plan's walks and counts share one (mutable)."""
+    drone asks, nor when, so one re-plan's walks and counts share one (mutable).
 
-    def __init__(self, n_vertices: int):
+    On a fixed map and camera they do not depend on the re-plan either: with
+    ``previous`` (the last re-plan's), a point it had is taken over with what it knew.
+    The actors' tracks of consecutive re-plans overlap, so most points recur; only one
+    re-plan back is kept, so memory stays that of two re-plans' points."""
+
+    def __init__(self, n_vertices: int, previous: Sights | None = None):
         self.index: dict[tuple[float, float], int] = {}
         self.points = np.zeros((0, 2))
         self.table = np.full((0, n_vertices), -1, dtype=np.int8)
+        if previous is not None:
+            previous.previous = None
+        self.previous: Sights | None = previous
 
     def rows(self, points: np.ndarray) -> np.ndarray:
         """The rows of ``points`` ``(c, 2)`` [m], adding the new ones (all unknown)."""
         out = np.empty(len(points), dtype=np.int64)
         fresh: list[list[float]] = []
+        old: list[tuple[int, int]] = []  # (row here, row in previous)
+        before = {} if self.previous is None else self.previous.index
         for i, xy in enumerate(points.tolist()):
             key = (xy[0], xy[1])
             row = self.index.get(key)
             if row is None:
                 row = self.index[key] = len(self.index)
                 fresh.append(xy)
+                if key in before:
+                    old.append((row, before[key]))
             out[i] = row
         if fresh:
             used = len(self.index) - len(fresh)
@@ -288,6 +343,9 @@ class Sights:
                 points[:used] = self.points[:used]
                 self.table, self.points = table, points
             self.points[used : used + len(fresh)] = fresh
+            if old:
+                here, there = np.array(old).T
+                self.table[here] = self.previous.table[there]  # type: ignore[union-attr]
         return out
 
 
@@ -309,27 +367,66 @@ def _films(
     if at is None or not counts.sum():
         return [np.zeros(n, dtype=bool) for n in lens]
     rows = known.rows(np.concatenate([np.asarray(t, dtype=float).reshape(-1, 2) for t in targets]))
-    # Every (cell, point) pair of a step: cell position ``pos`` with point ``point``.
-    step = np.repeat(np.arange(len(cells)), lens)  # per cell position
-    per = counts[step]  # its step's points
-    pos = np.repeat(np.arange(len(at)), per)
-    first = np.repeat((np.cumsum(counts) - counts)[step], per)
-    point = first + np.arange(len(pos)) - np.repeat(np.cumsum(per) - per, per)
-    row, v = rows[point], at[pos]
-    unknown = known.table[row, v] < 0
-    if unknown.any():
-        n = known.table.shape[1]
-        key = np.unique(row[unknown] * n + v[unknown])
-        r, u = np.divmod(key, n)
+    bounds = np.concatenate([[0], np.cumsum(lens)])
+    first = np.concatenate([[0], np.cumsum(counts)])
+    pending, filming = _compiled_pairs()
+    r, u = pending(at, bounds, rows, first, known.table)
+    if len(r):
         c, x = grid.centers()[u], known.points[r]
         gap = np.hypot(c[:, 0] - x[:, 0], c[:, 1] - x[:, 1])
         near = (gap >= camera.min_range) & (gap <= camera.max_range)
-        seen = np.zeros(len(key), dtype=np.int8)
+        seen = np.zeros(len(r), dtype=np.int8)
         if near.any():
             seen[near] = grid.lines_of_sight(c[near], x[near], SIGHT_MARGIN)
         known.table[r, u] = seen
-    hit = np.bincount(pos, weights=known.table[row, v] > 0, minlength=len(at)) > 0
-    return np.split(hit, np.cumsum(lens)[:-1])
+    return np.split(filming(at, bounds, rows, first, known.table), bounds[1:-1])
+
+
+@functools.cache
+def _compiled_pairs() -> tuple[Callable[..., tuple[np.ndarray, np.ndarray]], Callable[..., Any]]:
+    """:func:`_pending` and :func:`_filming` compiled by numba and cached on disk."""
+    import numba
+
+    return numba.njit(cache=True)(_pending), numba.njit(cache=True)(_filming)
+
+
+def _pending(
+    at: np.ndarray, bounds: np.ndarray, rows: np.ndarray, first: np.ndarray, table: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled; the walk tests check it
+    """The (row, cell) pairs of :func:`_films` that ``table`` does not know (-1), each
+    once (marked -2 until the caller fills them in): step ``s`` pairs each of its cells
+    ``at[bounds[s]:bounds[s + 1]]`` with each of its points ``rows[first[s]:first[s + 1]]``."""
+    total = 0
+    for s in range(len(bounds) - 1):
+        total += (bounds[s + 1] - bounds[s]) * (first[s + 1] - first[s])
+    out_r = np.empty(total, dtype=np.int64)
+    out_v = np.empty(total, dtype=np.int64)
+    m = 0
+    for s in range(len(bounds) - 1):
+        for i in range(bounds[s], bounds[s + 1]):
+            v = at[i]
+            for p in range(first[s], first[s + 1]):
+                r = rows[p]
+                if table[r, v] == -1:
+                    table[r, v] = -2
+                    out_r[m], out_v[m] = r, v
+                    m += 1
+    return out_r[:m], out_v[:m]
+
+
+def _filming(
+    at: np.ndarray, bounds: np.ndarray, rows: np.ndarray, first: np.ndarray, table: np.ndarray
+) -> np.ndarray:  # pragma: no cover - compiled; the walk tests check it
+    """Per cell of :func:`_pending`'s pairs, whether ``table`` says it films one of its
+    step's points."""
+    hit = np.zeros(len(at), dtype=np.bool_)
+    for s in range(len(bounds) - 1):
+        for i in range(bounds[s], bounds[s + 1]):
+            for p in range(first[s], first[s + 1]):
+                if table[rows[p], at[i]] > 0:
+                    hit[i] = True
+                    break
+    return hit
 
 
 def approach_tracks(
@@ -345,6 +442,7 @@ def approach_tracks(
     reach: np.ndarray,
     share: bool = False,
     lag: int = 0,
+    known: Sights | None = None,
 ) -> tuple[list[tuple[int, ...]], tuple[bool, ...]]:
     """Each drone with an actor to approach gets :func:`approach_track` as its goal track,
     drone by drone, each keeping out of the cells of the tracks before it and of the
@@ -376,6 +474,9 @@ def approach_tracks(
     lag : int
         With ``share``, the steps by which each second walk may end farther from its
         goal than it could (:func:`approach_track`'s ``lag``).
+    known : Sights, optional
+        The sight lines found so far (a new :class:`Sights` of ``grid`` when not given:
+        the online loop passes one taking over the last re-plan's), read and added to.
 
     Returns
     -------
@@ -386,17 +487,18 @@ def approach_tracks(
     H = actor_tracks.shape[1] - 1
     into = moves(grid)
     base = step_moves(into, np.asarray(passable, dtype=bool), blocks, H)
-    allowed = [a.copy() for a in base] if share else base
+    allowed = base.copy() if share else base
     out = [tuple(int(v) for v in g) for g in goals]
     for d, g in enumerate(out):
         if actors[d] is None:
             _take(into, allowed, g, reach[d])
     approached = [False] * len(out)
     backs = grid.distance_maps([g[min(H, len(g) - 1)] for g in out])
-    known = Sights(grid.n_vertices)  # every walk and count of this re-plan shares them
+    if known is None:  # every walk and count of this re-plan shares them
+        known = Sights(grid.n_vertices)
 
     def walk(
-        d: int, allowed: Sequence[np.ndarray], others: Sequence[np.ndarray] | None = None
+        d: int, allowed: np.ndarray, others: Sequence[np.ndarray] | None = None
     ) -> tuple[int, ...] | None:
         """Drone ``d``'s walk through ``allowed``, ending on no other drone's end."""
         return approach_track(
@@ -451,7 +553,7 @@ def approach_tracks(
         if not wanted.any():
             continue
         ids = [np.flatnonzero(row) for row in wanted]
-        mine = [a.copy() for a in base]
+        mine = base.copy()
         for e, track in enumerate(out):
             if e != d:
                 _take(into, mine, track, reach[e])
@@ -488,16 +590,14 @@ def _filmed(
     return out
 
 
-def _take(
-    into: np.ndarray, allowed: Sequence[np.ndarray], track: Sequence[int], reach: np.ndarray
-) -> None:
-    """Take ``track``'s cells and the swaps with it out of ``allowed``, from the step the
-    drone can be on them (``reach``)."""
-    H = len(allowed)
-    for k in range(1, H + 1):
-        v, u = int(track[min(k, len(track) - 1)]), int(track[min(k - 1, len(track) - 1)])
-        if reach[v] > k:
-            continue
-        allowed[k - 1][v] = False
-        if u != v:
-            allowed[k - 1][u, into[u] == v] = False
+def _take(into: np.ndarray, allowed: np.ndarray, track: Sequence[int], reach: np.ndarray) -> None:
+    """Take ``track``'s cells and the swaps with it out of ``allowed`` (:func:`step_moves`),
+    from the step the drone can be on them (``reach``)."""
+    k = np.arange(1, len(allowed) + 1)
+    path = np.asarray(track, dtype=np.int64)
+    v, u = path[np.minimum(k, len(path) - 1)], path[np.minimum(k - 1, len(path) - 1)]
+    on = reach[v] <= k
+    allowed[k[on] - 1, v[on]] = False
+    swap = on & (u != v)
+    row, j = np.nonzero(into[u[swap]] == v[swap][:, None])
+    allowed[k[swap][row] - 1, u[swap][row], j] = False

@@ -25,7 +25,7 @@ from functools import partial
 
 import numpy as np
 
-from filmplan.approach import approach_tracks
+from filmplan.approach import Sights, approach_tracks
 from filmplan.assign import (
     Assignment,
     assign_ilp,
@@ -503,6 +503,7 @@ class _Loop:
         self.altitude[:, 0] = 0.5 * (dr.altitude[0] + dr.altitude[1])
         self.targets = np.full((m, K + 1), -1, dtype=np.int64)
         self.previous: Assignment | None = None
+        self.sights: Sights | None = None  # the last re-plan's, taken over by the next
         self.replans: list[Replan] = []
         self.smooth = pl.trajectory == "smooth"
         # Paper: viewpoint quality looks 5 samples ahead, spaced by the re-plan period.
@@ -649,6 +650,7 @@ class _Loop:
             filming = [
                 a if len(g) > 1 else None for a, g in zip(assignment.actor, goals, strict=True)
             ]
+            self.sights = Sights(scene.grid.n_vertices, previous=self.sights)
             goals, _ = approach_tracks(
                 scene.grid,
                 scene.camera,
@@ -662,6 +664,7 @@ class _Loop:
                 dist,
                 share=scene.planner.approach == "share",
                 lag=scene.planner.share_lag,
+                known=self.sights,
             )
         tables = MoveTables()  # the re-plan's environments share their tables
         environment = partial(

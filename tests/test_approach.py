@@ -438,11 +438,12 @@ def test_shared_walks_film_the_actor_its_own_drone_cannot_film_yet():
 
 
 @settings(max_examples=100)
-@given(st.integers(0, 2**32 - 1), st.integers(1, 4))
-def test_sight_lines_kept_across_calls_are_the_ones_computed_afresh(seed, calls):
+@given(st.integers(0, 2**32 - 1), st.integers(1, 4), st.booleans())
+def test_sight_lines_kept_across_calls_are_the_ones_computed_afresh(seed, calls, renew):
     """``_films`` with one table of sight lines shared by several calls (targets repeated
-    across and within calls, cells overlapping) answers what the coverage oracle does,
-    cell by cell, and what a call with no table does."""
+    across and within calls, cells overlapping), or with ``renew`` a new table per call
+    taking over the last one's (as each re-plan does), answers what the coverage oracle
+    does, cell by cell, and what a call with no table does."""
     from filmplan.approach import Sights
     from filmplan.approach import _films as films
 
@@ -452,7 +453,14 @@ def test_sight_lines_kept_across_calls_are_the_ones_computed_afresh(seed, calls)
     free = np.flatnonzero(~grid.blocked.ravel())
     points = rng.uniform((0.0, 0.0), (12.0, 10.0), (4, 2)).round(1)
     known = Sights(grid.n_vertices)
-    for _ in range(calls):
+    for call in range(calls):
+        if renew and call:
+            last = known
+            known = Sights(grid.n_vertices, previous=last)
+            assert last.previous is None  # one table back is kept, no more
+            seen = last.points[: len(last.index)]  # taken over with what was known
+            rows = known.rows(seen)
+            assert np.array_equal(known.table[rows], last.table[: len(seen)])
         steps = int(rng.integers(1, 4))
         cells = [np.unique(rng.choice(free, int(rng.integers(0, 12)))) for _ in range(steps)]
         targets = [points[rng.choice(4, int(rng.integers(0, 3)))] for _ in range(steps)]
