@@ -143,6 +143,7 @@ def profile(directory: Path, duration: float, sizes=SIZES) -> None:
     from filmplan.pipeline import plan
 
     directory.mkdir(parents=True, exist_ok=True)
+    plan(_scene(2, 2, 16, 0, 1.0))  # untimed, as in measure_one: compiled code loaded
     for drones, actors, side in sizes:
         scene = _scene(drones, actors, side, 0, duration)
         profiler = Profiler(interval=0.001)
