@@ -7,12 +7,16 @@ Scenes: ``random_scene(m, n, density, size=32, seed=s, group=family)`` for the f
 day (or ``--planner KEY=VALUE`` over them) and the scene format's ``time.horizon``
 (or ``--horizon``). With ``--bound assignment`` the bound is
 :func:`filmplan.bound.assignment_bound` (per sample, each drone at one point with one
-yaw) instead of the plan's ``coverage_bound``.
+yaw) instead of the plan's ``coverage_bound``. With ``--against KEY=VALUE`` every scene
+is planned again with those settings over the defaults instead, and a second table pairs
+the two per scene: the mean ratio of each, their 10th percentiles, and the scenes on
+which the defaults film a larger and a smaller share of the bound.
 
 Usage::
 
     python benchmarks/coverage_families.py --seeds 12 --out results/quality/coverage_families.md
     python benchmarks/coverage_families.py --seeds 12 --bound assignment
+    python benchmarks/coverage_families.py --seeds 12 --against share_value=0.5
 """
 
 from __future__ import annotations
@@ -73,7 +77,7 @@ def run(
     }
 
 
-def grouped(jobs: list[tuple], results: list[dict], row: Callable[[str, list], str]) -> list[str]:
+def grouped(jobs: list[tuple], results: list, row: Callable[[str, list], str]) -> list[str]:
     """Table rows ``row(label, results)``: all the jobs, then per family, then per density."""
     pairs = list(zip(jobs, results, strict=True))
     return [
@@ -94,6 +98,20 @@ def _row(label: str, rows: list[dict]) -> str:
     )
 
 
+def _paired(label: str, rows: list[tuple[dict, dict]]) -> str:
+    """A row of ``(now, against)`` pairs: the mean ratios, their 10th percentiles, and
+    the scenes on which ``now`` is above and below (rounded to 3 places, as printed)."""
+    pairs = [(a["ratio"], b["ratio"]) for a, b in rows if None not in (a["ratio"], b["ratio"])]
+    now, was = np.array(pairs).T
+    diff = np.round(now, 3) - np.round(was, 3)
+    return (
+        f"| {label} | {len(pairs)} | {was.mean():.3f} | {now.mean():.3f} "
+        f"| {np.percentile(was, 10):.3f} | {np.percentile(now, 10):.3f} "
+        f"| {int((diff > 0).sum())} | {int((diff < 0).sum())} "
+        f"| {sum(a['collisions'] + b['collisions'] for a, b in rows)} |"
+    )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=12)
@@ -101,18 +119,32 @@ def main() -> None:
     ap.add_argument("--planner", nargs="*", default=[], metavar="KEY=VALUE")
     ap.add_argument("--horizon", type=float, default=HORIZON, help="time.horizon [s]")
     ap.add_argument("--bound", choices=("coverage", "assignment"), default="coverage")
+    ap.add_argument("--against", nargs="*", default=[], metavar="KEY=VALUE")
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
     planner = _planner(args.planner)
     jobs = list(itertools.product(FAMILIES, DENSITIES, SIZES, range(args.seeds)))
+    n = len(jobs)
     with cf.ProcessPoolExecutor(args.workers) as pool:
-        n = len(jobs)
         results = list(pool.map(run, jobs, [planner] * n, [args.horizon] * n, [args.bound] * n))
+        if args.against:
+            other = [_planner(args.planner + args.against)] * n
+            against = list(pool.map(run, jobs, other, [args.horizon] * n, [args.bound] * n))
     head = (
         "| scenes | runs | coverage (median) | bound (median) | coverage / bound: median "
         "| 10th percentile | worst | collisions |"
     )
     lines = [head, "|---|---|---|---|---|---|---|---|", *grouped(jobs, results, _row)]
+    if args.against:
+        lines += [
+            "",
+            f"Against `{' '.join(args.against)}`, scene by scene (coverage / bound):",
+            "",
+            "| scenes | runs | against: mean | now: mean | against: 10th percentile "
+            "| now: 10th percentile | now above | now below | collisions |",
+            "|---|---|---|---|---|---|---|---|---|",
+            *grouped(jobs, list(zip(results, against, strict=True)), _paired),
+        ]
     text = "\n".join(lines) + "\n"
     print(text)
     if args.out:
@@ -123,6 +155,8 @@ def main() -> None:
             cmd += " --planner " + " ".join(args.planner)
         if args.bound != "coverage":
             cmd += f" --bound {args.bound}"
+        if args.against:
+            cmd += " --against " + " ".join(args.against)
         Path(args.out).write_text(
             "# Coverage against "
             + ("its bound" if args.bound == "coverage" else f"the {args.bound} bound")

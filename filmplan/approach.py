@@ -18,16 +18,16 @@ route search (Conflict-Based Search on goal tracks, unchanged) mostly finds them
 conflict-free as they are.
 
 With ``share`` (``approach: share``), a second pass walks each drone again around every
-other drone's track: a step at which it does not film its actor counts half where the
-drone films, from there, an actor no other drone films then (each drone's camera is
-counted on one actor a step: its own where it films it, else the first unfilmed one it
-films), so that a drone still on its way, or out of its own actor's sight, films the
-actors nobody else does; one step filming its actor is worth two filming others (the
+other drone's track: a step at which it does not film its actor is worth ``value``
+(``planner.share_value``, 0.75) of one that does where the drone films, from there, an
+actor no other drone films then (each drone's camera is counted on one actor a step:
+its own where it films it, else the first unfilmed one it films), so that a drone still
+on its way, or out of its own actor's sight, films the actors nobody else does (the
 assignment's viewpoint may frame several). That walk may also end up to ``lag`` steps
 (``planner.share_lag``) farther from its viewpoint's track than the nearest it can be,
-each step behind costing half a step filming another actor: a drone on its way lingers
-where it films what nobody else does, two steps behind for each step filming an actor
-no other drone films (docs/filming.md, "Sharing walks that may fall behind").
+each step behind costing a quarter of a step that films nothing: a drone on its way
+lingers where it films what nobody else does (docs/filming.md, "Sharing walks that may
+fall behind").
 
 The walk is a shortest path in space-time by dynamic programming over the steps: every
 cell a drone can be at, step by step, holds the least cost of a walk to it, and one
@@ -128,6 +128,7 @@ def approach_track(
     others: Sequence[np.ndarray] | None = None,
     known: Sights | None = None,
     lag: int = 0,
+    value: float = 0.5,
 ) -> tuple[int, ...] | None:
     """The walk from ``start`` (step 0) to ``goal``'s cell at the last step that films
     the actor at the most steps, then leaves ``goal`` for the fewest; None if none exists.
@@ -164,15 +165,19 @@ def approach_track(
         The grid's distance map of ``goal``'s last cell (computed when not given).
     others : sequence of numpy.ndarray, optional
         Per step ``1 .. H``, ``(c, 2)`` positions [m] of other actors: a step that does
-        not film the actor counts half where the cell films one of them (so one step
-        filming the actor is worth two filming others).
+        not film the actor is worth ``value`` of one that does where the cell films one
+        of them.
     known : Sights, optional
         The sight lines found so far, read and added to.
     lag : int
         Steps by which the walk may end farther from ``goal``'s last cell than the
-        nearest cell it can be at, each costing half a step filming one of ``others``
-        (``(H + 1) // 2``). Where no walk ends that near, the walk is the one ``lag`` 0
-        gives.
+        nearest cell it can be at, each costing ``(H + 1) // 2`` in the walk's units (a
+        step that films nothing costs ``2 (H + 1)`` with ``others``, ``H + 1`` without).
+        Where no walk ends that near, the walk is the one ``lag`` 0 gives.
+    value : float
+        With ``others``, what a step filming one of them is worth, as a share of a step
+        filming the actor (0 to 1): it costs ``1 - value`` of a step that films nothing,
+        rounded down in the walk's units.
 
     Returns
     -------
@@ -196,7 +201,8 @@ def approach_track(
             cells[0] = cells[0][cells[0] == first]
         cells[-1] = np.setdiff1d(cells[-1], np.fromiter(taken_ends, dtype=np.int64))
         # What a step costs where the cell does not film the own actor: more than leaving
-        # the goal track at every step; with ``others``, half of that where it films one.
+        # the goal track at every step; with ``others``, 1 - value of that where it films
+        # one (in units of half of it, so that value 0.5 costs H + 1 exactly).
         own = [actor_track[k][None] for k in range(1, H + 1)]
         films = _films(grid, camera, cells, own, known)
         if others is None:
@@ -204,7 +210,7 @@ def approach_track(
         else:
             more = _films(grid, camera, cells, others, known)
             misses = [
-                np.where(f, 0, np.where(g, H + 1, 2 * (H + 1)))
+                np.where(f, 0, np.where(g, int(2 * (H + 1) * (1.0 - value)), 2 * (H + 1)))
                 for f, g in zip(films, more, strict=True)
             ]
         behind = (short, (H + 1) // 2) if lag and slack < UNREACHABLE else None
@@ -442,6 +448,7 @@ def approach_tracks(
     reach: np.ndarray,
     share: bool = False,
     lag: int = 0,
+    value: float = 0.5,
     known: Sights | None = None,
 ) -> tuple[list[tuple[int, ...]], tuple[bool, ...]]:
     """Each drone with an actor to approach gets :func:`approach_track` as its goal track,
@@ -474,6 +481,9 @@ def approach_tracks(
     lag : int
         With ``share``, the steps by which each second walk may end farther from its
         goal than it could (:func:`approach_track`'s ``lag``).
+    value : float
+        With ``share``, what a step filming an actor no other drone films is worth to a
+        second walk, as a share of a step filming its own (:func:`approach_track`).
     known : Sights, optional
         The sight lines found so far (a new :class:`Sights` of ``grid`` when not given:
         the online loop passes one taking over the last re-plan's), read and added to.
@@ -516,6 +526,7 @@ def approach_tracks(
             others,
             known,
             0 if others is None else lag,
+            value,
         )
 
     for d in range(len(out)):

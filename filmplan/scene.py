@@ -308,8 +308,12 @@ class PlannerSettings:
     share_lag : int
         With ``approach: "share"``, the steps by which a drone's second walk may end
         farther from its viewpoint's track than the nearest it can be, each step behind
-        costing half a step filming another actor (0: it may not;
+        costing a quarter of a step that films nothing (0: it may not;
         :func:`filmplan.approach.approach_track`).
+    share_value : float
+        With ``approach: "share"``, what a step of a drone's second walk filming an
+        actor no other drone films is worth, as a share of a step filming its own
+        actor (0 to 1; 0.5 is stop 34's walk).
     """
 
     assignment: str = "ilp"
@@ -327,6 +331,7 @@ class PlannerSettings:
     reaim: str = "flown"
     approach: str = "share"
     share_lag: int = 8
+    share_value: float = 0.75
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -1131,6 +1136,7 @@ def parse_planner(c: Checker, value: Any) -> PlannerSettings:
         "reaim",
         "approach",
         "share_lag",
+        "share_value",
         "limits",  # read by _parse_limits
     }
     m = c.mapping(value, "planner", keys)
@@ -1182,6 +1188,12 @@ def parse_planner(c: Checker, value: Any) -> PlannerSettings:
         reaim=m.get("reaim", default.reaim),
         approach=m.get("approach", default.approach),
         share_lag=c.integer(m.get("share_lag", default.share_lag), "planner.share_lag", minimum=0),
+        share_value=c.number(
+            m.get("share_value", default.share_value),
+            "planner.share_value",
+            minimum=0.0,
+            maximum=1.0,
+        ),
     )
 
 
@@ -1241,6 +1253,7 @@ def scene_to_dict(scene: Scene) -> dict:
             "reaim": p.reaim,
             "approach": p.approach,
             "share_lag": p.share_lag,
+            "share_value": p.share_value,
         },
     }
     if scene.limits != Limits():

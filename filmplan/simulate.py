@@ -664,6 +664,7 @@ class _Loop:
                 dist,
                 share=scene.planner.approach == "share",
                 lag=scene.planner.share_lag,
+                value=scene.planner.share_value,
                 known=self.sights,
             )
         tables = MoveTables()  # the re-plan's environments share their tables

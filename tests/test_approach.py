@@ -1,6 +1,7 @@
 """Goal tracks that film on their way (filmplan.approach)."""
 
 import itertools
+import math
 
 import numpy as np
 from hypothesis import example, given, settings
@@ -47,10 +48,13 @@ def _legal(grid, blocks, k, u, v):
     )
 
 
-def _best_walk(grid, camera, blocks, start, first, goal, actor_track, H, taken_ends, others, lag=0):
+def _best_walk(
+    grid, camera, blocks, start, first, goal, actor_track, H, taken_ends, others, lag=0, value=0.5
+):
     """Every legal walk of ``H`` steps, by brute force: the least (distance of the end
     from the goal's end, cost) and the walks that reach it. A step not filming the actor
-    costs ``H + 1``, with ``others`` twice that unless it films one of them. With ``lag``,
+    costs ``H + 1``; with ``others`` twice that, or ``1 - value`` of twice that (rounded
+    down) where it films one of them. With ``lag``,
     among the walks ending at most ``lag`` farther from the goal's end than the nearest
     cell within ``H`` steps, the least (cost + ``(H + 1) // 2`` per step farther, distance)
     where there is one."""
@@ -60,7 +64,9 @@ def _best_walk(grid, camera, blocks, start, first, goal, actor_track, H, taken_e
             return 0
         if others is None:
             return H + 1
-        return (H + 1) * (1 + (not any(_films(grid, camera, v, x) for x in others[k - 1])))
+        if any(_films(grid, camera, v, x) for x in others[k - 1]):
+            return math.floor(2 * (H + 1) * (1 - value))
+        return 2 * (H + 1)
 
     back = grid.distance_maps([goal[min(H, len(goal) - 1)]])[0]
     short = int(back[_reach(grid, start, first) <= H].min())
@@ -191,23 +197,40 @@ _LAG = (
     None,
 )
 
+#: Found by fuzzing against a walk that priced a step filming another actor at half a
+#: miss whatever ``value`` was: at value 1 that step is free, so the walk leaves its
+#: goal's cell for two steps behind to film the actor at (1, 1) on its last step.
+_VALUE = (
+    Grid.from_rows(["...", "..."]),
+    Camera(min_range=1.0, max_range=2.0),
+    ((frozenset(),) * 5, (frozenset(),) * 5),
+    0,
+    None,
+    (0,),
+    np.zeros((4, 2)),
+    3,
+    frozenset(),
+    [np.array(x, dtype=float).reshape(-1, 2) for x in ([], [], [(1.0, 1.0)])],
+)
+
 
 @settings(max_examples=150)
-@given(_small_cases(), st.sampled_from((0, 1, 3)))
-@example(_SWAP, 0)
-@example(_PRICE, 1)
-@example(_LAG, 1)
-def test_the_walk_is_the_best_legal_walk_by_brute_force(case, lag):
+@given(_small_cases(), st.sampled_from((0, 1, 3)), st.sampled_from((0.5, 0.75, 0.0, 1.0)))
+@example(_SWAP, 0, 0.5)
+@example(_PRICE, 1, 0.5)
+@example(_LAG, 1, 0.5)
+@example(_VALUE, 3, 1.0)
+def test_the_walk_is_the_best_legal_walk_by_brute_force(case, lag, value):
     grid, camera, blocks, start, first, goal, actor_track, H, taken_ends, others = case
     into = moves(grid)
     allowed = step_moves(into, ~grid.blocked.ravel(), blocks, H)
     reach = _reach(grid, start, first)
     got = approach_track(
         grid, camera, into, allowed, start, first, goal, actor_track, reach, taken_ends,
-        others=others, lag=lag,
+        others=others, lag=lag, value=value,
     )  # fmt: skip
     best, walks, back = _best_walk(
-        grid, camera, blocks, start, first, goal, actor_track, H, taken_ends, others, lag
+        grid, camera, blocks, start, first, goal, actor_track, H, taken_ends, others, lag, value
     )
     if best is None or max(best) >= UNREACHABLE:  # no walk, or the goal walled off
         assert got is None

@@ -172,6 +172,14 @@ def _expect(scene_dict, message, **where):
             lambda d: d.update(planner={"share_lag": 2.5}),
             r"^scene.yaml: planner.share_lag must be an integer, got 2.5",
         ),
+        (
+            lambda d: d.update(planner={"share_value": 1.5}),
+            r"^scene.yaml: planner.share_value must be at most 1, got 1.5",
+        ),
+        (
+            lambda d: d.update(planner={"share_value": "high"}),
+            r"^scene.yaml: planner.share_value must be a finite number, got 'high'",
+        ),
     ],
 )
 def test_rules_are_checked_with_one_line_messages(scene_dict, edit, message):
