@@ -539,9 +539,10 @@ def approach_tracks(
     if not share:
         return out, tuple(approached)
     # Second pass: each walked drone, in order, walked again around every other drone's
-    # track, a step that does not film its own actor counting half where it films an
-    # actor no other drone films then. A drone that cannot come within range of such an
-    # actor (its cells at step k lie within k cells of its start) keeps its walk.
+    # track, a step that does not film its own actor worth ``value`` of one that does
+    # where it films an actor no other drone films then. A drone that cannot come within
+    # range of such an actor (its cells at step k lie within k cells of its start) keeps
+    # its walk.
     n = actor_tracks.shape[0]
     filmed = np.stack(
         [_filmed(grid, camera, t, actors[d], actor_tracks, known=known) for d, t in enumerate(out)]
