@@ -209,8 +209,9 @@ def approach_track(
             misses = [np.where(f, 0, H + 1) for f in films]
         else:
             more = _films(grid, camera, cells, others, known)
+            other = int(2 * (H + 1) * (1.0 - value))
             misses = [
-                np.where(f, 0, np.where(g, int(2 * (H + 1) * (1.0 - value)), 2 * (H + 1)))
+                np.where(f, 0, np.where(g, other, 2 * (H + 1)))
                 for f, g in zip(films, more, strict=True)
             ]
         behind = (short, (H + 1) // 2) if lag and slack < UNREACHABLE else None
